@@ -1,0 +1,1 @@
+"""Articulated-body dynamics of many dogs at once, in Warp kernels."""

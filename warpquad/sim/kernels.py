@@ -1,0 +1,576 @@
+"""Warp kernels of the articulated dynamics: kinematics, ground contact, joint forces,
+the articulated-body algorithm (Featherstone's ABA, O(n)) and semi-implicit integration.
+
+One thread is one world. A world's whole step runs inside one thread, and the step kernel
+loops over many steps per launch, so Python launches once per call of Simulator.step().
+All arrays are indexed [world, ...] (structure of arrays), so the same kernels run on
+"cpu" and "cuda".
+
+State follows MuJoCo's qpos/qvel conventions: the free root joint is (position [m],
+quaternion w-x-y-z) with qvel (linear velocity of the pelvis origin in the world frame
+[m/s], angular velocity in the pelvis frame [rad/s]); a ball joint is a quaternion w-x-y-z
+of the child relative to the parent with the child-frame angular velocity; a hinge is an
+angle [rad] about its axis.
+
+Internally velocities and accelerations are spatial vectors in each link's own frame.
+"""
+
+import warp as wp
+
+from .spatial import (
+    cross_force,
+    force_to_parent,
+    inertia_times,
+    inertia_to_parent_full,
+    motion_to_child,
+    quat_integrate_body,
+    quat_rotvec,
+    quat_wxyz,
+)
+
+JOINT_FREE = wp.constant(0)
+JOINT_BALL = wp.constant(1)
+JOINT_HINGE = wp.constant(2)
+
+# A world whose new velocities exceed this [m/s or rad/s], or turn non-finite, is flagged
+# as diverged and frozen at its last good state.
+DIVERGENCE_SPEED = wp.constant(1.0e3)
+
+
+@wp.struct
+class Model:
+    """The dog on the device (shared by all worlds)."""
+
+    nlinks: int
+    parent: wp.array(dtype=int)
+    jtype: wp.array(dtype=int)
+    qstart: wp.array(dtype=int)
+    dstart: wp.array(dtype=int)
+    jpos: wp.array(dtype=wp.vec3)  # joint origin in the parent frame [m]
+    axis: wp.array(dtype=wp.vec3)  # hinge axis, link frame
+    lim_lo: wp.array(dtype=float)  # hinge lower limit [rad]
+    lim_hi: wp.array(dtype=float)  # hinge upper limit, or ball cone angle [rad]
+    mass: wp.array(dtype=float)  # [kg]
+    com: wp.array(dtype=wp.vec3)  # COM, link frame [m]
+    I0_A: wp.array(dtype=wp.mat33)  # rigid spatial inertia at the link origin: A block
+    dof_damping: wp.array(dtype=float)
+    dof_armature: wp.array(dtype=float)
+    dof_torque_limit: wp.array(dtype=float)
+    dof_kp: wp.array(dtype=float)
+    dof_kd: wp.array(dtype=float)
+    gravity: wp.vec3  # [m/s^2]
+    limit_k: float  # joint-limit penalty stiffness [N m/rad]
+    limit_c: float  # joint-limit penalty damping [N m s/rad]
+    # contact points: a sphere is one point; a capsule, its two end spheres
+    ncontact: int
+    cp_link: wp.array(dtype=int)
+    cp_pos: wp.array(dtype=wp.vec3)  # sphere centre in the link frame [m]
+    cp_radius: wp.array(dtype=float)  # [m]
+    mu: float
+    kn: float  # normal stiffness [N/m]
+    cn: float  # normal damping [N s/m]
+    kt: float  # tangential (anchor) stiffness [N/m]
+    ct: float  # tangential damping [N s/m]
+    # feature switches (ints so that one compiled kernel serves every combination)
+    use_contact: int
+    use_limits: int
+    use_damping: int
+
+
+@wp.struct
+class Scratch:
+    """Per-world, per-link work arrays of one step (no dynamic allocation in kernels)."""
+
+    R: wp.array2d(dtype=wp.mat33)  # link-to-world rotation
+    p: wp.array2d(dtype=wp.vec3)  # link origin, world [m]
+    E: wp.array2d(dtype=wp.mat33)  # child-from-parent rotation
+    vw: wp.array2d(dtype=wp.vec3)  # spatial velocity, link frame: angular
+    vv: wp.array2d(dtype=wp.vec3)  # ... linear (velocity of the link origin)
+    cw: wp.array2d(dtype=wp.vec3)  # velocity-product acceleration term
+    cv: wp.array2d(dtype=wp.vec3)
+    IA: wp.array2d(dtype=wp.mat33)  # articulated inertia blocks
+    IB: wp.array2d(dtype=wp.mat33)
+    IC: wp.array2d(dtype=wp.mat33)
+    pw: wp.array2d(dtype=wp.vec3)  # articulated bias force
+    pv: wp.array2d(dtype=wp.vec3)
+    fw: wp.array2d(dtype=wp.vec3)  # external force on the link, link frame: moment at origin
+    fv: wp.array2d(dtype=wp.vec3)  # ... force
+    Dinv: wp.array2d(dtype=wp.mat33)  # ball: (S^T I S + armature)^-1; hinge: [0,0] = 1/D
+    G: wp.array2d(dtype=wp.mat33)  # ball: Dinv B
+    u: wp.array2d(dtype=wp.vec3)  # joint force minus bias (hinge: x)
+    Uw: wp.array2d(dtype=wp.vec3)  # hinge: U = I S
+    Uv: wp.array2d(dtype=wp.vec3)
+    aw: wp.array2d(dtype=wp.vec3)  # spatial acceleration, link frame
+    av: wp.array2d(dtype=wp.vec3)
+    tau: wp.array2d(dtype=float)  # total generalized force of the step (nv)
+    qacc: wp.array2d(dtype=float)  # generalized acceleration (nv)
+
+
+@wp.struct
+class Contact:
+    """Per-world contact state: friction anchors persist across steps."""
+
+    anchor: wp.array2d(dtype=wp.vec3)  # world point where the stick spring is anchored [m]
+    active: wp.array2d(dtype=int)  # 1 while the point touches the ground
+    force: wp.array2d(dtype=wp.vec3)  # last contact force, world [N]
+    depth: wp.array2d(dtype=float)  # last penetration depth [m] (0 when apart)
+
+
+@wp.struct
+class Pushes:
+    """External forces on links over time windows, per world (K slots)."""
+
+    link: wp.array2d(dtype=int)  # -1: slot empty
+    force: wp.array2d(dtype=wp.vec3)  # world frame [N], applied at the link's COM
+    t0: wp.array2d(dtype=float)  # start [s]
+    t1: wp.array2d(dtype=float)  # end [s]
+
+
+# ---------------------------------------------------------------------------------------
+# Pieces of one step
+
+
+@wp.func
+def ground_height(x: float, y: float):
+    """Terrain height at (x, y) [m]. Flat for now; height fields plug in here."""
+    return 0.0
+
+
+@wp.func
+def ground_normal(x: float, y: float):
+    """Terrain normal at (x, y) (unit, world)."""
+    return wp.vec3(0.0, 0.0, 1.0)
+
+
+@wp.func
+def joint_rotation(m: Model, q: wp.array2d(dtype=float), w: int, i: int):
+    """Rotation of link i relative to its parent (parent-from-child) from qpos."""
+    s = m.qstart[i]
+    if m.jtype[i] == JOINT_BALL:
+        return wp.quat_to_matrix(wp.normalize(quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3])))
+    return wp.quat_to_matrix(wp.quat_from_axis_angle(m.axis[i], q[w, s]))
+
+
+@wp.func
+def kinematics(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int):
+    """Link poses, spatial velocities, velocity-product terms; rigid inertias into IA."""
+    for i in range(m.nlinks):
+        d = m.dstart[i]
+        if i == 0:
+            s = m.qstart[0]
+            R = wp.quat_to_matrix(wp.normalize(quat_wxyz(q[w, s + 3], q[w, s + 4], q[w, s + 5], q[w, s + 6])))
+            sc.R[w, 0] = R
+            sc.p[w, 0] = wp.vec3(q[w, s], q[w, s + 1], q[w, s + 2])
+            sc.E[w, 0] = wp.transpose(R)
+            sc.vw[w, 0] = wp.vec3(qd[w, d + 3], qd[w, d + 4], qd[w, d + 5])
+            sc.vv[w, 0] = wp.transpose(R) @ wp.vec3(qd[w, d], qd[w, d + 1], qd[w, d + 2])
+            sc.cw[w, 0] = wp.vec3()
+            sc.cv[w, 0] = wp.vec3()
+        else:
+            par = m.parent[i]
+            Rj = joint_rotation(m, q, w, i)
+            E = wp.transpose(Rj)
+            r = m.jpos[i]
+            Rp = sc.R[w, par]
+            sc.R[w, i] = Rp @ Rj
+            sc.p[w, i] = sc.p[w, par] + Rp @ r
+            sc.E[w, i] = E
+            wj = wp.vec3()
+            if m.jtype[i] == JOINT_BALL:
+                wj = wp.vec3(qd[w, d], qd[w, d + 1], qd[w, d + 2])
+            else:
+                wj = m.axis[i] * qd[w, d]
+            xw, xv = motion_to_child(E, r, sc.vw[w, par], sc.vv[w, par])
+            vw = xw + wj
+            sc.vw[w, i] = vw
+            sc.vv[w, i] = xv
+            sc.cw[w, i] = wp.cross(vw, wj)
+            sc.cv[w, i] = wp.cross(xv, wj)
+        # rigid-body spatial inertia at the link origin: [[I0_A, h^], [h^T, m 1]], h = m c
+        h = m.mass[i] * m.com[i]
+        sc.IA[w, i] = m.I0_A[i]
+        sc.IB[w, i] = wp.skew(h)
+        sc.IC[w, i] = wp.diag(wp.vec3(m.mass[i]))
+        sc.fw[w, i] = wp.vec3()
+        sc.fv[w, i] = wp.vec3()
+
+
+@wp.func
+def add_world_force(m: Model, sc: Scratch, w: int, i: int, point: wp.vec3, force: wp.vec3):
+    """Add a world-frame force [N] acting at a world point [m] to link i's external force."""
+    Rt = wp.transpose(sc.R[w, i])
+    sc.fw[w, i] = sc.fw[w, i] + Rt @ wp.cross(point - sc.p[w, i], force)
+    sc.fv[w, i] = sc.fv[w, i] + Rt @ force
+
+
+@wp.func
+def contact_forces(m: Model, sc: Scratch, ct: Contact, w: int, dt: float):
+    """Penalty ground contact with anchored Coulomb friction, per contact sphere."""
+    for k in range(m.ncontact):
+        i = m.cp_link[k]
+        R = sc.R[w, i]
+        centre = sc.p[w, i] + R @ m.cp_pos[k]
+        rad = m.cp_radius[k]
+        gz = ground_height(centre[0], centre[1])
+        depth = rad - (centre[2] - gz)
+        if depth <= 0.0:
+            ct.active[w, k] = 0
+            ct.force[w, k] = wp.vec3()
+            ct.depth[w, k] = 0.0
+            continue
+        nrm = ground_normal(centre[0], centre[1])
+        point = centre - nrm * rad
+        # velocity of the contact point (world)
+        rl = wp.transpose(R) @ (point - sc.p[w, i])
+        vel = R @ (sc.vv[w, i] + wp.cross(sc.vw[w, i], rl))
+        vn = wp.dot(vel, nrm)
+        fn = m.kn * depth - m.cn * vn
+        if fn < 0.0:
+            fn = 0.0  # the ground never pulls
+        if ct.active[w, k] == 0:
+            ct.anchor[w, k] = point
+            ct.active[w, k] = 1
+        anchor = ct.anchor[w, k]
+        dp = point - anchor
+        dp = dp - nrm * wp.dot(dp, nrm)
+        vt = vel - nrm * vn
+        ft = -m.kt * dp - m.ct * vt
+        ftn = wp.length(ft)
+        fmax = m.mu * fn
+        if ftn > fmax:
+            # sliding: clip to the friction cone and drag the anchor so that the spring
+            # alone would give the clipped force
+            ft = ft * (fmax / ftn)
+            ct.anchor[w, k] = point + (ft + m.ct * vt) / m.kt
+        f = nrm * fn + ft
+        ct.force[w, k] = f
+        ct.depth[w, k] = depth
+        add_world_force(m, sc, w, i, point, f)
+
+
+@wp.func
+def push_forces(m: Model, sc: Scratch, pu: Pushes, w: int, t: float):
+    """External pushes whose time window holds t [s], at each link's COM."""
+    for k in range(pu.link.shape[1]):
+        i = pu.link[w, k]
+        if i >= 0:
+            if t >= pu.t0[w, k] and t < pu.t1[w, k]:
+                add_world_force(m, sc, w, i, sc.p[w, i] + sc.R[w, i] @ m.com[i], pu.force[w, k])
+
+
+@wp.func
+def clamp_abs(x: float, lim: float):
+    return wp.clamp(x, -lim, lim)
+
+
+@wp.func
+def joint_forces(
+    m: Model,
+    sc: Scratch,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    tau_in: wp.array2d(dtype=float),
+    pd_on: int,
+    pd_target: wp.array2d(dtype=float),
+    w: int,
+):
+    """Generalized forces of the step: applied + PD (clamped to torque limits), damping, limits."""
+    for i in range(m.nlinks):
+        d = m.dstart[i]
+        s = m.qstart[i]
+        jt = m.jtype[i]
+        if jt == JOINT_FREE:
+            for k in range(6):
+                sc.tau[w, d + k] = tau_in[w, d + k]
+        elif jt == JOINT_BALL:
+            qj = wp.normalize(quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3]))
+            om = wp.vec3(qd[w, d], qd[w, d + 1], qd[w, d + 2])
+            act = wp.vec3(tau_in[w, d], tau_in[w, d + 1], tau_in[w, d + 2])
+            if pd_on != 0:
+                qt = wp.normalize(quat_wxyz(pd_target[w, s], pd_target[w, s + 1], pd_target[w, s + 2], pd_target[w, s + 3]))
+                e = quat_rotvec(wp.quat_inverse(qt) * qj)
+                for k in range(3):
+                    act[k] = act[k] - m.dof_kp[d + k] * e[k] - m.dof_kd[d + k] * om[k]
+            pas = wp.vec3()
+            if m.use_damping != 0:
+                for k in range(3):
+                    pas[k] = -m.dof_damping[d + k] * om[k]
+            if m.use_limits != 0:
+                rv = quat_rotvec(qj)
+                ang = wp.length(rv)
+                if ang > m.lim_hi[i]:
+                    ax = rv / ang
+                    wa = wp.dot(om, ax)
+                    tl = -m.limit_k * (ang - m.lim_hi[i])
+                    if wa > 0.0:
+                        tl = tl - m.limit_c * wa
+                    pas = pas + ax * tl
+            for k in range(3):
+                sc.tau[w, d + k] = clamp_abs(act[k], m.dof_torque_limit[d + k]) + pas[k]
+        else:
+            th = q[w, s]
+            thd = qd[w, d]
+            act1 = tau_in[w, d]
+            if pd_on != 0:
+                act1 = act1 + m.dof_kp[d] * (pd_target[w, s] - th) - m.dof_kd[d] * thd
+            pas1 = float(0.0)
+            if m.use_damping != 0:
+                pas1 = -m.dof_damping[d] * thd
+            if m.use_limits != 0:
+                if th > m.lim_hi[i]:
+                    pas1 = pas1 - m.limit_k * (th - m.lim_hi[i]) - m.limit_c * wp.max(thd, 0.0)
+                elif th < m.lim_lo[i]:
+                    pas1 = pas1 - m.limit_k * (th - m.lim_lo[i]) - m.limit_c * wp.min(thd, 0.0)
+            sc.tau[w, d] = clamp_abs(act1, m.dof_torque_limit[d]) + pas1
+
+
+@wp.func
+def solve_sym6(A: wp.mat33, B: wp.mat33, C: wp.mat33, n: wp.vec3, f: wp.vec3):
+    """Solve [[A, B], [B^T, C]] (x, y) = (n, f) for a symmetric positive definite system."""
+    Ci = wp.inverse(C)
+    BCi = B @ Ci
+    S = A - BCi @ wp.transpose(B)  # Schur complement of C
+    x = wp.inverse(S) @ (n - BCi @ f)
+    y = Ci @ (f - wp.transpose(B) @ x)
+    return x, y
+
+
+@wp.func
+def articulated_dynamics(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int):
+    """ABA: generalized accelerations sc.qacc from sc.tau, sc.f* and the kinematics."""
+    g = m.gravity
+    # bias forces: velocity products, gravity, external forces
+    for i in range(m.nlinks):
+        vw = sc.vw[w, i]
+        vv = sc.vv[w, i]
+        Lw, Lv = inertia_times(sc.IA[w, i], sc.IB[w, i], sc.IC[w, i], vw, vv)
+        bw, bv = cross_force(vw, vv, Lw, Lv)
+        gl = wp.transpose(sc.R[w, i]) @ g
+        h = m.mass[i] * m.com[i]
+        # gravity as a force on the link: I [0; g] = (h x g, m g)
+        sc.pw[w, i] = bw - wp.cross(h, gl) - sc.fw[w, i]
+        sc.pv[w, i] = bv - m.mass[i] * gl - sc.fv[w, i]
+    # backward pass: articulated inertias and bias forces, leaves to root
+    for k in range(m.nlinks - 1):
+        i = m.nlinks - 1 - k
+        par = m.parent[i]
+        d = m.dstart[i]
+        A = sc.IA[w, i]
+        B = sc.IB[w, i]
+        C = sc.IC[w, i]
+        pw = sc.pw[w, i]
+        pv = sc.pv[w, i]
+        cw = sc.cw[w, i]
+        cv = sc.cv[w, i]
+        Aa = wp.mat33()
+        Ba = wp.mat33()
+        Ca = wp.mat33()
+        paw = wp.vec3()
+        pav = wp.vec3()
+        if m.jtype[i] == JOINT_BALL:
+            arm = m.dof_armature[d]
+            Dinv = wp.inverse(A + wp.diag(wp.vec3(arm)))
+            G = Dinv @ B
+            u = wp.vec3(sc.tau[w, d], sc.tau[w, d + 1], sc.tau[w, d + 2]) - pw
+            sc.Dinv[w, i] = Dinv
+            sc.G[w, i] = G
+            sc.u[w, i] = u
+            # Ia = I - U D^-1 U^T with U = [A; B^T], D = A + arm 1, in closed form:
+            # A' = arm (1 - arm D^-1), B' = arm D^-1 B, C' = C - B^T D^-1 B
+            Aa = arm * (wp.identity(3, dtype=float) - arm * Dinv)
+            Ba = arm * G
+            Ca = C - wp.transpose(B) @ G
+            Du = Dinv @ u
+            # pa = p + Ia c + U D^-1 u
+            paw = pw + Aa @ cw + Ba @ cv + A @ Du
+            pav = pv + wp.transpose(Ba) @ cw + Ca @ cv + wp.transpose(B) @ Du
+        else:
+            s = m.axis[i]
+            Uw = A @ s
+            Uv = wp.transpose(B) @ s
+            D = wp.dot(s, Uw) + m.dof_armature[d]
+            Di = 1.0 / D
+            uh = sc.tau[w, d] - wp.dot(s, pw)
+            sc.Uw[w, i] = Uw
+            sc.Uv[w, i] = Uv
+            sc.Dinv[w, i] = wp.mat33(Di, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            sc.u[w, i] = wp.vec3(uh, 0.0, 0.0)
+            Aa = A - wp.outer(Uw, Uw) * Di
+            Ba = B - wp.outer(Uw, Uv) * Di
+            Ca = C - wp.outer(Uv, Uv) * Di
+            paw = pw + Aa @ cw + Ba @ cv + Uw * (uh * Di)
+            pav = pv + wp.transpose(Ba) @ cw + Ca @ cv + Uv * (uh * Di)
+        E = sc.E[w, i]
+        r = m.jpos[i]
+        A2, B2, C2 = inertia_to_parent_full(E, r, Aa, Ba, Ca)
+        sc.IA[w, par] = sc.IA[w, par] + A2
+        sc.IB[w, par] = sc.IB[w, par] + B2
+        sc.IC[w, par] = sc.IC[w, par] + C2
+        fw, fv = force_to_parent(E, r, paw, pav)
+        sc.pw[w, par] = sc.pw[w, par] + fw
+        sc.pv[w, par] = sc.pv[w, par] + fv
+    # root: IA_0 a_0 = f_root - pA_0, f_root = (body torque, world force rotated into body)
+    d0 = m.dstart[0]
+    R0 = sc.R[w, 0]
+    fr_w = wp.vec3(sc.tau[w, d0 + 3], sc.tau[w, d0 + 4], sc.tau[w, d0 + 5])
+    fr_v = wp.transpose(R0) @ wp.vec3(sc.tau[w, d0], sc.tau[w, d0 + 1], sc.tau[w, d0 + 2])
+    a0w, a0v = solve_sym6(sc.IA[w, 0], sc.IB[w, 0], sc.IC[w, 0], fr_w - sc.pw[w, 0], fr_v - sc.pv[w, 0])
+    sc.aw[w, 0] = a0w
+    sc.av[w, 0] = a0v
+    # MuJoCo's free-joint qacc: world-frame derivative of the origin velocity, body-frame
+    # angular acceleration. The spatial linear acceleration misses the w x v term.
+    lin = R0 @ (a0v + wp.cross(sc.vw[w, 0], sc.vv[w, 0]))
+    for k in range(3):
+        sc.qacc[w, d0 + k] = lin[k]
+        sc.qacc[w, d0 + 3 + k] = a0w[k]
+    # forward pass: accelerations, root to leaves
+    for i in range(1, m.nlinks):
+        par = m.parent[i]
+        d = m.dstart[i]
+        xw, xv = motion_to_child(sc.E[w, i], m.jpos[i], sc.aw[w, par], sc.av[w, par])
+        aw = xw + sc.cw[w, i]
+        av = xv + sc.cv[w, i]
+        if m.jtype[i] == JOINT_BALL:
+            # qdd = D^-1 (u - U^T a), U^T a = A aw + B av
+            qdd3 = sc.Dinv[w, i] @ sc.u[w, i] - sc.Dinv[w, i] @ (sc.IA[w, i] @ aw) - sc.G[w, i] @ av
+            aw = aw + qdd3
+            for k in range(3):
+                sc.qacc[w, d + k] = qdd3[k]
+        else:
+            qdd1 = (sc.u[w, i][0] - wp.dot(sc.Uw[w, i], aw) - wp.dot(sc.Uv[w, i], av)) * sc.Dinv[w, i][0, 0]
+            aw = aw + m.axis[i] * qdd1
+            sc.qacc[w, d] = qdd1
+        sc.aw[w, i] = aw
+        sc.av[w, i] = av
+
+
+@wp.func
+def velocities_ok(m: Model, sc: Scratch, qd: wp.array2d(dtype=float), w: int, nv: int, dt: float):
+    """True when qd + dt qacc is finite and below DIVERGENCE_SPEED everywhere."""
+    ok = int(1)
+    for d in range(nv):
+        x = qd[w, d] + dt * sc.qacc[w, d]
+        if not (wp.abs(x) < DIVERGENCE_SPEED):  # also catches NaN
+            ok = 0
+    return ok
+
+
+@wp.func
+def integrate(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int, dt: float):
+    """Semi-implicit Euler (MuJoCo's Euler): velocities first, positions with the new ones."""
+    for i in range(m.nlinks):
+        d = m.dstart[i]
+        s = m.qstart[i]
+        jt = m.jtype[i]
+        if jt == JOINT_FREE:
+            for k in range(6):
+                qd[w, d + k] = qd[w, d + k] + dt * sc.qacc[w, d + k]
+            for k in range(3):
+                q[w, s + k] = q[w, s + k] + dt * qd[w, d + k]
+            qn = quat_integrate_body(
+                quat_wxyz(q[w, s + 3], q[w, s + 4], q[w, s + 5], q[w, s + 6]),
+                wp.vec3(qd[w, d + 3], qd[w, d + 4], qd[w, d + 5]),
+                dt,
+            )
+            q[w, s + 3] = qn[3]
+            q[w, s + 4] = qn[0]
+            q[w, s + 5] = qn[1]
+            q[w, s + 6] = qn[2]
+        elif jt == JOINT_BALL:
+            for k in range(3):
+                qd[w, d + k] = qd[w, d + k] + dt * sc.qacc[w, d + k]
+            qn = quat_integrate_body(
+                quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3]),
+                wp.vec3(qd[w, d], qd[w, d + 1], qd[w, d + 2]),
+                dt,
+            )
+            q[w, s] = qn[3]
+            q[w, s + 1] = qn[0]
+            q[w, s + 2] = qn[1]
+            q[w, s + 3] = qn[2]
+        else:
+            qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
+            q[w, s] = q[w, s] + dt * qd[w, d]
+
+
+# ---------------------------------------------------------------------------------------
+# Kernels
+
+
+@wp.kernel
+def step_kernel(
+    m: Model,
+    sc: Scratch,
+    ct: Contact,
+    pu: Pushes,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    tau_in: wp.array2d(dtype=float),
+    pd_on: int,
+    pd_target: wp.array2d(dtype=float),
+    step_count: wp.array(dtype=int),
+    diverged: wp.array(dtype=int),
+    nsteps: int,
+    dt: float,
+    world_offset: int,
+):
+    """Advance each world by nsteps steps of dt [s]; a diverged world stays frozen."""
+    w = wp.tid() + world_offset
+    nv = qd.shape[1]
+    for _s in range(nsteps):
+        if diverged[w] != 0:
+            return
+        kinematics(m, sc, q, qd, w)
+        t = float(step_count[w]) * dt
+        if m.use_contact != 0:
+            contact_forces(m, sc, ct, w, dt)
+        push_forces(m, sc, pu, w, t)
+        joint_forces(m, sc, q, qd, tau_in, pd_on, pd_target, w)
+        articulated_dynamics(m, sc, q, qd, w)
+        if velocities_ok(m, sc, qd, w, nv, dt) == 0:
+            diverged[w] = 1
+            return
+        integrate(m, sc, q, qd, w, dt)
+        step_count[w] = step_count[w] + 1
+
+
+@wp.kernel
+def forward_dynamics_kernel(
+    m: Model,
+    sc: Scratch,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    tau_in: wp.array2d(dtype=float),
+    qacc: wp.array2d(dtype=float),
+    world_offset: int,
+):
+    """qacc of each world for generalized forces tau_in, without contact or PD."""
+    w = wp.tid() + world_offset
+    kinematics(m, sc, q, qd, w)
+    joint_forces(m, sc, q, qd, tau_in, 0, q, w)
+    articulated_dynamics(m, sc, q, qd, w)
+    for d in range(qd.shape[1]):
+        qacc[w, d] = sc.qacc[w, d]
+
+
+@wp.kernel
+def link_state_kernel(
+    m: Model,
+    sc: Scratch,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    pos: wp.array2d(dtype=wp.vec3),
+    rot: wp.array2d(dtype=wp.mat33),
+    com_vel: wp.array2d(dtype=wp.vec3),
+    ang_vel: wp.array2d(dtype=wp.vec3),
+    world_offset: int,
+):
+    """World-frame link origins [m], rotations, COM velocities [m/s], angular velocities [rad/s]."""
+    w = wp.tid() + world_offset
+    kinematics(m, sc, q, qd, w)
+    for i in range(m.nlinks):
+        R = sc.R[w, i]
+        pos[w, i] = sc.p[w, i]
+        rot[w, i] = R
+        com_vel[w, i] = R @ (sc.vv[w, i] + wp.cross(sc.vw[w, i], m.com[i]))
+        ang_vel[w, i] = R @ sc.vw[w, i]

@@ -1,0 +1,387 @@
+"""Simulator: N dogs (worlds) stepped together in Warp kernels, with MuJoCo's qpos/qvel API."""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import warp as wp
+
+from ..errors import ShapeError, WarpquadError
+from ..morphology import JOINT_BALL, JOINT_FREE, Morphology
+from . import kernels as K
+
+_PUSH_SLOTS = 8
+
+
+def _default_threads(device) -> int:
+    if not str(device).startswith("cpu"):
+        return 1
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Simulator:
+    """Many copies of one dog, simulated in parallel with the articulated-body algorithm.
+
+    Args:
+        dog: the Morphology (see load_dog).
+        worlds: number of independent worlds N.
+        dt: time step [s] (the paper's 1 kHz: 1e-3).
+        device: Warp device, "cpu" or "cuda[:k]".
+        threads: CPU threads that step disjoint slices of the batch (default: all cores).
+        contact: ground contact on/off.
+        joint_limits: joint-limit penalty forces on/off.
+        joint_damping: joint damping on/off.
+        gravity: gravity vector [m/s^2].
+
+    State arrays follow MuJoCo's convention for the exported MJCF (see export_mjcf): qpos
+    (N, nq), qvel (N, nv). Worlds start in the standing pose at rest.
+    """
+
+    def __init__(
+        self,
+        dog: Morphology,
+        *,
+        worlds: int = 1,
+        dt: float = 1e-3,
+        device: str = "cpu",
+        threads: int | None = None,
+        contact: bool = True,
+        joint_limits: bool = True,
+        joint_damping: bool = True,
+        gravity=(0.0, 0.0, -9.81),
+    ):
+        if int(worlds) < 1:
+            raise WarpquadError(f"Simulator: worlds must be >= 1, got {worlds}")
+        if not dt > 0:
+            raise WarpquadError(f"Simulator: dt must be > 0, got {dt}")
+        wp.init()
+        self.dog = dog
+        self.worlds = int(worlds)
+        self.dt = float(dt)
+        self.device = wp.get_device(device)
+        self.threads = max(1, min(int(threads or _default_threads(self.device)), self.worlds))
+        self.nq, self.nv, self.nlinks = dog.nq, dog.nv, dog.nlinks
+        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        with wp.ScopedDevice(self.device):
+            self.model = self._build_model(contact, joint_limits, joint_damping, gravity)
+            self._alloc()
+        wp.load_module(K, device=self.device)
+        self.reset()
+
+    # -- construction -------------------------------------------------------------------
+
+    def _build_model(self, contact, joint_limits, joint_damping, gravity) -> K.Model:
+        d = self.dog
+        m = K.Model()
+        f32 = np.float32
+        m.nlinks = d.nlinks
+        m.parent = wp.array(d.parent, dtype=int)
+        m.jtype = wp.array(d.joint_type, dtype=int)
+        m.qstart = wp.array(d.q_start, dtype=int)
+        m.dstart = wp.array(d.dof_start, dtype=int)
+        m.jpos = wp.array(d.joint_pos.astype(f32), dtype=wp.vec3)
+        m.axis = wp.array(d.joint_axis.astype(f32), dtype=wp.vec3)
+        m.lim_lo = wp.array(d.joint_limit[:, 0].astype(f32), dtype=float)
+        m.lim_hi = wp.array(d.joint_limit[:, 1].astype(f32), dtype=float)
+        m.mass = wp.array(d.mass.astype(f32), dtype=float)
+        m.com = wp.array(d.com.astype(f32), dtype=wp.vec3)
+        # A block of the rigid spatial inertia at the link origin: Ic + m (c.c 1 - c c^T)
+        c = d.com
+        cc = np.einsum("li,lj->lij", c, c)
+        dot = np.einsum("li,li->l", c, c)[:, None, None]
+        I0 = d.inertia + d.mass[:, None, None] * (dot * np.eye(3) - cc)
+        m.I0_A = wp.array(I0.astype(f32), dtype=wp.mat33)
+        m.dof_damping = wp.array(d.dof_damping.astype(f32), dtype=float)
+        m.dof_armature = wp.array(d.dof_armature.astype(f32), dtype=float)
+        tl = np.where(np.isfinite(d.dof_torque_limit), d.dof_torque_limit, 1e30)
+        m.dof_torque_limit = wp.array(tl.astype(f32), dtype=float)
+        m.dof_kp = wp.array(d.dof_kp.astype(f32), dtype=float)
+        m.dof_kd = wp.array(d.dof_kd.astype(f32), dtype=float)
+        m.gravity = wp.vec3(*[float(x) for x in gravity])
+        m.limit_k = d.limit_stiffness
+        m.limit_c = d.limit_damping
+        links, pos, rad = [], [], []
+        for g in d.geoms:
+            ends = [g.p0] if g.kind == "sphere" else [g.p0, g.p1]
+            for e in ends:
+                links.append(g.link)
+                pos.append(e)
+                rad.append(g.radius)
+        self.contact_link = np.array(links, dtype=np.int32)
+        # contact point index of each foot's sphere, in the order LF, RF, LH, RH
+        starts = np.cumsum([0] + [1 if g.kind == "sphere" else 2 for g in d.geoms])
+        self.foot_contact_index = np.array([starts[d.feet[f]] for f in ("LF", "RF", "LH", "RH")])
+        m.ncontact = len(links)
+        m.cp_link = wp.array(np.array(links, dtype=np.int32), dtype=int)
+        m.cp_pos = wp.array(np.array(pos, dtype=f32), dtype=wp.vec3)
+        m.cp_radius = wp.array(np.array(rad, dtype=f32), dtype=float)
+        m.mu = d.friction
+        m.kn = d.contact_stiffness
+        m.cn = d.contact_damping
+        m.kt = d.contact_tangential_stiffness
+        m.ct = d.contact_tangential_damping
+        m.use_contact = int(bool(contact))
+        m.use_limits = int(bool(joint_limits))
+        m.use_damping = int(bool(joint_damping))
+        return m
+
+    def _alloc(self):
+        N, L, nq, nv, C = self.worlds, self.nlinks, self.nq, self.nv, self.model.ncontact
+        sc = K.Scratch()
+        for name in ("R", "E", "IA", "IB", "IC", "Dinv", "G"):
+            setattr(sc, name, wp.zeros((N, L), dtype=wp.mat33))
+        for name in ("p", "vw", "vv", "cw", "cv", "pw", "pv", "fw", "fv", "u", "Uw", "Uv", "aw", "av"):
+            setattr(sc, name, wp.zeros((N, L), dtype=wp.vec3))
+        sc.tau = wp.zeros((N, nv), dtype=float)
+        sc.qacc = wp.zeros((N, nv), dtype=float)
+        self._scratch = sc
+        ct = K.Contact()
+        ct.anchor = wp.zeros((N, C), dtype=wp.vec3)
+        ct.active = wp.zeros((N, C), dtype=int)
+        ct.force = wp.zeros((N, C), dtype=wp.vec3)
+        ct.depth = wp.zeros((N, C), dtype=float)
+        self._contact = ct
+        pu = K.Pushes()
+        pu.link = wp.full((N, _PUSH_SLOTS), -1, dtype=int)
+        pu.force = wp.zeros((N, _PUSH_SLOTS), dtype=wp.vec3)
+        pu.t0 = wp.zeros((N, _PUSH_SLOTS), dtype=float)
+        pu.t1 = wp.zeros((N, _PUSH_SLOTS), dtype=float)
+        self._pushes = pu
+        self._q = wp.zeros((N, nq), dtype=float)
+        self._qd = wp.zeros((N, nv), dtype=float)
+        self._tau = wp.zeros((N, nv), dtype=float)
+        self._zero_tau = wp.zeros((N, nv), dtype=float)
+        self._pd_target = wp.zeros((N, nq), dtype=float)
+        self._pd_on = 0
+        self._steps = wp.zeros(N, dtype=int)
+        self._diverged = wp.zeros(N, dtype=int)
+        self._pos = wp.zeros((N, L), dtype=wp.vec3)
+        self._rot = wp.zeros((N, L), dtype=wp.mat33)
+        self._comvel = wp.zeros((N, L), dtype=wp.vec3)
+        self._angvel = wp.zeros((N, L), dtype=wp.vec3)
+
+    # -- launching ----------------------------------------------------------------------
+
+    def _launch(self, kernel, inputs_of):
+        """Launch ``kernel`` over all worlds, split in contiguous slices across threads.
+
+        inputs_of(offset) gives the kernel inputs with the world offset last.
+        """
+        N = self.worlds
+        if self._pool is None:
+            wp.launch(kernel, dim=N, inputs=inputs_of(0), device=self.device)
+            return
+        bounds = np.linspace(0, N, self.threads + 1).astype(int)
+        futs = [
+            self._pool.submit(wp.launch, kernel, dim=int(b - a), inputs=inputs_of(int(a)), device=self.device)
+            for a, b in zip(bounds[:-1], bounds[1:])
+            if b > a
+        ]
+        for f in futs:
+            f.result()
+
+    def _check(self, name, arr, cols):
+        a = np.asarray(arr, dtype=np.float64)
+        if a.ndim == 1 and self.worlds == 1:
+            a = a[None]
+        if a.shape != (self.worlds, cols):
+            raise ShapeError(f"{name}: expected shape ({self.worlds}, {cols}), got {np.shape(arr)}")
+        if not np.all(np.isfinite(a)):
+            raise ShapeError(f"{name}: contains NaN or Inf")
+        return a
+
+    # -- state --------------------------------------------------------------------------
+
+    def reset(self):
+        """All worlds back to the standing pose at rest, time 0, no pushes, flags cleared."""
+        q0 = np.tile(self.dog.stand_qpos(), (self.worlds, 1))
+        self._q.assign(q0.astype(np.float32))
+        self._qd.zero_()
+        self._pd_target.assign(q0.astype(np.float32))
+        self._steps.zero_()
+        self._diverged.zero_()
+        self._contact.active.zero_()
+        self.clear_pushes()
+
+    def set_state(self, qpos, qvel):
+        """Set every world's state: qpos (N, nq), qvel (N, nv), MuJoCo convention.
+
+        Quaternions are normalized. Contact anchors and the divergence flag are reset.
+        """
+        q = self._check("qpos", qpos, self.nq).copy()
+        qd = self._check("qvel", qvel, self.nv)
+        for i, t in enumerate(self.dog.joint_type):
+            s = self.dog.q_start[i] + (3 if t == JOINT_FREE else 0)
+            if t in (JOINT_FREE, JOINT_BALL):
+                n = np.linalg.norm(q[:, s : s + 4], axis=1, keepdims=True)
+                if np.any(n < 1e-9):
+                    raise ShapeError(f"qpos: zero quaternion of joint {self.dog.link_names[i]!r}")
+                q[:, s : s + 4] /= n
+        self._q.assign(q.astype(np.float32))
+        self._qd.assign(qd.astype(np.float32))
+        self._contact.active.zero_()
+        self._diverged.zero_()
+
+    def get_state(self):
+        """(qpos (N, nq), qvel (N, nv)) as float64 numpy arrays."""
+        return self._q.numpy().astype(np.float64), self._qd.numpy().astype(np.float64)
+
+    @property
+    def time(self) -> np.ndarray:
+        """Simulated time of each world (N,) [s] (a diverged world's clock stops)."""
+        return self._steps.numpy() * self.dt
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """(N,) bool: the world blew up (NaN/Inf or runaway speed) and is frozen."""
+        return self._diverged.numpy().astype(bool)
+
+    # -- control and forces -------------------------------------------------------------
+
+    def set_pd(self, target=None, *, enabled: bool = True):
+        """Joint-space PD toward target qpos (N, nq) with the dog's kp/kd (default: stand).
+
+        Hinges: kp (q* - q) - kd qd. Ball joints: -kp rotvec(q*^-1 q) - kd w, per axis, as
+        three MuJoCo position actuators on the rotation vector. Clamped to torque limits.
+        """
+        if target is None:
+            target = np.tile(self.dog.stand_qpos(), (self.worlds, 1))
+        self._pd_target.assign(self._check("target", target, self.nq).astype(np.float32))
+        self._pd_on = int(bool(enabled))
+
+    def add_push(self, link, force, start: float, duration: float, worlds=None):
+        """Push link (name or index) with a world-frame force [N] at its COM over
+        [start, start + duration) [s], in the given worlds (default: all)."""
+        i = self.dog.link_index(link) if isinstance(link, str) else int(link)
+        if not 0 <= i < self.nlinks:
+            raise WarpquadError(f"add_push: no link index {i}")
+        f = np.broadcast_to(np.asarray(force, dtype=np.float32), (self.worlds, 3))
+        sel = np.arange(self.worlds) if worlds is None else np.atleast_1d(worlds)
+        links = self._pushes.link.numpy()
+        F = self._pushes.force.numpy()
+        t0 = self._pushes.t0.numpy()
+        t1 = self._pushes.t1.numpy()
+        for w in sel:
+            free = np.flatnonzero(links[w] < 0)
+            if free.size == 0:
+                raise WarpquadError(f"add_push: world {w} already has {_PUSH_SLOTS} pushes")
+            k = free[0]
+            links[w, k], F[w, k], t0[w, k], t1[w, k] = i, f[w], start, start + duration
+        self._pushes.link.assign(links)
+        self._pushes.force.assign(F)
+        self._pushes.t0.assign(t0)
+        self._pushes.t1.assign(t1)
+
+    def clear_pushes(self):
+        """Remove all pushes."""
+        self._pushes.link.fill_(-1)
+
+    # -- dynamics -----------------------------------------------------------------------
+
+    def forward_dynamics(self, tau) -> np.ndarray:
+        """Generalized accelerations qacc (N, nv) for generalized forces tau (N, nv),
+        contact off (joint damping and limits as configured; no PD)."""
+        t = self._check("tau", tau, self.nv)
+        self._tau.assign(t.astype(np.float32))
+        qacc = wp.zeros((self.worlds, self.nv), dtype=float, device=self.device)
+        m, sc = self.model, self._scratch
+        self._launch(K.forward_dynamics_kernel, lambda o: [m, sc, self._q, self._qd, self._tau, qacc, o])
+        return qacc.numpy().astype(np.float64)
+
+    def step(self, n: int = 1, tau=None):
+        """Advance every world by n steps of dt. tau (N, nv): generalized forces held over
+        the n steps (None: zero). Diverged worlds stay frozen."""
+        n = int(n)
+        if n < 0:
+            raise WarpquadError(f"step: n must be >= 0, got {n}")
+        if tau is None:
+            tau_arr = self._zero_tau
+        else:
+            self._tau.assign(self._check("tau", tau, self.nv).astype(np.float32))
+            tau_arr = self._tau
+        m, sc, ct, pu = self.model, self._scratch, self._contact, self._pushes
+        self._launch(
+            K.step_kernel,
+            lambda o: [m, sc, ct, pu, self._q, self._qd, tau_arr, self._pd_on, self._pd_target,
+                       self._steps, self._diverged, n, self.dt, o],
+        )
+
+    # -- derived quantities -------------------------------------------------------------
+
+    def link_states(self) -> dict:
+        """World-frame link state: pos (N, L, 3) origins [m], rot (N, L, 3, 3), com (N, L, 3)
+        [m], com_vel (N, L, 3) [m/s], ang_vel (N, L, 3) [rad/s], quat (N, L, 4) w-x-y-z."""
+        m, sc = self.model, self._scratch
+        self._launch(K.link_state_kernel,
+                     lambda o: [m, sc, self._q, self._qd, self._pos, self._rot, self._comvel, self._angvel, o])
+        pos = self._pos.numpy().astype(np.float64)
+        rot = self._rot.numpy().astype(np.float64)
+        com = pos + np.einsum("nlij,lj->nli", rot, self.dog.com)
+        return dict(pos=pos, rot=rot, com=com, com_vel=self._comvel.numpy().astype(np.float64),
+                    ang_vel=self._angvel.numpy().astype(np.float64), quat=_mat_to_quat(rot))
+
+    def energy(self):
+        """(kinetic, potential) energy of each world (N,) [J]; kinetic includes armature."""
+        s = self.link_states()
+        d = self.dog
+        Iw = np.einsum("nlij,ljk,nlmk->nlim", s["rot"], d.inertia, s["rot"])
+        w = s["ang_vel"]
+        ke = 0.5 * np.einsum("l,nli,nli->n", d.mass, s["com_vel"], s["com_vel"])
+        ke += 0.5 * np.einsum("nli,nlij,nlj->n", w, Iw, w)
+        _, qd = self.get_state()
+        ke += 0.5 * np.einsum("d,nd->n", d.dof_armature, qd**2)
+        g = np.array([self.model.gravity[0], self.model.gravity[1], self.model.gravity[2]], dtype=np.float64)
+        pe = -np.einsum("l,nli,i->n", d.mass, s["com"], g)
+        return ke, pe
+
+    def momentum(self):
+        """(linear (N, 3) [kg m/s], angular about the world origin (N, 3) [kg m^2/s])."""
+        s = self.link_states()
+        d = self.dog
+        p = np.einsum("l,nli->nli", d.mass, s["com_vel"])
+        Iw = np.einsum("nlij,ljk,nlmk->nlim", s["rot"], d.inertia, s["rot"])
+        L = np.cross(s["com"], p) + np.einsum("nlij,nlj->nli", Iw, s["ang_vel"])
+        return p.sum(1), L.sum(1)
+
+    def contact_state(self) -> dict:
+        """Per contact sphere: depth (N, C) [m], force (N, C, 3) world [N], link (C,);
+        feet: foot sphere indices in the order LF, RF, LH, RH."""
+        return dict(depth=self._contact.depth.numpy().astype(np.float64),
+                    force=self._contact.force.numpy().astype(np.float64),
+                    link=self.contact_link.copy(), feet=self.foot_contact_index.copy())
+
+    def close(self):
+        """Stop the worker threads."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+def _mat_to_quat(R: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) w-x-y-z, w >= 0."""
+    shp = R.shape[:-2]
+    R = R.reshape(-1, 3, 3)
+    q = np.empty((R.shape[0], 4))
+    tr = np.trace(R, axis1=1, axis2=2)
+    for n in range(R.shape[0]):
+        m = R[n]
+        if tr[n] > 0:
+            s = np.sqrt(tr[n] + 1.0) * 2
+            q[n] = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+        elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+            s = np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+            q[n] = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+        elif m[1, 1] > m[2, 2]:
+            s = np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+            q[n] = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+        else:
+            s = np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+            q[n] = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return q.reshape(*shp, 4)
