@@ -104,6 +104,10 @@ class Scratch:
     av: wp.array2d(dtype=wp.vec3)
     tau: wp.array2d(dtype=float)  # total generalized force of the step (nv)
     qacc: wp.array2d(dtype=float)  # generalized acceleration (nv)
+    qs: wp.array2d(dtype=float)  # RK4 stage state (nq), (nv)
+    qds: wp.array2d(dtype=float)
+    asum: wp.array2d(dtype=float)  # RK4 weighted sums of stage accelerations, velocities
+    vsum: wp.array2d(dtype=float)
 
 
 @wp.struct
@@ -204,8 +208,12 @@ def add_world_force(m: Model, sc: Scratch, w: int, i: int, point: wp.vec3, force
 
 
 @wp.func
-def contact_forces(m: Model, sc: Scratch, ct: Contact, w: int, dt: float):
-    """Penalty ground contact with anchored Coulomb friction, per contact sphere."""
+def contact_forces(m: Model, sc: Scratch, ct: Contact, w: int, update: int):
+    """Penalty ground contact with anchored Coulomb friction, per contact sphere.
+
+    update = 0 evaluates the forces without changing the contact state (the inner
+    stages of RK4); update = 1 also moves the friction anchors and records the forces.
+    """
     for k in range(m.ncontact):
         i = m.cp_link[k]
         R = sc.R[w, i]
@@ -214,9 +222,10 @@ def contact_forces(m: Model, sc: Scratch, ct: Contact, w: int, dt: float):
         gz = ground_height(centre[0], centre[1])
         depth = rad - (centre[2] - gz)
         if depth <= 0.0:
-            ct.active[w, k] = 0
-            ct.force[w, k] = wp.vec3()
-            ct.depth[w, k] = 0.0
+            if update != 0:
+                ct.active[w, k] = 0
+                ct.force[w, k] = wp.vec3()
+                ct.depth[w, k] = 0.0
             continue
         nrm = ground_normal(centre[0], centre[1])
         point = centre - nrm * rad
@@ -227,10 +236,9 @@ def contact_forces(m: Model, sc: Scratch, ct: Contact, w: int, dt: float):
         fn = m.kn * depth - m.cn * vn
         if fn < 0.0:
             fn = 0.0  # the ground never pulls
-        if ct.active[w, k] == 0:
-            ct.anchor[w, k] = point
-            ct.active[w, k] = 1
-        anchor = ct.anchor[w, k]
+        anchor = point  # a new contact sticks where it began
+        if ct.active[w, k] != 0:
+            anchor = ct.anchor[w, k]
         dp = point - anchor
         dp = dp - nrm * wp.dot(dp, nrm)
         vt = vel - nrm * vn
@@ -241,10 +249,13 @@ def contact_forces(m: Model, sc: Scratch, ct: Contact, w: int, dt: float):
             # sliding: clip to the friction cone and drag the anchor so that the spring
             # alone would give the clipped force
             ft = ft * (fmax / ftn)
-            ct.anchor[w, k] = point + (ft + m.ct * vt) / m.kt
+            anchor = point + (ft + m.ct * vt) / m.kt
         f = nrm * fn + ft
-        ct.force[w, k] = f
-        ct.depth[w, k] = depth
+        if update != 0:
+            ct.active[w, k] = 1
+            ct.anchor[w, k] = anchor
+            ct.force[w, k] = f
+            ct.depth[w, k] = depth
         add_world_force(m, sc, w, i, point, f)
 
 
@@ -456,45 +467,66 @@ def velocities_ok(m: Model, sc: Scratch, qd: wp.array2d(dtype=float), w: int, nv
 
 
 @wp.func
-def integrate(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int, dt: float):
-    """Semi-implicit Euler (MuJoCo's Euler): velocities first, positions with the new ones."""
+def advance_positions(
+    m: Model, q0: wp.array2d(dtype=float), q1: wp.array2d(dtype=float), v: wp.array2d(dtype=float), w: int, h: float
+):
+    """q1 = q0 (+) h v: positions moved along velocities v for h [s] (quaternions by the
+    exponential map of the body-frame angular velocity). q1 may alias q0."""
     for i in range(m.nlinks):
         d = m.dstart[i]
         s = m.qstart[i]
         jt = m.jtype[i]
-        if jt == JOINT_FREE:
-            for k in range(6):
-                qd[w, d + k] = qd[w, d + k] + dt * sc.qacc[w, d + k]
-            for k in range(3):
-                q[w, s + k] = q[w, s + k] + dt * qd[w, d + k]
-            qn = quat_integrate_body(
-                quat_wxyz(q[w, s + 3], q[w, s + 4], q[w, s + 5], q[w, s + 6]),
-                wp.vec3(qd[w, d + 3], qd[w, d + 4], qd[w, d + 5]),
-                dt,
-            )
-            q[w, s + 3] = qn[3]
-            q[w, s + 4] = qn[0]
-            q[w, s + 5] = qn[1]
-            q[w, s + 6] = qn[2]
-        elif jt == JOINT_BALL:
-            for k in range(3):
-                qd[w, d + k] = qd[w, d + k] + dt * sc.qacc[w, d + k]
-            qn = quat_integrate_body(
-                quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3]),
-                wp.vec3(qd[w, d], qd[w, d + 1], qd[w, d + 2]),
-                dt,
-            )
-            q[w, s] = qn[3]
-            q[w, s + 1] = qn[0]
-            q[w, s + 2] = qn[1]
-            q[w, s + 3] = qn[2]
+        if jt == JOINT_HINGE:
+            q1[w, s] = q0[w, s] + h * v[w, d]
         else:
-            qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
-            q[w, s] = q[w, s] + dt * qd[w, d]
+            o = int(0)
+            od = int(0)
+            if jt == JOINT_FREE:
+                for k in range(3):
+                    q1[w, s + k] = q0[w, s + k] + h * v[w, d + k]
+                o = 3
+                od = 3
+            qn = quat_integrate_body(
+                quat_wxyz(q0[w, s + o], q0[w, s + o + 1], q0[w, s + o + 2], q0[w, s + o + 3]),
+                wp.vec3(v[w, d + od], v[w, d + od + 1], v[w, d + od + 2]),
+                h,
+            )
+            q1[w, s + o] = qn[3]
+            q1[w, s + o + 1] = qn[0]
+            q1[w, s + o + 2] = qn[1]
+            q1[w, s + o + 3] = qn[2]
+
+
+@wp.func
+def evaluate(
+    m: Model,
+    sc: Scratch,
+    ct: Contact,
+    pu: Pushes,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    tau_in: wp.array2d(dtype=float),
+    pd_on: int,
+    pd_target: wp.array2d(dtype=float),
+    w: int,
+    t: float,
+    update_contact: int,
+):
+    """sc.qacc at state (q, qd), time t [s]: kinematics, contact, pushes, joint forces, ABA."""
+    kinematics(m, sc, q, qd, w)
+    if m.use_contact != 0:
+        contact_forces(m, sc, ct, w, update_contact)
+    push_forces(m, sc, pu, w, t)
+    joint_forces(m, sc, q, qd, tau_in, pd_on, pd_target, w)
+    articulated_dynamics(m, sc, q, qd, w)
 
 
 # ---------------------------------------------------------------------------------------
 # Kernels
+
+
+INTEGRATOR_EULER = wp.constant(0)
+INTEGRATOR_RK4 = wp.constant(1)
 
 
 @wp.kernel
@@ -512,25 +544,66 @@ def step_kernel(
     diverged: wp.array(dtype=int),
     nsteps: int,
     dt: float,
+    integrator: int,
     world_offset: int,
 ):
-    """Advance each world by nsteps steps of dt [s]; a diverged world stays frozen."""
+    """Advance each world by nsteps steps of dt [s]; a diverged world stays frozen.
+
+    integrator: INTEGRATOR_EULER (semi-implicit Euler, MuJoCo's "Euler": velocities
+    first, then positions with the new velocities) or INTEGRATOR_RK4 (classic 4-stage
+    Runge-Kutta, 4 dynamics evaluations per step; contact state advances once per step).
+    """
     w = wp.tid() + world_offset
     nv = qd.shape[1]
     for _s in range(nsteps):
         if diverged[w] != 0:
             return
-        kinematics(m, sc, q, qd, w)
         t = float(step_count[w]) * dt
-        if m.use_contact != 0:
-            contact_forces(m, sc, ct, w, dt)
-        push_forces(m, sc, pu, w, t)
-        joint_forces(m, sc, q, qd, tau_in, pd_on, pd_target, w)
-        articulated_dynamics(m, sc, q, qd, w)
-        if velocities_ok(m, sc, qd, w, nv, dt) == 0:
-            diverged[w] = 1
-            return
-        integrate(m, sc, q, qd, w, dt)
+        evaluate(m, sc, ct, pu, q, qd, tau_in, pd_on, pd_target, w, t, 1)
+        if integrator == INTEGRATOR_RK4:
+            h = 0.5 * dt
+            # stage 1 -> 2: v2 = qd + h a1 at q (+) h qd
+            for d in range(nv):
+                sc.asum[w, d] = sc.qacc[w, d]
+                sc.vsum[w, d] = qd[w, d]
+                sc.qds[w, d] = qd[w, d] + h * sc.qacc[w, d]
+            advance_positions(m, q, sc.qs, qd, w, h)
+            evaluate(m, sc, ct, pu, sc.qs, sc.qds, tau_in, pd_on, pd_target, w, t + h, 0)
+            # stage 2 -> 3: v3 = qd + h a2 at q (+) h v2
+            for d in range(nv):
+                sc.asum[w, d] = sc.asum[w, d] + 2.0 * sc.qacc[w, d]
+                sc.vsum[w, d] = sc.vsum[w, d] + 2.0 * sc.qds[w, d]
+            advance_positions(m, q, sc.qs, sc.qds, w, h)
+            for d in range(nv):
+                sc.qds[w, d] = qd[w, d] + h * sc.qacc[w, d]
+            evaluate(m, sc, ct, pu, sc.qs, sc.qds, tau_in, pd_on, pd_target, w, t + h, 0)
+            # stage 3 -> 4: v4 = qd + dt a3 at q (+) dt v3
+            for d in range(nv):
+                sc.asum[w, d] = sc.asum[w, d] + 2.0 * sc.qacc[w, d]
+                sc.vsum[w, d] = sc.vsum[w, d] + 2.0 * sc.qds[w, d]
+            advance_positions(m, q, sc.qs, sc.qds, w, dt)
+            for d in range(nv):
+                sc.qds[w, d] = qd[w, d] + dt * sc.qacc[w, d]
+            evaluate(m, sc, ct, pu, sc.qs, sc.qds, tau_in, pd_on, pd_target, w, t + dt, 0)
+            for d in range(nv):
+                sc.asum[w, d] = sc.asum[w, d] + sc.qacc[w, d]
+                sc.vsum[w, d] = sc.vsum[w, d] + sc.qds[w, d]
+                sc.qacc[w, d] = sc.asum[w, d] / 6.0  # mean acceleration of the step
+            if velocities_ok(m, sc, qd, w, nv, dt) == 0:
+                diverged[w] = 1
+                return
+            for d in range(nv):
+                sc.vsum[w, d] = sc.vsum[w, d] / 6.0
+            advance_positions(m, q, q, sc.vsum, w, dt)
+            for d in range(nv):
+                qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
+        else:
+            if velocities_ok(m, sc, qd, w, nv, dt) == 0:
+                diverged[w] = 1
+                return
+            for d in range(nv):
+                qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
+            advance_positions(m, q, q, qd, w, dt)
         step_count[w] = step_count[w] + 1
 
 

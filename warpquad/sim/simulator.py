@@ -13,6 +13,7 @@ from ..morphology import JOINT_BALL, JOINT_FREE, Morphology
 from . import kernels as K
 
 _PUSH_SLOTS = 8
+_INTEGRATORS = {"euler": 0, "rk4": 1}
 
 
 def _default_threads(device) -> int:
@@ -37,6 +38,9 @@ class Simulator:
         joint_limits: joint-limit penalty forces on/off.
         joint_damping: joint damping on/off.
         gravity: gravity vector [m/s^2].
+        integrator: "euler" (semi-implicit, MuJoCo's default; one dynamics evaluation per
+            step) or "rk4" (4 evaluations per step; energy and momentum errors O(dt^4)
+            instead of O(dt), for accuracy studies).
 
     State arrays follow MuJoCo's convention for the exported MJCF (see export_mjcf): qpos
     (N, nq), qvel (N, nv). Worlds start in the standing pose at rest.
@@ -54,11 +58,15 @@ class Simulator:
         joint_limits: bool = True,
         joint_damping: bool = True,
         gravity=(0.0, 0.0, -9.81),
+        integrator: str = "euler",
     ):
         if int(worlds) < 1:
             raise WarpquadError(f"Simulator: worlds must be >= 1, got {worlds}")
         if not dt > 0:
             raise WarpquadError(f"Simulator: dt must be > 0, got {dt}")
+        if integrator not in _INTEGRATORS:
+            raise WarpquadError(f"Simulator: integrator must be one of {', '.join(_INTEGRATORS)}, got {integrator!r}")
+        self.integrator = integrator
         wp.init()
         self.dog = dog
         self.worlds = int(worlds)
@@ -139,6 +147,10 @@ class Simulator:
             setattr(sc, name, wp.zeros((N, L), dtype=wp.vec3))
         sc.tau = wp.zeros((N, nv), dtype=float)
         sc.qacc = wp.zeros((N, nv), dtype=float)
+        sc.qs = wp.zeros((N, nq), dtype=float)
+        sc.qds = wp.zeros((N, nv), dtype=float)
+        sc.asum = wp.zeros((N, nv), dtype=float)
+        sc.vsum = wp.zeros((N, nv), dtype=float)
         self._scratch = sc
         ct = K.Contact()
         ct.anchor = wp.zeros((N, C), dtype=wp.vec3)
@@ -308,7 +320,7 @@ class Simulator:
         self._launch(
             K.step_kernel,
             lambda o: [m, sc, ct, pu, self._q, self._qd, tau_arr, self._pd_on, self._pd_target,
-                       self._steps, self._diverged, n, self.dt, o],
+                       self._steps, self._diverged, n, self.dt, _INTEGRATORS[self.integrator], o],
         )
 
     # -- derived quantities -------------------------------------------------------------
