@@ -28,6 +28,10 @@ from .spatial import (
     quat_wxyz,
 )
 
+# Forward simulation only: no adjoint code. Halves compile time and code size (and keeps the
+# CUDA build of the big fused step kernel tractable for NVRTC).
+wp.set_module_options({"enable_backward": False})
+
 JOINT_FREE = wp.constant(0)
 JOINT_BALL = wp.constant(1)
 JOINT_HINGE = wp.constant(2)

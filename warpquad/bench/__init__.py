@@ -1,0 +1,1 @@
+"""Benchmarks behind `warpquad bench`: throughput against MuJoCo, work counts."""

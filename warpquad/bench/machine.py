@@ -1,0 +1,67 @@
+"""What machine a benchmark ran on: CPU model, cores, versions, commit."""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+
+def cpu_model() -> str:
+    """The CPU's model name (from /proc/cpuinfo on Linux)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def usable_cores() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover
+        return os.cpu_count() or 1
+
+
+def git_commit() -> str:
+    """The repository's HEAD commit (short), or 'unknown'."""
+    try:
+        root = Path(__file__).resolve().parents[2]
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                             timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def machine_info(device: str = "cpu") -> dict:
+    """CPU model, cores, platform, Python/Warp/MuJoCo versions, commit, device."""
+    import numpy
+    import warp
+
+    info = {
+        "cpu": cpu_model(),
+        "cores": usable_cores(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "warp": warp.__version__,
+        "commit": git_commit(),
+        "device": device,
+    }
+    try:
+        import mujoco
+
+        info["mujoco"] = mujoco.__version__
+    except ImportError:
+        info["mujoco"] = None
+    if device.startswith("cuda"):
+        try:
+            info["gpu"] = warp.get_device(device).name
+        except Exception:  # noqa: BLE001 - informational only
+            info["gpu"] = "unknown"
+    return info

@@ -1,0 +1,207 @@
+"""The `warpquad` command line: one subcommand per job.
+
+Errors the user can fix (a bad scene file, a bad flag value) print one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import WarpquadError
+
+
+def _positive_int(s):
+    v = int(s)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {s}")
+    return v
+
+
+def _positive_float(s):
+    v = float(s)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {s}")
+    return v
+
+
+def _quiet_warp():
+    import warp as wp
+
+    wp.config.quiet = True
+
+
+# ---------------------------------------------------------------------------------------
+# demo
+
+
+def cmd_demo(args) -> int:
+    """Drop a batch of dogs and hold them standing under PD; report what happened."""
+    _quiet_warp()
+    from .morphology import load_dog
+    from .sim.simulator import Simulator
+
+    dog = load_dog(args.dog)
+    sim = Simulator(dog, worlds=args.worlds, threads=args.threads, device=args.device)
+    q, qd = sim.get_state()
+    rng = np.random.default_rng(args.seed)
+    q[:, 2] += args.drop
+    q[:, 0] = np.arange(args.worlds) * 1.0  # side by side, 1 m apart
+    # a small random tilt of each dog so the batch is not 1 copy N times
+    tilt = rng.uniform(-0.05, 0.05, (args.worlds, 2))
+    q[:, 3:7] = np.column_stack([np.ones(args.worlds), tilt[:, 0] / 2, tilt[:, 1] / 2, np.zeros(args.worlds)])
+    sim.set_state(q, qd)
+    sim.set_pd()
+    steps = int(round(args.seconds / sim.dt))
+    chunk = max(1, steps // 10)
+    feet = [dog.link_index(f"{leg}_toe") for leg in ("lf", "rf", "lh", "rh")]
+    if not args.json:
+        print(f"warpquad demo: {args.worlds} dogs ({dog.nlinks} links, {dog.nv} DOF, {dog.total_mass:.1f} kg) "
+              f"dropped {args.drop * 100:.0f} cm, held standing by PD for {args.seconds:g} s at dt {sim.dt * 1e3:g} ms")
+    t0 = time.perf_counter()
+    done = 0
+    last_feet = None
+    while done < steps:
+        n = min(chunk, steps - done)
+        if steps - done - n < int(round(1.0 / sim.dt)) <= steps - done:
+            last_feet = sim.link_states()["pos"][:, feet]
+        sim.step(n)
+        done += n
+        if not args.json:
+            q, _ = sim.get_state()
+            print(f"  t = {done * sim.dt:5.2f} s   pelvis height {q[:, 2].mean():.3f} m (mean)   "
+                  f"diverged {int(sim.diverged.sum())}", flush=True)
+    wall = time.perf_counter() - t0
+    q, qd = sim.get_state()
+    c = sim.contact_state()
+    pos = sim.link_states()["pos"][:, feet]
+    slip = float(np.linalg.norm((pos - last_feet)[..., :2], axis=-1).max()) if last_feet is not None else float("nan")
+    touching = c["depth"] > 0
+    body_contacts = int(np.delete(touching, c["feet"], axis=1).any(axis=1).sum())
+    summary = {
+        "worlds": args.worlds,
+        "seconds": args.seconds,
+        "pelvis_height_mean_m": float(q[:, 2].mean()),
+        "stand_height_m": dog.stand_height,
+        "max_penetration_m": float(c["depth"].max()),
+        "foot_slip_last_second_m": slip,
+        "max_speed_end": float(np.abs(qd).max()),
+        "worlds_with_body_contact": body_contacts,
+        "diverged": int(sim.diverged.sum()),
+        "wall_s": wall,
+        "env_steps_per_s": args.worlds * steps / wall,
+        "realtime_factor": args.worlds * args.seconds / wall,
+        "threads": sim.threads,
+        "device": str(sim.device),
+    }
+    sim.close()
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"result: all {args.worlds} dogs standing: {summary['diverged'] == 0 and body_contacts == 0}; "
+              f"pelvis {summary['pelvis_height_mean_m']:.3f} m (standing pose {dog.stand_height:.3f} m); "
+              f"max penetration {summary['max_penetration_m'] * 1e3:.2f} mm; "
+              f"foot slip over the last second {slip * 1e3:.3f} mm")
+        print(f"throughput: {summary['env_steps_per_s']:,.0f} env-steps/s on {sim.threads} thread(s) "
+              f"({summary['realtime_factor']:.0f} simulated dog-seconds per wall second)")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+# export-mjcf
+
+
+def cmd_export_mjcf(args) -> int:
+    """Write the dog as MJCF (stdout or --out)."""
+    from .morphology import export_mjcf, load_dog
+
+    text = export_mjcf(load_dog(args.dog), actuators=not args.no_actuators)
+    if args.out:
+        out = Path(args.out)
+        tmp = out.with_suffix(out.suffix + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(out)
+        print(f"wrote {out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+# bench
+
+
+def cmd_bench_throughput(args) -> int:
+    """Throughput of the standing dog, warpquad vs MuJoCo."""
+    _quiet_warp()
+    from .bench import throughput
+
+    progress = None if args.json else (lambda s: print(s, file=sys.stderr, flush=True))
+    res = throughput.run(worlds=args.worlds, seconds=args.seconds, device=args.device,
+                         with_mujoco=not args.no_mujoco, cold=not args.no_cold, progress=progress)
+    if args.out:
+        out = Path(args.out)
+        if not args.device.startswith("cpu"):
+            out = out / "cuda"
+        paths = throughput.write_results(res, out)
+        if not args.json:
+            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    print(json.dumps(res, indent=2) if args.json else throughput.format_report(res))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of `warpquad`."""
+    p = argparse.ArgumentParser(prog="warpquad", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    d = sub.add_parser("demo", help="drop a batch of dogs and hold them standing; print what happened")
+    d.add_argument("--worlds", type=_positive_int, default=64)
+    d.add_argument("--seconds", type=_positive_float, default=3.0)
+    d.add_argument("--drop", type=float, default=0.10, help="drop height [m]")
+    d.add_argument("--threads", type=_positive_int, default=None)
+    d.add_argument("--device", default="cpu")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--dog", default=None, help="scene file (default scenes/dog.toml)")
+    d.add_argument("--json", action="store_true")
+    d.set_defaults(func=cmd_demo)
+
+    e = sub.add_parser("export-mjcf", help="write the dog as MJCF for MuJoCo")
+    e.add_argument("--dog", default=None)
+    e.add_argument("--out", default=None)
+    e.add_argument("--no-actuators", action="store_true")
+    e.set_defaults(func=cmd_export_mjcf)
+
+    b = sub.add_parser("bench", help="benchmarks")
+    bsub = b.add_subparsers(dest="bench", required=True)
+    t = bsub.add_parser("throughput", help="standing dog under PD: warpquad vs MuJoCo env-steps/s")
+    t.add_argument("--worlds", type=_positive_int, default=256)
+    t.add_argument("--seconds", type=_positive_float, default=2.0)
+    t.add_argument("--device", default="cpu")
+    t.add_argument("--no-mujoco", action="store_true")
+    t.add_argument("--no-cold", action="store_true", help="skip the cold-start compile timing")
+    t.add_argument("--out", default=None, help="folder for throughput.json and throughput.md")
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(func=cmd_bench_throughput)
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point of the `warpquad` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except WarpquadError as e:
+        print(f"warpquad: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("warpquad: interrupted", file=sys.stderr)
+        return 130
