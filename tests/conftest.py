@@ -7,7 +7,7 @@ import warp as wp
 import warpquad as wq
 from warpquad.morphology import JOINT_BALL, JOINT_FREE, JOINT_HINGE
 
-wp.config.quiet = True
+wp.config.log_level = 30  # logging.WARNING: no init banner
 
 
 @pytest.fixture(scope="session")

@@ -33,7 +33,7 @@ def _positive_float(s):
 def _quiet_warp():
     import warp as wp
 
-    wp.config.quiet = True
+    wp.config.log_level = 30  # logging.WARNING: no init banner
 
 
 # ---------------------------------------------------------------------------------------

@@ -74,7 +74,7 @@ def cold_compile_seconds(device: str = "cpu") -> float:
     code = textwrap.dedent(
         f"""
         import tempfile, time, warp as wp
-        wp.config.quiet = True
+        wp.config.log_level = 30
         wp.config.kernel_cache_dir = tempfile.mkdtemp(prefix="warpquad-cold-")
         wp.init()
         from warpquad.sim import kernels
