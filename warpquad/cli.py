@@ -113,6 +113,80 @@ def cmd_demo(args) -> int:
 
 
 # ---------------------------------------------------------------------------------------
+# run
+
+
+def load_params_file(path, gait):
+    """A params TOML ([params] name = value, or the gait-file form name = {default = ...})
+    -> flat vector for `gait`; SceneError naming file and key on bad input."""
+    import tomllib
+
+    from .errors import SceneError
+
+    file = str(path)
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except OSError as e:
+        raise SceneError(file, "-", f"cannot read: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(file, "-", f"not valid TOML: {e}") from None
+    raw = data.get("params")
+    if not isinstance(raw, dict):
+        raise SceneError(file, "params", "missing table [params]")
+    values = {k: (v["default"] if isinstance(v, dict) and "default" in v else v) for k, v in raw.items()}
+    return gait.params.from_dict(values, source=file)
+
+
+def cmd_run(args) -> int:
+    """Run a gait for some seconds and summarise the motion."""
+    _quiet_warp()
+    from .control.gait import load_gait
+    from .morphology import load_dog
+    from .rollout import rollout
+
+    dog = load_dog(args.dog)
+    gait = load_gait(args.gait)
+    params = load_params_file(args.params, gait) if args.params else None
+
+    def progress(done, total, wall):
+        if not args.json:
+            print(f"\r  {done:6.1f} / {total:g} s simulated, {wall:6.1f} s wall", end="", file=sys.stderr, flush=True)
+
+    traj = rollout(dog, gait, args.seconds, params=params, worlds=args.worlds, seed=args.seed,
+                   threads=args.threads, device=args.device, progress=progress)
+    if not args.json:
+        print(file=sys.stderr)
+    after = min(5.0, args.seconds / 2)
+    rows = traj.summary(after=after)
+    if args.json:
+        print(json.dumps({"gait": gait.name, "seconds": args.seconds, "measured_after_s": after,
+                          "expected_footfall_phase": gait.footfall_phase(params).tolist(),
+                          "expected_duty_factor": gait.duty_factor(params).tolist(),
+                          "worlds": rows}, indent=2))
+        return 0
+    print(f"{gait.name}: {args.worlds} world(s), {args.seconds:g} s, target {gait.target_speed:g} m/s "
+          f"(measured after {after:g} s)")
+    exp_ph = gait.footfall_phase(params)
+    exp_df = gait.duty_factor(params)
+    print(f"  gait graph:  footfall phase LF RF LH RH = {' '.join(f'{x:.2f}' for x in exp_ph)}; "
+          f"duty = {' '.join(f'{x:.2f}' for x in exp_df)}")
+
+    def fmt(xs):
+        return " ".join("  -  " if x is None else f"{x:.2f}" for x in xs)
+
+    for r in rows:
+        state = f"FELL at {r['fall_time']:.2f} s" if r["fallen"] else "on its feet"
+        sp = "-" if r["mean_speed"] is None else f"{r['mean_speed']:.2f}"
+        per = "-" if r["stride_period"] is None else f"{r['stride_period']:.3f}"
+        print(f"  world {r['world']}: {state}; speed {sp} m/s; stride {per} s; "
+              f"drift {r['lateral_drift']:.2f} m")
+        print(f"           footfall phase {fmt(r['footfall_phase'])}; duty {fmt(r['duty_factor'])}")
+    print(f"  wall {traj.wall_s:.2f} s ({args.worlds * args.seconds / max(traj.wall_s, 1e-9):.0f} simulated "
+          "dog-seconds per wall second)")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
 # export-mjcf
 
 
@@ -173,6 +247,18 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--dog", default=None, help="scene file (default scenes/dog.toml)")
     d.add_argument("--json", action="store_true")
     d.set_defaults(func=cmd_demo)
+
+    r = sub.add_parser("run", help="run a gait and summarise speed, footfalls, duty factors")
+    r.add_argument("--gait", required=True, help="walk, trot, pace, canter, transverse_gallop, rotary_gallop, or a .toml")
+    r.add_argument("--seconds", type=_positive_float, default=10.0)
+    r.add_argument("--worlds", type=_positive_int, default=1)
+    r.add_argument("--params", default=None, help="parameter file (e.g. an optimizer's best.toml)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--threads", type=_positive_int, default=None)
+    r.add_argument("--device", default="cpu")
+    r.add_argument("--dog", default=None)
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=cmd_run)
 
     e = sub.add_parser("export-mjcf", help="write the dog as MJCF for MuJoCo")
     e.add_argument("--dog", default=None)

@@ -1,0 +1,87 @@
+"""Gait files: scenes/gaits/<gait>.toml -> Gait (target speed, gait graph, ParamSpace)."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SceneError
+from .params import LEGS, PARAM_NAMES, ParamSpace
+
+GAITS_DIR = Path(__file__).resolve().parents[2] / "scenes" / "gaits"
+GAITS = ("walk", "trot", "pace", "canter", "transverse_gallop", "rotary_gallop")
+
+
+@dataclass
+class Gait:
+    """A gait: its name, target speed [m/s] and the controller's parameter space."""
+
+    name: str
+    path: Path
+    target_speed: float
+    params: ParamSpace
+    reference: str
+
+    def footfall_phase(self, vec=None) -> np.ndarray:
+        """(4,) touch-down phase of LF, RF, LH, RH relative to LH's, in [0, 1)."""
+        d = self.params.to_dict(self.params.default if vec is None else vec)
+        td = np.array([(d[f"liftoff_{leg}"] + d[f"swing_{leg}"]) % 1.0 for leg in LEGS])
+        return (td - td[2]) % 1.0
+
+    def duty_factor(self, vec=None) -> np.ndarray:
+        """(4,) fraction of the cycle each foot is on the ground, LF, RF, LH, RH."""
+        d = self.params.to_dict(self.params.default if vec is None else vec)
+        return np.array([1.0 - d[f"swing_{leg}"] for leg in LEGS])
+
+
+def load_gait(gait) -> Gait:
+    """Load a gait by name (walk, trot, pace, canter, transverse_gallop, rotary_gallop) or
+    path. Raises SceneError naming file, key and problem."""
+    if isinstance(gait, Gait):
+        return gait
+    path = Path(gait)
+    if path.suffix != ".toml":
+        if str(gait) not in GAITS:
+            raise SceneError(str(gait), "gait", f"unknown gait (known: {', '.join(GAITS)}; or a .toml path)")
+        path = GAITS_DIR / f"{gait}.toml"
+    file = str(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise SceneError(file, "-", f"cannot read: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(file, "-", f"not valid TOML: {e}") from None
+    for k in data:
+        if k not in ("gait", "params"):
+            raise SceneError(file, k, "unknown key (allowed: gait, params)")
+    g = data.get("gait")
+    if not isinstance(g, dict):
+        raise SceneError(file, "gait", "missing table [gait]")
+    for k in ("name", "target_speed", "reference"):
+        if k not in g:
+            raise SceneError(file, f"gait.{k}", "missing")
+    raw = data.get("params")
+    if not isinstance(raw, dict):
+        raise SceneError(file, "params", "missing table [params]")
+    defaults, lower, upper = {}, {}, {}
+    for k, v in raw.items():
+        if k not in PARAM_NAMES:
+            raise SceneError(file, f"params.{k}", "unknown parameter")
+        if not isinstance(v, dict) or set(v) != {"default", "lower", "upper"}:
+            raise SceneError(file, f"params.{k}", "must be { default = x, lower = a, upper = b }")
+        for kk in ("default", "lower", "upper"):
+            if isinstance(v[kk], bool) or not isinstance(v[kk], (int, float)):
+                raise SceneError(file, f"params.{k}.{kk}", f"must be a number, got {v[kk]!r}")
+        defaults[k], lower[k], upper[k] = v["default"], v["lower"], v["upper"]
+    space = ParamSpace(defaults, lower, upper, source=file)
+    for leg in LEGS:
+        i = space.index(f"swing_{leg}")
+        if not 0.0 < space.lower[i] and space.upper[i] < 1.0:
+            raise SceneError(file, f"params.swing_{leg}", "bounds must lie inside (0, 1)")
+    if space.lower[space.index("stride_period")] <= 0:
+        raise SceneError(file, "params.stride_period.lower", "must be > 0")
+    return Gait(name=str(g["name"]), path=path, target_speed=float(g["target_speed"]), params=space,
+                reference=str(g["reference"]))

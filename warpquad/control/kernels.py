@@ -1,0 +1,462 @@
+"""The gait controller of Coros et al. 2011 as Warp functions, one world per thread.
+
+Called once per control step (1 kHz) inside the fused rollout kernel, after the
+kinematics of the step and before the joint forces; it writes generalized forces
+(N, nv) that the dynamics then clamp to the torque limits and integrate.
+
+Parts, in the order computed:
+1. gait graph: phase phi += dt / T; per leg a swing window [liftoff, liftoff + swing);
+   a foot that touches down late in swing (phi_sw > 0.8) switches to stance early.
+2. leg frames (pelvis = rear, chest = front): desired orientation (heading +x, pitch a
+   function of phi); PD -> the torque tau_LF the legs must exert on the leg frame.
+3. swing legs: velocity-based foot placement, swing trajectory (ground-plane
+   interpolation + height profile), toe-off / strike anticipation of the metacarpal /
+   metatarsal, analytic IK in the leg plane, PD.
+4. stance legs: IK toward the desired leg-frame height for knee, ankle and toe (PD), and
+   three virtual forces on the leg frame (height F_h, velocity F_v, per-leg F_D(D))
+   mapped to joint torques by tau = -J^T F over the chain leg frame -> foot.
+5. spine: the rotation between the desired front and rear leg frames spread evenly over
+   the spine joints (PD); neck and head on phase-dependent targets; tail to its pose.
+6. gravity compensation: -m g at the COM of each link of the swing legs, spine, neck,
+   head and tail, through J^T.
+7. stance hips/shoulders: no PD; each takes (-(tau_LF) - (torques of the other joints
+   on the leg frame)) / N so that the net torque on the leg frame is tau_LF.
+"""
+
+import warp as wp
+
+from ..sim.kernels import JOINT_BALL, Model, Scratch, ground_height
+from ..sim.spatial import quat_rotvec, quat_wxyz
+from . import layout as L
+
+wp.set_module_options({"enable_backward": False})
+
+PI = wp.constant(3.14159265358979)
+
+
+@wp.struct
+class ControlModel:
+    """The controller's view of the dog (shared by all worlds)."""
+
+    leg_links: wp.array2d(dtype=int)  # [4, 4]: upper, lower, meta, toe link of LF, RF, LH, RH
+    leg_frame: wp.array(dtype=int)  # [4] leg-frame link of each leg
+    leg_front: wp.array(dtype=int)  # [4] 1 for fore legs
+    seg_len: wp.array2d(dtype=float)  # [4, 4] segment lengths [m]: thigh, shank, meta, toe->foot centre
+    seg_beta: wp.array2d(dtype=float)  # [4, 4] zero-pose forward angle of each segment from vertical [rad]
+    bend: wp.array(dtype=float)  # [4] +1 knee ahead of the hip-ankle line (hind), -1 behind (fore)
+    foot_cp: wp.array(dtype=int)  # [4] contact point index of each foot sphere
+    foot_radius: float
+    pelvis: int
+    chest: int
+    spine: wp.array(dtype=int)  # links whose joints make the spine (spine1 .. chest)
+    neck: wp.array(dtype=int)  # neck1, neck2, neck3, head
+    tail: wp.array(dtype=int)  # tail1 .. tail4
+    frame_mass: wp.array(dtype=float)  # [2] weight share of the front, rear leg frame [kg]
+    stand_height: float  # pelvis height standing [m]
+    is_paw_cp: wp.array(dtype=int)  # per contact point: 1 on a paw link (meta or toe)
+
+
+@wp.struct
+class ControlState:
+    """Per-world controller state."""
+
+    phase: wp.array(dtype=float)  # gait phase phi in [0, 1)
+    swing: wp.array2d(dtype=int)  # [W, 4] 1 while the leg swings
+    liftoff_pos: wp.array2d(dtype=wp.vec3)  # foot position at lift-off (world) [m]
+    tau: wp.array2d(dtype=float)  # [W, nv] controller output: generalized forces
+    fallen: wp.array(dtype=int)  # 1 once a body part touched the ground or the pelvis sank
+    fall_time: wp.array(dtype=float)  # [s], -1 while standing
+
+
+@wp.func
+def frac(x: float):
+    return x - wp.floor(x)
+
+
+@wp.func
+def smoothstep(x: float):
+    t = wp.clamp(x, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+@wp.func
+def quat_y(a: float):
+    return wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), a)
+
+
+@wp.func
+def quat_x(a: float):
+    return wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), a)
+
+
+@wp.func
+def pd_ball(m: Model, st: ControlState, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int,
+            link: int, target: wp.quat, gain: float):
+    """PD torque on a ball joint toward target (parent-relative), gains = dog's x gain."""
+    s = m.qstart[link]
+    d = m.dstart[link]
+    qj = wp.normalize(quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3]))
+    e = quat_rotvec(wp.quat_inverse(target) * qj)
+    for k in range(3):
+        st.tau[w, d + k] = st.tau[w, d + k] - gain * (m.dof_kp[d + k] * e[k] + m.dof_kd[d + k] * qd[w, d + k])
+
+
+@wp.func
+def pd_hinge(m: Model, st: ControlState, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int,
+             link: int, target: float, gain: float):
+    """PD torque on a hinge toward target [rad]."""
+    s = m.qstart[link]
+    d = m.dstart[link]
+    st.tau[w, d] = st.tau[w, d] + gain * (m.dof_kp[d] * (target - q[w, s]) - m.dof_kd[d] * qd[w, d])
+
+
+@wp.func
+def add_point_force(m: Model, sc: Scratch, st: ControlState, w: int, link: int, point: wp.vec3,
+                    force: wp.vec3, sign: float):
+    """tau += sign * J_j^T force for the joint of `link` (the joint between link and its
+    parent), with force acting at a world point: a virtual force through J^T."""
+    r = point - sc.p[w, link]
+    tw = wp.cross(r, force) * sign  # world torque about the joint
+    d = m.dstart[link]
+    if m.jtype[link] == JOINT_BALL:
+        tl = wp.transpose(sc.R[w, link]) @ tw
+        for k in range(3):
+            st.tau[w, d + k] = st.tau[w, d + k] + tl[k]
+    else:
+        st.tau[w, d] = st.tau[w, d] + wp.dot(sc.R[w, link] @ m.axis[link], tw)
+
+
+@wp.func
+def joint_torque_world(m: Model, sc: Scratch, st: ControlState, w: int, link: int):
+    """The controller's current torque at link's joint, as a world vector (ball) [N m]."""
+    d = m.dstart[link]
+    if m.jtype[link] == JOINT_BALL:
+        return sc.R[w, link] @ wp.vec3(st.tau[w, d], st.tau[w, d + 1], st.tau[w, d + 2])
+    return (sc.R[w, link] @ m.axis[link]) * st.tau[w, d]
+
+
+@wp.func
+def leg_ik(cm: ControlModel, leg: int, d: wp.vec3, alpha_m: float, alpha_t: float):
+    """Analytic IK in the leg plane. d: foot-sphere centre relative to the hip, leg-frame
+    coordinates [m]; alpha_m, alpha_t: desired forward angles from vertical of the
+    metacarpal/metatarsal and toe [rad]. Returns (roll, hip pitch, knee, ankle, toe)
+    joint targets [rad] as a vec4 (pitch..toe) and the roll."""
+    roll = wp.atan2(d[1], -d[2])
+    X = d[0]
+    Z = -wp.sqrt(d[1] * d[1] + d[2] * d[2])
+    Lt = cm.seg_len[leg, 3]
+    Lm = cm.seg_len[leg, 2]
+    L1 = cm.seg_len[leg, 0]
+    L2 = cm.seg_len[leg, 1]
+    ax = X - Lt * wp.sin(alpha_t) - Lm * wp.sin(alpha_m)
+    az = Z + Lt * wp.cos(alpha_t) + Lm * wp.cos(alpha_m)
+    r = wp.sqrt(ax * ax + az * az)
+    r = wp.clamp(r, wp.abs(L1 - L2) + 1.0e-3, 0.995 * (L1 + L2))
+    alpha_a = wp.atan2(ax, -az)
+    c = wp.clamp((L1 * L1 + r * r - L2 * L2) / (2.0 * L1 * r), -1.0, 1.0)
+    alpha1 = alpha_a + cm.bend[leg] * wp.acos(c)
+    kx = L1 * wp.sin(alpha1)
+    kz = -L1 * wp.cos(alpha1)
+    alpha2 = wp.atan2(ax - kx, -(az - kz))
+    th_h = cm.seg_beta[leg, 0] - alpha1
+    th_k = cm.seg_beta[leg, 1] - alpha2 - th_h
+    th_m = cm.seg_beta[leg, 2] - alpha_m - th_h - th_k
+    th_t = cm.seg_beta[leg, 3] - alpha_t - th_h - th_k - th_m
+    return roll, wp.vec4(th_h, th_k, th_m, th_t)
+
+
+@wp.func
+def frame_param(p: wp.array2d(dtype=float), w: int, front: int, i_front: int, i_rear: int):
+    if front != 0:
+        return p[w, i_front]
+    return p[w, i_rear]
+
+
+@wp.func
+def leg_frame_pitch(p: wp.array2d(dtype=float), w: int, front: int, phi: float):
+    base = frame_param(p, w, front, L.P_PITCH_FRONT, L.P_PITCH_REAR)
+    amp = frame_param(p, w, front, L.P_PITCH_AMP_FRONT, L.P_PITCH_AMP_REAR)
+    return base + amp * wp.sin(2.0 * PI * phi)
+
+
+@wp.func
+def control(
+    m: Model,
+    sc: Scratch,
+    cm: ControlModel,
+    st: ControlState,
+    contact_active: wp.array2d(dtype=int),
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    p: wp.array2d(dtype=float),
+    w: int,
+    t: float,
+    dt: float,
+):
+    """One control step of world w at time t [s]: writes st.tau[w, :]."""
+    nv = qd.shape[1]
+    for k in range(nv):
+        st.tau[w, k] = 0.0
+    T = p[w, L.P_STRIDE_PERIOD]
+    ramp = p[w, L.P_SPEED_RAMP]
+    vd = p[w, L.P_SPEED]
+    if ramp > 0.0:
+        vd = vd * wp.min(t / ramp, 1.0)
+    phi = st.phase[w]
+    g = wp.vec3(0.0, 0.0, -9.81)
+    gc = p[w, L.P_GRAVITY_COMP]
+
+    # -- 1. gait graph ------------------------------------------------------------------
+    for leg in range(4):
+        lo = p[w, L.P_LIFTOFF + leg]
+        sw = p[w, L.P_SWING + leg]
+        s = frac(phi - lo)
+        in_window = s < sw
+        phi_sw = s / sw
+        toe = cm.leg_links[leg, 3]
+        foot_down = contact_active[w, cm.foot_cp[leg]] != 0
+        if st.swing[w, leg] != 0:
+            if (not in_window) or (phi_sw > 0.8 and foot_down):
+                st.swing[w, leg] = 0
+        else:
+            if in_window and phi_sw < 0.8:
+                st.swing[w, leg] = 1
+                st.liftoff_pos[w, leg] = sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+
+    # -- 2. leg frames: desired orientation (heading +x), PD -> tau_LF (world) ---------
+    heading = wp.vec3(1.0, 0.0, 0.0)
+    lateral = wp.vec3(0.0, 1.0, 0.0)
+    q_front_d = quat_y(leg_frame_pitch(p, w, 1, phi))
+    q_rear_d = quat_y(leg_frame_pitch(p, w, 0, phi))
+    tau_lf_front = wp.vec3()
+    tau_lf_rear = wp.vec3()
+    for fr in range(2):  # 0: front (chest), 1: rear (pelvis)
+        link = cm.chest
+        qd_ = q_front_d
+        if fr == 1:
+            link = cm.pelvis
+            qd_ = q_rear_d
+        Rd = wp.quat_to_matrix(qd_)
+        e = quat_rotvec(wp.quat_from_matrix(Rd @ wp.transpose(sc.R[w, link])))
+        om = sc.R[w, link] @ sc.vw[w, link]
+        tlf = p[w, L.P_LF_KP] * e - p[w, L.P_LF_KD] * om
+        if fr == 0:
+            tau_lf_front = tlf
+        else:
+            tau_lf_rear = tlf
+
+    # heading: the yaw parts of tau_LF cannot pass through point feet under the hips; a
+    # quadruped turns by pushing sideways in opposite directions front and rear, so the
+    # yaw torque becomes a lateral force couple on the two leg frames (added to F_v)
+    half_len = 0.5 * wp.length(sc.p[w, cm.chest] - sc.p[w, cm.pelvis])
+    yaw_couple = (tau_lf_front[2] + tau_lf_rear[2]) / (2.0 * half_len)
+
+    # -- 5. spine, neck, head, tail -----------------------------------------------------
+    q_rel = wp.quat_inverse(q_rear_d) * q_front_d
+    rv = quat_rotvec(q_rel)
+    nsp = cm.spine.shape[0]
+    ang = wp.length(rv)
+    q_step = wp.quat_identity()
+    if ang > 1.0e-6:
+        q_step = wp.quat_from_axis_angle(rv / ang, ang / float(nsp))
+    for k in range(nsp):
+        pd_ball(m, st, q, qd, w, cm.spine[k], q_step, p[w, L.P_SPINE_GAIN])
+    npitch = p[w, L.P_NECK_PITCH] + p[w, L.P_NECK_AMP] * wp.sin(2.0 * PI * (phi + p[w, L.P_NECK_PHASE]))
+    nneck = cm.neck.shape[0]
+    for k in range(nneck - 1):
+        pd_ball(m, st, q, qd, w, cm.neck[k], quat_y(npitch / float(nneck - 1)), p[w, L.P_NECK_GAIN])
+    pd_ball(m, st, q, qd, w, cm.neck[nneck - 1], quat_y(p[w, L.P_HEAD_PITCH]), p[w, L.P_NECK_GAIN])
+    for k in range(cm.tail.shape[0]):
+        tp = float(0.0)
+        if k == 0:
+            tp = p[w, L.P_TAIL_PITCH]
+        pd_ball(m, st, q, qd, w, cm.tail[k], quat_y(tp), p[w, L.P_TAIL_GAIN])
+
+    # -- 3./4. legs -----------------------------------------------------------------
+    n_stance_front = int(0)
+    n_stance_rear = int(0)
+    for leg in range(4):
+        if st.swing[w, leg] == 0:
+            if cm.leg_front[leg] != 0:
+                n_stance_front = n_stance_front + 1
+            else:
+                n_stance_rear = n_stance_rear + 1
+    for leg in range(4):
+        front = cm.leg_front[leg]
+        lf = cm.leg_frame[leg]
+        up = cm.leg_links[leg, 0]
+        toe = cm.leg_links[leg, 3]
+        R_lf = sc.R[w, lf]
+        p_lf = sc.p[w, lf]
+        v_lf = R_lf @ sc.vv[w, lf]
+        p_hip = sc.p[w, up]
+        foot = sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+        lo = p[w, L.P_LIFTOFF + leg]
+        sw = p[w, L.P_SWING + leg]
+        t_sw = sw * T
+        t_st = (1.0 - sw) * T
+        s = frac(phi - lo)
+        phi_sw = wp.clamp(s / sw, 0.0, 1.0)
+        theta_a = frame_param(p, w, front, L.P_THETA_A_FRONT, L.P_THETA_A_REAR)
+        theta_b = frame_param(p, w, front, L.P_THETA_B_FRONT, L.P_THETA_B_REAR)
+        dta = frame_param(p, w, front, L.P_DTA_FRONT, L.P_DTA_REAR)
+        dtb = frame_param(p, w, front, L.P_DTB_FRONT, L.P_DTB_REAR)
+        beta_m = cm.seg_beta[leg, 2]
+        beta_t = cm.seg_beta[leg, 3]
+        h_des = frame_param(p, w, front, L.P_HEIGHT_FRONT, L.P_HEIGHT_REAR) + frame_param(
+            p, w, front, L.P_HEIGHT_AMP_FRONT, L.P_HEIGHT_AMP_REAR
+        ) * wp.sin(2.0 * PI * (phi + frame_param(p, w, front, L.P_HEIGHT_PHASE_FRONT, L.P_HEIGHT_PHASE_REAR)))
+        if st.swing[w, leg] != 0:
+            # foot placement: where the foot should land, relative to where the hip will
+            # be at touch-down, corrected by the velocity error (faster -> further ahead)
+            t_left = (1.0 - phi_sw) * t_sw
+            v_h = wp.vec3(v_lf[0], v_lf[1], 0.0)
+            offs = frame_param(p, w, front, L.P_FP_OFFSET_FRONT, L.P_FP_OFFSET_REAR)
+            target = p_hip + heading * (vd * t_left + 0.5 * vd * t_st + offs)
+            target = target + heading * (wp.dot(v_h, heading) - vd) * p[w, L.P_SFP]
+            target = target + lateral * wp.dot(v_h, lateral) * p[w, L.P_SFP_LATERAL]
+            start = st.liftoff_pos[w, leg]
+            a = smoothstep(phi_sw)
+            pos = start * (1.0 - a) + target * a
+            gz = ground_height(pos[0], pos[1])
+            hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
+            pos = wp.vec3(pos[0], pos[1], gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw))
+            # toe-off to strike: theta_a at lift-off, theta_b reached dtb before strike
+            sb = wp.clamp((phi_sw * t_sw) / wp.max(t_sw - dtb, 1.0e-3), 0.0, 1.0)
+            th_off = theta_a * (1.0 - sb) + theta_b * sb
+            d = wp.transpose(R_lf) @ (pos - p_hip)
+            roll, th = leg_ik(cm, leg, d, beta_m - th_off, beta_t)
+            gain = p[w, L.P_SWING_GAIN]
+            pd_ball(m, st, q, qd, w, up, quat_x(roll) * quat_y(th[0]), gain)
+            for k in range(3):
+                pd_hinge(m, st, q, qd, w, cm.leg_links[leg, k + 1], th[k + 1], gain)
+            # gravity compensation of the swing leg's links, from the leg frame
+            if gc > 0.0:
+                for k in range(4):
+                    lk = cm.leg_links[leg, k]
+                    com = sc.p[w, lk] + sc.R[w, lk] @ m.com[lk]
+                    f = -gc * m.mass[lk] * g
+                    j = lk
+                    while j != lf:
+                        add_point_force(m, sc, st, w, j, com, f, 1.0)
+                        j = m.parent[j]
+        else:
+            # stance: knee/ankle/toe by IK toward the desired leg-frame height
+            t_to_lo = frac(lo - phi) * T
+            th_off = float(0.0)
+            if t_to_lo < dta:
+                th_off = theta_a * (1.0 - t_to_lo / wp.max(dta, 1.0e-3))
+            gz = ground_height(foot[0], foot[1])
+            hip_des = p_hip + wp.vec3(0.0, 0.0, (gz + h_des) - p_lf[2])
+            d = wp.transpose(R_lf) @ (foot - hip_des)
+            roll, th = leg_ik(cm, leg, d, beta_m - th_off, beta_t)
+            for k in range(3):
+                pd_hinge(m, st, q, qd, w, cm.leg_links[leg, k + 1], th[k + 1], p[w, L.P_STANCE_GAIN])
+            # virtual forces on the leg frame, shared by its stance legs
+            n = n_stance_rear
+            if front != 0:
+                n = n_stance_front
+            fn = float(n)
+            h = p_lf[2] - gz
+            fh = cm.frame_mass[1 - front] * 9.81 + p[w, L.P_VF_KP_HEIGHT] * (h_des - h) - p[w, L.P_VF_KD_HEIGHT] * v_lf[2]
+            F = wp.vec3(0.0, 0.0, fh / fn)
+            F = F + heading * (p[w, L.P_VF_KV] * (vd - wp.dot(v_lf, heading)) / fn)
+            F = F - lateral * (p[w, L.P_VF_KV] * wp.dot(v_lf, lateral) / fn)
+            if front != 0:
+                F = F + lateral * (yaw_couple / fn)
+            else:
+                F = F - lateral * (yaw_couple / fn)
+            Dfwd = wp.dot(p_lf - foot, heading)
+            F = F + heading * (frame_param(p, w, front, L.P_FD0_FRONT, L.P_FD0_REAR)
+                               + frame_param(p, w, front, L.P_FD1_FRONT, L.P_FD1_REAR) * Dfwd)
+            # the foot pushes the ground with -F: tau = J^T (-F) over leg frame -> foot
+            j = toe
+            while j != lf:
+                add_point_force(m, sc, st, w, j, foot, -F, 1.0)
+                j = m.parent[j]
+
+    # spine, neck, head and tail gravity compensation (spine links half from each frame)
+    if gc > 0.0:
+        for k in range(nsp - 1):  # spine1..spine4 (the chest is a leg frame)
+            lk = cm.spine[k]
+            com = sc.p[w, lk] + sc.R[w, lk] @ m.com[lk]
+            f = -0.5 * gc * m.mass[lk] * g
+            j = lk
+            while j != cm.pelvis:
+                add_point_force(m, sc, st, w, j, com, f, 1.0)
+                j = m.parent[j]
+            j = cm.chest
+            while j != lk:
+                add_point_force(m, sc, st, w, j, com, f, -1.0)
+                j = m.parent[j]
+        for k in range(nneck):
+            lk = cm.neck[k]
+            com = sc.p[w, lk] + sc.R[w, lk] @ m.com[lk]
+            f = -gc * m.mass[lk] * g
+            j = lk
+            while j != cm.chest:
+                add_point_force(m, sc, st, w, j, com, f, 1.0)
+                j = m.parent[j]
+        for k in range(cm.tail.shape[0]):
+            lk = cm.tail[k]
+            com = sc.p[w, lk] + sc.R[w, lk] @ m.com[lk]
+            f = -gc * m.mass[lk] * g
+            j = lk
+            while j != cm.pelvis:
+                add_point_force(m, sc, st, w, j, com, f, 1.0)
+                j = m.parent[j]
+
+    # -- 7. stance hips: the net torque of all joints on each leg frame is tau_LF --------
+    for fr in range(2):
+        front = 1 - fr
+        n = n_stance_front
+        tlf = tau_lf_front
+        lf = cm.chest
+        if fr == 1:
+            n = n_stance_rear
+            tlf = tau_lf_rear
+            lf = cm.pelvis
+        if n > 0:
+            other = wp.vec3()
+            for leg in range(4):
+                if cm.leg_front[leg] == front and st.swing[w, leg] != 0:
+                    other = other + joint_torque_world(m, sc, st, w, cm.leg_links[leg, 0])
+            if fr == 0:
+                other = other + joint_torque_world(m, sc, st, w, cm.neck[0])
+                other = other - joint_torque_world(m, sc, st, w, cm.chest)  # chest is that joint's child
+            else:
+                other = other + joint_torque_world(m, sc, st, w, cm.spine[0])
+                other = other + joint_torque_world(m, sc, st, w, cm.tail[0])
+            share = (-tlf - other) / float(n)
+            for leg in range(4):
+                if cm.leg_front[leg] == front and st.swing[w, leg] == 0:
+                    up = cm.leg_links[leg, 0]
+                    d0 = m.dstart[up]
+                    toe = cm.leg_links[leg, 3]
+                    foot = sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+                    # a point foot cannot resist a twist about the hip->foot axis: that
+                    # part of the share would only spin the leg, so it is removed, and
+                    # the twist is held by a PD of its own
+                    u = wp.normalize(foot - sc.p[w, up])
+                    tl = wp.transpose(sc.R[w, up]) @ (share - u * wp.dot(share, u))
+                    ul = wp.transpose(sc.R[w, up]) @ u
+                    s0 = m.qstart[up]
+                    e = quat_rotvec(wp.normalize(quat_wxyz(q[w, s0], q[w, s0 + 1], q[w, s0 + 2], q[w, s0 + 3])))
+                    om = wp.vec3(qd[w, d0], qd[w, d0 + 1], qd[w, d0 + 2])
+                    g_st = p[w, L.P_STANCE_GAIN]
+                    tl = tl - ul * (g_st * (m.dof_kp[d0] * wp.dot(e, ul) + m.dof_kd[d0] * wp.dot(om, ul)))
+                    for k in range(3):
+                        st.tau[w, d0 + k] = st.tau[w, d0 + k] + tl[k]
+
+    # -- phase and fall detection ----------------------------------------------------
+    st.phase[w] = frac(phi + dt / T)
+    if st.fallen[w] == 0:
+        down = int(0)
+        for k in range(m.ncontact):
+            if cm.is_paw_cp[k] == 0 and contact_active[w, k] != 0:
+                down = 1
+        if sc.p[w, cm.pelvis][2] < 0.6 * cm.stand_height:
+            down = 1
+        if down != 0:
+            st.fallen[w] = 1
+            st.fall_time[w] = t

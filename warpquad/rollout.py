@@ -1,0 +1,234 @@
+"""Rollouts: the fused per-world step (controller + dynamics + recorder) and rollout().
+
+One thread per world runs, for every 1 ms step: kinematics, contact, the gait controller,
+pushes, joint forces, ABA, integration, and every `record_every` steps writes the link
+poses and foot contacts. One launch per thread advances a whole chunk of simulated time.
+"""
+
+from __future__ import annotations
+
+import sys
+import time as _time
+
+import numpy as np
+import warp as wp
+
+from .control import kernels as CK
+from .control.gait import Gait, load_gait
+from .control.model import build_control_model
+from .errors import WarpquadError
+from .morphology import JOINT_BALL, JOINT_HINGE, Morphology
+from .sim import kernels as K
+from .sim.simulator import Simulator
+from .trajectory import Trajectory
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def rollout_kernel(
+    m: K.Model,
+    sc: K.Scratch,
+    ct: K.Contact,
+    pu: K.Pushes,
+    cm: CK.ControlModel,
+    st: CK.ControlState,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    params: wp.array2d(dtype=float),
+    step_count: wp.array(dtype=int),
+    diverged: wp.array(dtype=int),
+    nsteps: int,
+    dt: float,
+    record_every: int,
+    rec_pos: wp.array3d(dtype=wp.vec3),
+    rec_rot: wp.array3d(dtype=wp.quat),
+    rec_contact: wp.array3d(dtype=int),
+    world_offset: int,
+):
+    """Advance each world by nsteps controlled steps of dt [s], recording as it goes."""
+    w = wp.tid() + world_offset
+    nv = qd.shape[1]
+    nrec = rec_pos.shape[0]
+    for _s in range(nsteps):
+        if diverged[w] != 0:
+            return
+        t = float(step_count[w]) * dt
+        K.kinematics(m, sc, q, qd, w)
+        if m.use_contact != 0:
+            K.contact_forces(m, sc, ct, w, 1)
+        if step_count[w] % record_every == 0:
+            r = step_count[w] / record_every
+            if r < nrec:
+                for i in range(m.nlinks):
+                    rec_pos[r, w, i] = sc.p[w, i]
+                    rec_rot[r, w, i] = wp.quat_from_matrix(sc.R[w, i])
+                for leg in range(4):
+                    rec_contact[r, w, leg] = ct.active[w, cm.foot_cp[leg]]
+        CK.control(m, sc, cm, st, ct.active, q, qd, params, w, t, dt)
+        K.push_forces(m, sc, pu, w, t)
+        K.joint_forces(m, sc, q, qd, st.tau, 0, q, w)
+        K.articulated_dynamics(m, sc, q, qd, w)
+        if K.velocities_ok(m, sc, qd, w, nv, dt) == 0:
+            diverged[w] = 1
+            return
+        for d in range(nv):
+            qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
+        K.advance_positions(m, q, q, qd, w, dt)
+        step_count[w] = step_count[w] + 1
+
+
+class Rollout:
+    """A batch of controlled dogs: a Simulator plus controller state and recorder.
+
+    Most users call rollout(); this class is for stepping in chunks (search loops,
+    benchmarks) without rebuilding the arrays.
+    """
+
+    def __init__(self, dog: Morphology, gait, *, worlds: int = 1, device: str = "cpu",
+                 threads: int | None = None, dt: float = 1e-3):
+        self.dog = dog
+        self.gait: Gait = load_gait(gait)
+        self.sim = Simulator(dog, worlds=worlds, device=device, threads=threads, dt=dt)
+        self.worlds = worlds
+        sim = self.sim
+        self.cm = build_control_model(dog, sim.contact_link, sim.foot_contact_index, sim.device)
+        with wp.ScopedDevice(sim.device):
+            st = CK.ControlState()
+            st.phase = wp.zeros(worlds, dtype=float)
+            st.swing = wp.zeros((worlds, 4), dtype=int)
+            st.liftoff_pos = wp.zeros((worlds, 4), dtype=wp.vec3)
+            st.tau = wp.zeros((worlds, dog.nv), dtype=float)
+            st.fallen = wp.zeros(worlds, dtype=int)
+            st.fall_time = wp.full(worlds, -1.0, dtype=float)
+            self.state = st
+            self._params = wp.zeros((worlds, self.gait.params.size), dtype=float)
+        wp.load_module(sys.modules[__name__], device=sim.device)
+
+    def reset(self, params=None, *, seed: int | None = 0):
+        """Standing start at rest (small seeded perturbations), phase 0, given params."""
+        p = self.gait.params.batch(params, self.worlds)
+        self._params.assign(p.astype(np.float32))
+        self.params = p
+        self.sim.reset()
+        q, qd = self.sim.get_state()
+        if seed is not None:
+            rng = np.random.default_rng(seed)
+            dog = self.dog
+            for i, t in enumerate(dog.joint_type):
+                s, d = dog.q_start[i], dog.dof_start[i]
+                if t == JOINT_HINGE:
+                    q[:, s] += rng.uniform(-0.01, 0.01, self.worlds)
+                elif t == JOINT_BALL:
+                    q[:, s + 1 : s + 4] += rng.uniform(-0.005, 0.005, (self.worlds, 3))
+            qd[:, :3] += rng.uniform(-0.02, 0.02, (self.worlds, 3))
+        self.sim.set_state(q, qd)
+        st = self.state
+        st.phase.zero_()
+        st.swing.zero_()
+        st.fallen.zero_()
+        st.fall_time.fill_(-1.0)
+
+    def run(self, seconds: float, *, record_hz: float = 100.0, progress=None) -> Trajectory:
+        """Simulate `seconds` from the current state; return the recorded Trajectory."""
+        sim = self.sim
+        steps = int(round(seconds / sim.dt))
+        every = max(1, int(round(1.0 / (record_hz * sim.dt))))
+        nrec = steps // every + 1
+        L = self.dog.nlinks
+        start_step = int(sim._steps.numpy().min())
+        if start_step != 0:
+            raise WarpquadError("Rollout.run: call reset() before each run")
+        with wp.ScopedDevice(sim.device):
+            rec_pos = wp.zeros((nrec, self.worlds, L), dtype=wp.vec3)
+            rec_rot = wp.zeros((nrec, self.worlds, L), dtype=wp.quat)
+            rec_contact = wp.zeros((nrec, self.worlds, 4), dtype=int)
+        chunk = max(every, int(round(1.0 / sim.dt)))  # about 1 s of simulated time per launch
+        done = 0
+        t0 = _time.perf_counter()
+        while done < steps:
+            n = min(chunk, steps - done)
+            self._launch(n, every, rec_pos, rec_rot, rec_contact)
+            done += n
+            if progress is not None:
+                progress(done * sim.dt, seconds, _time.perf_counter() - t0)
+        wall = _time.perf_counter() - t0
+        self._final_record(steps, every, nrec, rec_pos, rec_rot, rec_contact)
+        quat = rec_rot.numpy()[..., [3, 0, 1, 2]].astype(np.float64)
+        quat *= np.where(quat[..., :1] < 0, -1.0, 1.0)
+        return Trajectory(
+            time=np.arange(nrec) * every * sim.dt,
+            body_pos=rec_pos.numpy().astype(np.float64),
+            body_quat=quat,
+            foot_contact=rec_contact.numpy().astype(bool),
+            fallen=self.state.fallen.numpy().astype(bool) | sim.diverged,
+            fall_time=self.state.fall_time.numpy().astype(np.float64),
+            diverged=sim.diverged,
+            body_names=list(self.dog.link_names),
+            gait=self.gait.name,
+            target_speed=float(self.gait.target_speed),
+            params=self.params.copy(),
+            param_names=list(self.gait.params.names),
+            dt=sim.dt,
+            wall_s=wall,
+        )
+
+    def _launch(self, n, every, rec_pos, rec_rot, rec_contact):
+        sim = self.sim
+        m, sc, ct, pu = sim.model, sim._scratch, sim._contact, sim._pushes
+        sim._launch(rollout_kernel, lambda o: [m, sc, ct, pu, self.cm, self.state, sim._q, sim._qd, self._params,
+                                               sim._steps, sim._diverged, n, sim.dt, every, rec_pos, rec_rot,
+                                               rec_contact, o])
+
+    def _final_record(self, steps, every, nrec, rec_pos, rec_rot, rec_contact):
+        """The last sample (t = seconds) when it falls on the end: from the final state."""
+        if steps % every != 0 or steps // every >= nrec:
+            return
+        r = steps // every
+        s = self.sim.link_states()
+        pos = rec_pos.numpy()
+        rot = rec_rot.numpy()
+        con = rec_contact.numpy()
+        pos[r] = s["pos"]
+        rot[r] = s["quat"][..., [1, 2, 3, 0]]
+        depth = self.sim.contact_state()["depth"]
+        con[r] = depth[:, self.sim.foot_contact_index] > 0
+        rec_pos.assign(pos)
+        rec_rot.assign(rot)
+        rec_contact.assign(con)
+
+    def close(self):
+        """Stop the worker threads."""
+        self.sim.close()
+
+
+def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1, seed: int | None = 0,
+            pushes=None, record_hz: float = 100.0, *, device: str = "cpu", threads: int | None = None,
+            progress=None) -> Trajectory:
+    """Simulate `worlds` dogs running `gait` for `seconds` from a standing start.
+
+    Args:
+        dog: the Morphology (load_dog()).
+        gait: a gait name (walk, trot, pace, canter, transverse_gallop, rotary_gallop), a
+            gait file path, or a Gait.
+        seconds: simulated time [s].
+        params: controller parameters, (P,) or (worlds, P); None = the gait's defaults.
+        worlds: number of parallel dogs.
+        seed: seed of the small start perturbations (None: none).
+        pushes: list of dicts {link, force (3,) [N, world], start [s], duration [s],
+            worlds (optional)}.
+        record_hz: recording rate [Hz].
+        device, threads: where to run.
+        progress: callback(sim_seconds_done, sim_seconds_total, wall_seconds).
+
+    Returns:
+        The Trajectory (time, body_pos, body_quat, foot_contact, fallen, ...).
+    """
+    r = Rollout(dog, gait, worlds=worlds, device=device, threads=threads)
+    try:
+        r.reset(params, seed=seed)
+        for pu in pushes or ():
+            r.sim.add_push(pu["link"], pu["force"], pu["start"], pu["duration"], worlds=pu.get("worlds"))
+        return r.run(seconds, record_hz=record_hz, progress=progress)
+    finally:
+        r.close()

@@ -1,0 +1,144 @@
+"""Trajectory: what a rollout recorded, with named accessors and gait features.
+
+Features are measured the way a gait lab would from footfalls: touch-downs are rising
+edges of foot contact; the stride period is the median time between left-hind
+touch-downs; footfall phases are each foot's touch-down time within the left-hind
+stride; duty factors are the fraction of time each foot is down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+FEET = ("LF", "RF", "LH", "RH")
+
+
+@dataclass
+class Trajectory:
+    """Recorded rollout. Shapes: T samples, W worlds, L links.
+
+    time (T,) [s]; body_pos (T, W, L, 3) link origins, world [m] (z up, start heading +x);
+    body_quat (T, W, L, 4) w-x-y-z; foot_contact (T, W, 4) bool, LF, RF, LH, RH;
+    fallen (W,) bool; fall_time (W,) [s] (-1 if never); diverged (W,) bool.
+    """
+
+    time: np.ndarray
+    body_pos: np.ndarray
+    body_quat: np.ndarray
+    foot_contact: np.ndarray
+    fallen: np.ndarray
+    fall_time: np.ndarray
+    diverged: np.ndarray
+    body_names: list
+    gait: str = ""
+    target_speed: float = 0.0
+    params: np.ndarray | None = None
+    param_names: list = field(default_factory=list)
+    dt: float = 1e-3
+    wall_s: float = 0.0
+
+    @property
+    def worlds(self) -> int:
+        """Number of worlds W."""
+        return self.body_pos.shape[1]
+
+    def body(self, name: str):
+        """(pos (T, W, 3), quat (T, W, 4)) of the link called name."""
+        try:
+            i = self.body_names.index(name)
+        except ValueError:
+            raise KeyError(f"no body {name!r}; bodies: {', '.join(self.body_names)}") from None
+        return self.body_pos[:, :, i], self.body_quat[:, :, i]
+
+    def _window(self, after: float):
+        sel = self.time >= after
+        if sel.sum() < 2:
+            raise ValueError(f"trajectory of {self.time[-1]:.2f} s has nothing after {after} s")
+        return sel
+
+    def mean_velocity(self, after: float = 5.0) -> np.ndarray:
+        """(W, 2) mean horizontal pelvis velocity (forward x, sideways y) after `after` [m/s]."""
+        sel = self._window(after)
+        p, _ = self.body("pelvis")
+        t = self.time[sel]
+        return (p[sel][-1, :, :2] - p[sel][0, :, :2]) / (t[-1] - t[0])
+
+    def mean_speed(self, after: float = 5.0) -> np.ndarray:
+        """(W,) mean forward speed of the pelvis after `after` seconds [m/s]."""
+        return self.mean_velocity(after)[:, 0]
+
+    def lateral_drift(self) -> np.ndarray:
+        """(W,) largest sideways excursion of the pelvis from its start [m]."""
+        p, _ = self.body("pelvis")
+        return np.abs(p[:, :, 1] - p[0, :, 1]).max(axis=0)
+
+    def touchdowns(self, world: int, foot: int, after: float = 0.0) -> np.ndarray:
+        """Touch-down times [s] of one foot in one world (rising edges of contact)."""
+        c = self.foot_contact[:, world, foot]
+        idx = np.flatnonzero(~c[:-1] & c[1:]) + 1
+        t = self.time[idx]
+        return t[t >= after]
+
+    def duty_factor(self, after: float = 5.0) -> np.ndarray:
+        """(W, 4) fraction of time each foot is on the ground after `after` seconds."""
+        sel = self._window(after)
+        return self.foot_contact[sel].mean(axis=0)
+
+    def stride_period(self, after: float = 5.0) -> np.ndarray:
+        """(W,) median time between left-hind touch-downs [s] (nan if < 2 strides)."""
+        out = np.full(self.worlds, np.nan)
+        for w in range(self.worlds):
+            td = self.touchdowns(w, 2, after)
+            if len(td) >= 2:
+                out[w] = float(np.median(np.diff(td)))
+        return out
+
+    def footfall_phase(self, after: float = 5.0) -> np.ndarray:
+        """(W, 4) touch-down phase of each foot within the left-hind stride, in [0, 1)
+        (circular mean over strides; LH is 0 by definition; nan if not measurable)."""
+        out = np.full((self.worlds, 4), np.nan)
+        for w in range(self.worlds):
+            lh = self.touchdowns(w, 2, after)
+            if len(lh) < 2:
+                continue
+            for f in range(4):
+                tf = self.touchdowns(w, f, after)
+                ph = []
+                for a, b in zip(lh[:-1], lh[1:]):
+                    inside = tf[(tf >= a) & (tf < b)]
+                    if len(inside):
+                        ph.append((inside[0] - a) / (b - a))
+                if ph:
+                    ang = 2 * np.pi * np.array(ph)
+                    out[w, f] = (np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)) % 1.0
+        return out
+
+    def summary(self, after: float = 5.0) -> list[dict]:
+        """Per world: fallen, mean_speed, target_speed, duty_factor [4], footfall_phase [4],
+        stride_period, lateral_drift (JSON-ready)."""
+        after = min(after, self.time[-1] / 2)
+        speed = self.mean_speed(after)
+        duty = self.duty_factor(after)
+        phase = self.footfall_phase(after)
+        period = self.stride_period(after)
+        drift = self.lateral_drift()
+
+        def clean(x):
+            return None if not np.isfinite(x) else float(x)
+
+        return [
+            {
+                "world": w,
+                "fallen": bool(self.fallen[w]),
+                "fall_time": clean(self.fall_time[w]) if self.fallen[w] else None,
+                "mean_speed": clean(speed[w]),
+                "target_speed": self.target_speed,
+                "duty_factor": [clean(x) for x in duty[w]],
+                "footfall_phase": [clean(x) for x in phase[w]],
+                "stride_period": clean(period[w]),
+                "lateral_drift": clean(drift[w]),
+            }
+            for w in range(self.worlds)
+        ]
