@@ -32,6 +32,8 @@ def test_bench_throughput_smoke(tmp_path):
         for r in out[eng].values():
             assert r["standing_ok"] and r["env_steps_per_s"] > 0
     assert out["ratio_vs_mujoco_per_core"] > 0 and out["flops_per_step"] > 10_000
+    assert all(r["env_steps_per_s"] > 0 for r in out["warpquad_controller"].values())
+    assert out["controller_overhead"] > 0
     assert out["machine"]["cores"] >= 1 and out["machine"]["warp"]
     saved = json.loads((tmp_path / "throughput.json").read_text())
     assert saved["flops_per_step"] == out["flops_per_step"]

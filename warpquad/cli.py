@@ -196,11 +196,9 @@ def cmd_export_mjcf(args) -> int:
 
     text = export_mjcf(load_dog(args.dog), actuators=not args.no_actuators)
     if args.out:
-        out = Path(args.out)
-        tmp = out.with_suffix(out.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(out)
-        print(f"wrote {out}")
+        from .io import atomic_write_text
+
+        print(f"wrote {atomic_write_text(args.out, text)}")
     else:
         sys.stdout.write(text)
     return 0
@@ -226,6 +224,20 @@ def cmd_bench_throughput(args) -> int:
         if not args.json:
             print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
     print(json.dumps(res, indent=2) if args.json else throughput.format_report(res))
+    return 0
+
+
+def cmd_bench_gaits(args) -> int:
+    """The six gaits on their own: fall, speed, drift, footfalls, duty factors."""
+    _quiet_warp()
+    from .bench import gaits as G
+
+    progress = None if args.json else (lambda s: print(s, file=sys.stderr, flush=True))
+    res = G.run(gaits=args.gaits, seconds=args.seconds, worlds=args.worlds, seed=args.seed, device=args.device,
+                progress=progress)
+    if args.out:
+        G.write_results(res, Path(args.out))
+    print(json.dumps(res, indent=2) if args.json else G.format_report(res))
     return 0
 
 
@@ -277,6 +289,17 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default=None, help="folder for throughput.json and throughput.md")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=cmd_bench_throughput)
+    from .control.gait import GAITS
+
+    gt = bsub.add_parser("gaits", help="the six gaits on their own: falls, speed, footfalls, duty factors")
+    gt.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
+    gt.add_argument("--seconds", type=_positive_float, default=20.0)
+    gt.add_argument("--worlds", type=_positive_int, default=4)
+    gt.add_argument("--seed", type=int, default=0)
+    gt.add_argument("--device", default="cpu")
+    gt.add_argument("--out", default=None, help="folder for gaits.json and gaits.md")
+    gt.add_argument("--json", action="store_true")
+    gt.set_defaults(func=cmd_bench_gaits)
     return p
 
 

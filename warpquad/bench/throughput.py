@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import atomic_write_text
 from ..morphology import Morphology, export_mjcf, load_dog
 from .flops import flops_per_step
 from .machine import machine_info, usable_cores
@@ -42,6 +43,26 @@ def warpquad_rate(dog: Morphology, *, worlds: int, steps: int, threads: int | No
     return {"threads": sim.threads, "worlds": worlds, "steps": steps, "wall_s": wall,
             "env_steps_per_s": worlds * steps / wall, "us_per_env_step": wall / (worlds * steps) * 1e6,
             "standing_ok": ok}
+
+
+def controller_rate(dog: Morphology, *, worlds: int, steps: int, threads: int | None, device: str = "cpu",
+                    gait: str = "trot") -> dict:
+    """Time the fused controller + dynamics + recorder (rollout kernel) on `gait`."""
+    import warp as wp
+
+    from ..rollout import Rollout
+
+    r = Rollout(dog, gait, worlds=worlds, device=device, threads=threads)
+    r.reset(seed=0)
+    r.run(0.02, record_hz=100.0)  # warm-up
+    r.reset(seed=0)
+    wp.synchronize_device(r.sim.device)
+    traj = r.run(steps * r.sim.dt, record_hz=100.0)
+    wall = traj.wall_s
+    r.close()
+    return {"threads": r.sim.threads, "worlds": worlds, "steps": steps, "wall_s": wall, "gait": gait,
+            "env_steps_per_s": worlds * steps / wall, "us_per_env_step": wall / (worlds * steps) * 1e6,
+            "fallen": int(traj.fallen.sum())}
 
 
 def mujoco_rate(dog: Morphology, *, worlds: int, steps: int, threads: int) -> dict:
@@ -105,6 +126,16 @@ def run(*, worlds: int = 256, seconds: float = 2.0, dt: float = 1e-3, device: st
         say(f"warpquad: {worlds} worlds x {steps} steps on {device} ...")
         wq[device] = warpquad_rate(dog, worlds=worlds, steps=steps, threads=1, device=device)
     res["warpquad"] = wq
+    ctl = {}
+    if device.startswith("cpu"):
+        for th in sorted({1, cores}):
+            say(f"warpquad dog + controller (trot): {worlds} worlds x {steps} steps on {th} thread(s) ...")
+            ctl[f"threads_{th}"] = controller_rate(dog, worlds=worlds, steps=steps, threads=th)
+        res["controller_overhead"] = ctl["threads_1"]["us_per_env_step"] / wq["threads_1"]["us_per_env_step"]
+    else:
+        ctl[device] = controller_rate(dog, worlds=worlds, steps=steps, threads=1, device=device)
+        res["controller_overhead"] = ctl[device]["us_per_env_step"] / wq[device]["us_per_env_step"]
+    res["warpquad_controller"] = ctl
     if with_mujoco:
         mj = {}
         for th in sorted({1, cores}):
@@ -143,7 +174,13 @@ def format_report(res: dict) -> str:
         for key, r in res.get(eng, {}).items():
             lines.append(f"{eng:<10} {key.replace('threads_', ''):>8} {r['env_steps_per_s']:>13,.0f} "
                          f"{r['us_per_env_step']:>12.2f} {'ok' if r['standing_ok'] else 'FAILED':>9}")
+    for key, r in res.get("warpquad_controller", {}).items():
+        lines.append(f"{'+control':<10} {key.replace('threads_', ''):>8} {r['env_steps_per_s']:>13,.0f} "
+                     f"{r['us_per_env_step']:>12.2f} {'(trot)':>9}")
     lines.append("")
+    if "controller_overhead" in res:
+        lines.append(f"dog + controller: {res['controller_overhead']:.2f}x the physics-only time per env-step "
+                     "(target: within 1.5x)")
     if "ratio_vs_mujoco_per_core" in res:
         lines.append(f"ratio vs MuJoCo: {res['ratio_vs_mujoco_per_core']:.2f}x per core, "
                      f"{res['ratio_vs_mujoco_all_cores']:.2f}x on all cores")
@@ -159,13 +196,5 @@ def format_report(res: dict) -> str:
 
 def write_results(res: dict, out_dir: Path) -> list[Path]:
     """Write throughput.json and throughput.md under out_dir (atomically)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, text in (("throughput.json", json.dumps(res, indent=2) + "\n"),
-                       ("throughput.md", "```\n" + format_report(res) + "\n```\n")):
-        p = out_dir / name
-        tmp = p.with_suffix(p.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(p)
-        paths.append(p)
-    return paths
+    return [atomic_write_text(out_dir / "throughput.json", json.dumps(res, indent=2) + "\n"),
+            atomic_write_text(out_dir / "throughput.md", "```\n" + format_report(res) + "\n```\n")]

@@ -127,6 +127,18 @@ def add_point_force(m: Model, sc: Scratch, st: ControlState, w: int, link: int, 
 
 
 @wp.func
+def compensate_link(m: Model, sc: Scratch, st: ControlState, w: int, link: int, base: int, frac: float):
+    """Gravity compensation of one link: -frac m g at its COM through J^T over the joints
+    from `base` (an ancestor, held fixed) down to `link`."""
+    com = sc.p[w, link] + sc.R[w, link] @ m.com[link]
+    f = -frac * m.mass[link] * m.gravity
+    j = link
+    while j != base:
+        add_point_force(m, sc, st, w, j, com, f, 1.0)
+        j = m.parent[j]
+
+
+@wp.func
 def joint_torque_world(m: Model, sc: Scratch, st: ControlState, w: int, link: int):
     """The controller's current torque at link's joint, as a world vector (ball) [N m]."""
     d = m.dstart[link]
@@ -203,7 +215,7 @@ def control(
     if ramp > 0.0:
         vd = vd * wp.min(t / ramp, 1.0)
     phi = st.phase[w]
-    g = wp.vec3(0.0, 0.0, -9.81)
+    g = m.gravity
     gc = p[w, L.P_GRAVITY_COMP]
 
     # -- 1. gait graph ------------------------------------------------------------------
@@ -320,7 +332,10 @@ def control(
             pos = start * (1.0 - a) + target * a
             gz = ground_height(pos[0], pos[1])
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
-            pos = wp.vec3(pos[0], pos[1], gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw))
+            # the height profile ends 1.5 cm below the ground: the foot reaches for the
+            # ground and lands inside its swing window (then the early-strike rule hands
+            # it to stance), as a dog's paw does, instead of arriving with no load
+            pos = wp.vec3(pos[0], pos[1], gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw) - 0.015 * phi_sw * phi_sw)
             # toe-off to strike: theta_a at lift-off, theta_b reached dtb before strike
             sb = wp.clamp((phi_sw * t_sw) / wp.max(t_sw - dtb, 1.0e-3), 0.0, 1.0)
             th_off = theta_a * (1.0 - sb) + theta_b * sb
@@ -333,13 +348,7 @@ def control(
             # gravity compensation of the swing leg's links, from the leg frame
             if gc > 0.0:
                 for k in range(4):
-                    lk = cm.leg_links[leg, k]
-                    com = sc.p[w, lk] + sc.R[w, lk] @ m.com[lk]
-                    f = -gc * m.mass[lk] * g
-                    j = lk
-                    while j != lf:
-                        add_point_force(m, sc, st, w, j, com, f, 1.0)
-                        j = m.parent[j]
+                    compensate_link(m, sc, st, w, cm.leg_links[leg, k], lf, gc)
         else:
             # stance: knee/ankle/toe by IK toward the desired leg-frame height
             t_to_lo = frac(lo - phi) * T
@@ -358,7 +367,7 @@ def control(
                 n = n_stance_front
             fn = float(n)
             h = p_lf[2] - gz
-            fh = cm.frame_mass[1 - front] * 9.81 + p[w, L.P_VF_KP_HEIGHT] * (h_des - h) - p[w, L.P_VF_KD_HEIGHT] * v_lf[2]
+            fh = -cm.frame_mass[1 - front] * g[2] + p[w, L.P_VF_KP_HEIGHT] * (h_des - h) - p[w, L.P_VF_KD_HEIGHT] * v_lf[2]
             F = wp.vec3(0.0, 0.0, fh / fn)
             F = F + heading * (p[w, L.P_VF_KV] * (vd - wp.dot(v_lf, heading)) / fn)
             F = F - lateral * (p[w, L.P_VF_KV] * wp.dot(v_lf, lateral) / fn)
@@ -381,30 +390,17 @@ def control(
             lk = cm.spine[k]
             com = sc.p[w, lk] + sc.R[w, lk] @ m.com[lk]
             f = -0.5 * gc * m.mass[lk] * g
-            j = lk
-            while j != cm.pelvis:
-                add_point_force(m, sc, st, w, j, com, f, 1.0)
-                j = m.parent[j]
+            compensate_link(m, sc, st, w, lk, cm.pelvis, 0.5 * gc)
+            # the other half from the chest: joints between lk and the chest, traversed
+            # against the tree (sign -1)
             j = cm.chest
             while j != lk:
                 add_point_force(m, sc, st, w, j, com, f, -1.0)
                 j = m.parent[j]
         for k in range(nneck):
-            lk = cm.neck[k]
-            com = sc.p[w, lk] + sc.R[w, lk] @ m.com[lk]
-            f = -gc * m.mass[lk] * g
-            j = lk
-            while j != cm.chest:
-                add_point_force(m, sc, st, w, j, com, f, 1.0)
-                j = m.parent[j]
+            compensate_link(m, sc, st, w, cm.neck[k], cm.chest, gc)
         for k in range(cm.tail.shape[0]):
-            lk = cm.tail[k]
-            com = sc.p[w, lk] + sc.R[w, lk] @ m.com[lk]
-            f = -gc * m.mass[lk] * g
-            j = lk
-            while j != cm.pelvis:
-                add_point_force(m, sc, st, w, j, com, f, 1.0)
-                j = m.parent[j]
+            compensate_link(m, sc, st, w, cm.tail[k], cm.pelvis, gc)
 
     # -- 7. stance hips: the net torque of all joints on each leg frame is tau_LF --------
     for fr in range(2):

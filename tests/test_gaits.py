@@ -1,0 +1,59 @@
+"""The gaits on their own, short version (the 20-s table is `warpquad bench gaits`)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from warpquad.bench.gaits import DUTY_TOL, PHASE_TOL, evaluate_gait
+
+# Gaits whose defaults meet the controller issue's acceptance in the 20-s benchmark
+# (results/gaits.md); the others are still being tuned and are reported there.
+ACCEPTED = ("trot",)
+
+
+@pytest.mark.parametrize("name", ACCEPTED)
+def test_gait_short_run(dog, name):
+    """7 s, 2 worlds with different start perturbations: no fall, the gait graph's
+    footfalls and duty factors, speed near target (measured after the 2-s speed ramp)."""
+    r = evaluate_gait(dog, name, seconds=7.0, worlds=2, seed=11)
+    assert r["fallen_worlds"] == 0, r["fall_times"]
+    assert r["footfall_phase_error"] <= PHASE_TOL, r["footfall_phase"]
+    assert r["duty_factor_error"] <= DUTY_TOL, r["duty_factor"]
+    assert r["speed_error"] <= 0.15, r["mean_speed"]
+    assert r["lateral_drift"] < 0.5
+
+
+def test_bench_gaits_cli_smoke(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "warpquad", "bench", "gaits", "--gaits", "pace", "--seconds", "1",
+                        "--worlds", "1", "--json", "--out", str(tmp_path)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    row = out["gaits"][0]
+    assert row["gait"] == "pace" and set(row["checks"]) == {"no_fall", "speed", "drift", "footfall_phase",
+                                                            "duty_factor"}
+    saved = json.loads((tmp_path / "gaits.json").read_text())
+    assert saved["command"].startswith("warpquad bench gaits")
+    assert (tmp_path / "gaits.md").read_text().startswith("# The six gaits")
+
+
+def test_run_cli_json():
+    r = subprocess.run([sys.executable, "-m", "warpquad", "run", "--gait", "walk", "--seconds", "1", "--worlds", "2",
+                        "--json"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert len(out["worlds"]) == 2
+    for w in out["worlds"]:
+        assert set(w) >= {"fallen", "mean_speed", "target_speed", "duty_factor", "footfall_phase", "stride_period"}
+        assert len(w["duty_factor"]) == 4 and len(w["footfall_phase"]) == 4
+
+
+def test_run_cli_bad_params_file(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text("[params]\nsfp = 99.0\n")
+    r = subprocess.run([sys.executable, "-m", "warpquad", "run", "--gait", "trot", "--seconds", "1", "--params",
+                        str(f)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"{f}: params.sfp: 99.0 outside bounds" in r.stderr

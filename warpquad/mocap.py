@@ -1,0 +1,179 @@
+"""Dog motion-capture clips: loading and gait-cycle features.
+
+Format (see ../shared/mocap/README.md): one frame per line at 60 fps, 81 comma-separated
+numbers (27 joints x (x, y, z)), metres, y up. The clips are reference data under
+CC BY-NC 4.0 (Zhang, Starke, Komura, Saito 2018, "Mode-Adaptive Neural Networks for
+Quadruped Motion Control", via Peng et al. 2020, motion_imitation); code takes a path,
+nothing is copied into this repository.
+
+Features are the ones the objective compares with a rollout: stride period, speed, duty
+factors and footfall phases (from toe height and speed), each foot's path relative to its
+hip or shoulder over the normalized cycle, the pelvis, chest and head heights over the
+cycle, all in warpquad's frame (z up, x forward) and scaled to warpquad's dog.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import WarpquadError
+
+FPS = 60.0
+JOINTS = (
+    "Hips", "Spine", "Spine1", "Neck", "Head", "HeadSite",
+    "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand", "LeftHandSite",
+    "RightShoulder", "RightArm", "RightForeArm", "RightHand", "RightHandSite",
+    "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftFootSite",
+    "RightUpLeg", "RightLeg", "RightFoot", "RightFootSite",
+    "Tail", "Tail1", "Tail1Site",
+)
+# feet in warpquad's order LF, RF, LH, RH: (toe joint, hip/shoulder joint)
+FOOT_JOINTS = (("LeftHandSite", "LeftArm"), ("RightHandSite", "RightArm"),
+               ("LeftFootSite", "LeftUpLeg"), ("RightFootSite", "RightUpLeg"))
+MOCAP_HIP_HEIGHT = 0.45  # m, the clips' pelvis (Hips) height standing (README)
+
+
+class MocapError(WarpquadError):
+    """A clip file is malformed (one line naming file, line and problem)."""
+
+
+@dataclass
+class Clip:
+    """A motion clip: positions (F, 27, 3) [m] in warpquad's frame (z up), 60 fps."""
+
+    path: Path
+    positions: np.ndarray
+    fps: float = FPS
+
+    @property
+    def frames(self) -> int:
+        """Number of frames."""
+        return self.positions.shape[0]
+
+    def joint(self, name: str) -> np.ndarray:
+        """(F, 3) trajectory of one joint."""
+        return self.positions[:, JOINTS.index(name)]
+
+    def window(self, start: int, stop: int) -> "Clip":
+        """Frames [start, stop)."""
+        if not 0 <= start < stop <= self.frames:
+            raise MocapError(f"{self.path}: window {start}:{stop} outside 0:{self.frames}")
+        return Clip(self.path, self.positions[start:stop], self.fps)
+
+
+def load_clip(path) -> Clip:
+    """Read a *_joint_pos.txt clip and turn it into warpquad's frame.
+
+    The clips are y-up and the dog travels mostly along -x (or z); the clip is rotated
+    about the vertical so that its mean travel direction is +x, and z is up.
+    """
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as e:
+        raise MocapError(f"{path}: cannot read: {e.strerror or e}") from None
+    rows = []
+    for n, line in enumerate(lines, 1):
+        line = line.replace("\t", "").strip().rstrip(",")
+        if not line:
+            continue
+        try:
+            vals = [float(x) for x in line.split(",")]
+        except ValueError:
+            raise MocapError(f"{path}: line {n}: not comma-separated numbers") from None
+        if len(vals) != 81:
+            raise MocapError(f"{path}: line {n}: expected 81 numbers (27 joints x 3), got {len(vals)}")
+        rows.append(vals)
+    if len(rows) < 2:
+        raise MocapError(f"{path}: fewer than 2 frames")
+    p = np.array(rows).reshape(-1, 27, 3)
+    # y-up -> z-up: (x, y, z) -> (x, -z, y) keeps the frame right-handed
+    p = np.stack([p[..., 0], -p[..., 2], p[..., 1]], axis=-1)
+    hips = p[:, 0]
+    travel = hips[-1, :2] - hips[0, :2]
+    if np.linalg.norm(travel) < 1e-6:  # standing still: face along the spine instead
+        travel = (p[:, JOINTS.index("Neck"), :2] - hips[:, :2]).mean(axis=0)
+    yaw = np.arctan2(travel[1], travel[0])
+    c, s = np.cos(-yaw), np.sin(-yaw)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    p = p @ R.T
+    return Clip(path, p)
+
+
+def foot_contacts(clip: Clip, *, height: float = 0.045, speed: float = 0.5) -> np.ndarray:
+    """(F, 4) bool: a toe is down when it is within `height` [m] of its clip's lowest
+    level and slower than `speed` [m/s] (the README's contact rule)."""
+    out = np.zeros((clip.frames, 4), dtype=bool)
+    for k, (toe, _) in enumerate(FOOT_JOINTS):
+        tp = clip.joint(toe)
+        z = tp[:, 2] - np.percentile(tp[:, 2], 5)
+        v = np.linalg.norm(np.gradient(tp, 1.0 / clip.fps, axis=0)[:, :2], axis=1)
+        out[:, k] = (z < height) & (v < speed)
+    return out
+
+
+def _touchdowns(c: np.ndarray) -> np.ndarray:
+    return np.flatnonzero(~c[:-1] & c[1:]) + 1
+
+
+def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20) -> dict:
+    """Gait-cycle features of a clip (a whole number of cycles works best).
+
+    Args:
+        clip: the clip (or a window of it).
+        scale: length scale to warpquad's dog (default: hip height 0.45 / the clip's).
+        bins: samples of the normalized cycle.
+
+    Returns:
+        dict with stride_period [s], speed [m/s], duty_factor (4,), footfall_phase (4,)
+        relative to LH, foot_path (4, bins, 3) [m] relative to the hip/shoulder in the
+        pelvis heading frame, pelvis/chest/head height (bins,) [m], scale.
+    """
+    if scale is None:
+        scale = 1.0
+    contacts = foot_contacts(clip)
+    dt = 1.0 / clip.fps
+    T = clip.frames * dt
+    hips = clip.joint("Hips")
+    speed = float(np.linalg.norm(hips[-1, :2] - hips[0, :2]) / ((clip.frames - 1) * dt)) * scale
+    lh = _touchdowns(contacts[:, 2])
+    if len(lh) >= 2:
+        period = float(np.median(np.diff(lh))) * dt
+        ref0 = lh[0]
+    else:  # a single-cycle clip: the clip is one period
+        period = T
+        ref0 = lh[0] if len(lh) else 0
+    phase_of = lambda f: ((f - ref0) * dt / period) % 1.0  # noqa: E731
+    ff = np.full(4, np.nan)
+    for k in range(4):
+        td = _touchdowns(contacts[:, k])
+        if len(td):
+            ang = 2 * np.pi * phase_of(td)
+            ff[k] = (np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)) % 1.0
+    ff[2] = 0.0
+    phase = phase_of(np.arange(clip.frames))
+    idx = np.minimum((phase * bins).astype(int), bins - 1)
+    path = np.zeros((4, bins, 3))
+    for k, (toe, hip) in enumerate(FOOT_JOINTS):
+        rel = (clip.joint(toe) - clip.joint(hip)) * scale
+        for b in range(bins):
+            sel = idx == b
+            path[k, b] = rel[sel].mean(axis=0) if sel.any() else np.nan
+    def binned(z):
+        return np.array([z[idx == b].mean() if (idx == b).any() else np.nan for b in range(bins)]) * scale
+
+    return {
+        "stride_period": period,
+        "speed": speed,
+        "duty_factor": contacts.mean(axis=0),
+        "footfall_phase": ff,
+        "foot_path": path,
+        "pelvis_height": binned(hips[:, 2]),
+        "chest_height": binned(clip.joint("Spine1")[:, 2]),
+        "head_height": binned(clip.joint("HeadSite")[:, 2]),
+        "scale": scale,
+        "bins": bins,
+    }
