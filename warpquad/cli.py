@@ -187,6 +187,65 @@ def cmd_run(args) -> int:
 
 
 # ---------------------------------------------------------------------------------------
+# optimize
+
+
+def cmd_optimize(args) -> int:
+    """Greedy stochastic search of a gait's controller parameters."""
+    _quiet_warp()
+    from .control.gait import load_gait
+    from .morphology import load_dog
+    from .search import SearchConfig, greedy_search
+
+    dog = load_dog(args.dog)
+    gait = load_gait(args.gait)
+    start = load_params_file(args.params, gait) if args.params else None
+    cfg = SearchConfig(gait=gait.name, iterations=args.iterations, population=args.population, seconds=args.seconds,
+                       seed=args.seed, seeds=args.seeds)
+    out = Path(args.out or f"out/optimize-{gait.name}")
+
+    def progress(it, config, t, rate, improved):
+        mark = "*" if improved else " "
+        print(f"[{it + 1:4d}/{config.iterations}]{mark} best f_obj {t['f_obj']:10.4f}  (f_d {t['f_d']:.4f} "
+              f"f_v {t['f_v']:.4f} f_h {t['f_h']:.3f} f_r {t['f_r']:.3f})  {rate:7.1f} rollouts/s", flush=True)
+
+    print(f"optimize {gait.name}: {cfg.iterations} iterations x {cfg.population} candidates x {cfg.seeds} seed(s), "
+          f"{cfg.seconds:g}-s rollouts; writing {out}/ (checkpoint.json, best.toml, history.json)", flush=True)
+    res = greedy_search(dog, cfg, out_dir=out, resume=args.resume, threads=args.threads, device=args.device,
+                        start=start, progress=progress)
+    t = res["best_terms"]
+    print(f"best f_obj {t['f_obj']:.4f} (f_d {t['f_d']:.4f}, f_v {t['f_v']:.4f}, f_h {t['f_h']:.3f}, "
+          f"f_r {t['f_r']:.3f}) -> {out / 'best.toml'}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+# reference
+
+
+def cmd_reference(args) -> int:
+    """Build a gait reference (scenes/reference/<gait>.toml) from a motion clip window."""
+    from .mocap import load_clip
+    from .morphology import load_dog
+    from .reference import build_from_clip, write_reference
+
+    clip = load_clip(args.clip)
+    if args.window:
+        try:
+            a, b = (int(x) for x in args.window.split(":"))
+        except ValueError:
+            raise WarpquadError(f"--window: expected A:B (frames), got {args.window!r}") from None
+        clip = clip.window(a, b)
+    ref = build_from_clip(clip, args.gait, load_dog(args.dog))
+    out = args.out or f"scenes/reference/{args.gait}.toml"
+    note = f"Made by: warpquad reference --clip {Path(args.clip).name} --window {args.window or 'all'} --gait {args.gait}"
+    print(f"wrote {write_reference(ref, out, note=note)}: period {ref.stride_period:.3f} s, speed {ref.speed:.2f} m/s, "
+          f"duty {' '.join(f'{x:.2f}' for x in ref.duty_factor)}, "
+          f"footfall {' '.join(f'{x:.2f}' for x in ref.footfall_phase)}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
 # export-mjcf
 
 
@@ -271,6 +330,29 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--dog", default=None)
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_run)
+
+    o = sub.add_parser("optimize", help="greedy stochastic search of a gait's controller parameters")
+    o.add_argument("--gait", required=True)
+    o.add_argument("--iterations", type=_positive_int, default=100)
+    o.add_argument("--population", type=_positive_int, default=128)
+    o.add_argument("--seconds", type=_positive_float, default=5.0)
+    o.add_argument("--seeds", type=_positive_int, default=1, help="start perturbations per candidate")
+    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--params", default=None, help="start from this parameter file (default: the gait's)")
+    o.add_argument("--out", default=None, help="output folder (default out/optimize-<gait>)")
+    o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
+    o.add_argument("--threads", type=_positive_int, default=None)
+    o.add_argument("--device", default="cpu")
+    o.add_argument("--dog", default=None)
+    o.set_defaults(func=cmd_optimize)
+
+    rf = sub.add_parser("reference", help="build a gait reference from a motion-capture clip window")
+    rf.add_argument("--clip", required=True, help="a *_joint_pos.txt clip (e.g. ../shared/mocap/dog_trot_joint_pos.txt)")
+    rf.add_argument("--window", default=None, help="frames A:B (default: the whole clip)")
+    rf.add_argument("--gait", required=True)
+    rf.add_argument("--out", default=None, help="default scenes/reference/<gait>.toml")
+    rf.add_argument("--dog", default=None)
+    rf.set_defaults(func=cmd_reference)
 
     e = sub.add_parser("export-mjcf", help="write the dog as MJCF for MuJoCo")
     e.add_argument("--dog", default=None)

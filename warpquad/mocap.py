@@ -103,29 +103,44 @@ def load_clip(path) -> Clip:
     return Clip(path, p)
 
 
-def foot_contacts(clip: Clip, *, height: float = 0.045, speed: float = 0.5) -> np.ndarray:
-    """(F, 4) bool: a toe is down when it is within `height` [m] of its clip's lowest
-    level and slower than `speed` [m/s] (the README's contact rule)."""
+def foot_contacts(clip: Clip, *, height: float = 0.05, speed: float = 0.6, gap: int = 2,
+                  looped: bool = False) -> np.ndarray:
+    """(F, 4) bool: a toe is down when it is within `height` [m] of its lowest level in
+    the clip and slower than `speed` [m/s] (the README's rule); dropouts of up to `gap`
+    frames inside a contact are closed (marker noise). looped: the clip is one whole
+    cycle, so contacts wrap around its ends."""
     out = np.zeros((clip.frames, 4), dtype=bool)
     for k, (toe, _) in enumerate(FOOT_JOINTS):
         tp = clip.joint(toe)
         z = tp[:, 2] - np.percentile(tp[:, 2], 5)
         v = np.linalg.norm(np.gradient(tp, 1.0 / clip.fps, axis=0)[:, :2], axis=1)
-        out[:, k] = (z < height) & (v < speed)
+        c = (z < height) & (v < speed)
+        n = len(c)
+        for g in range(1, gap + 1):  # close short dropouts
+            for i in range(n if looped else n - g - 1):
+                a, b = i, (i + g + 1) % n
+                if c[a] and c[b] and (looped or b > a):
+                    for j in range(1, g + 1):
+                        c[(i + j) % n] = True
+        out[:, k] = c
     return out
 
 
-def _touchdowns(c: np.ndarray) -> np.ndarray:
+def _touchdowns(c: np.ndarray, looped: bool = False) -> np.ndarray:
+    if looped:
+        return np.flatnonzero(~np.roll(c, 1) & c)
     return np.flatnonzero(~c[:-1] & c[1:]) + 1
 
 
-def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20) -> dict:
+def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20, looped: bool | None = None) -> dict:
     """Gait-cycle features of a clip (a whole number of cycles works best).
 
     Args:
         clip: the clip (or a window of it).
         scale: length scale to warpquad's dog (default: hip height 0.45 / the clip's).
         bins: samples of the normalized cycle.
+        looped: the clip is exactly one cycle (default: when it holds a single LH
+            touch-down, as the README's clean loops do).
 
     Returns:
         dict with stride_period [s], speed [m/s], duty_factor (4,), footfall_phase (4,)
@@ -134,13 +149,15 @@ def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20) -> 
     """
     if scale is None:
         scale = 1.0
-    contacts = foot_contacts(clip)
+    if looped is None:
+        looped = len(_touchdowns(foot_contacts(clip), False)) <= 1
+    contacts = foot_contacts(clip, looped=looped)
     dt = 1.0 / clip.fps
     T = clip.frames * dt
     hips = clip.joint("Hips")
     speed = float(np.linalg.norm(hips[-1, :2] - hips[0, :2]) / ((clip.frames - 1) * dt)) * scale
-    lh = _touchdowns(contacts[:, 2])
-    if len(lh) >= 2:
+    lh = _touchdowns(contacts[:, 2], looped)
+    if len(lh) >= 2 and not looped:
         period = float(np.median(np.diff(lh))) * dt
         ref0 = lh[0]
     else:  # a single-cycle clip: the clip is one period
@@ -149,7 +166,7 @@ def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20) -> 
     phase_of = lambda f: ((f - ref0) * dt / period) % 1.0  # noqa: E731
     ff = np.full(4, np.nan)
     for k in range(4):
-        td = _touchdowns(contacts[:, k])
+        td = _touchdowns(contacts[:, k], looped)
         if len(td):
             ang = 2 * np.pi * phase_of(td)
             ff[k] = (np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)) % 1.0

@@ -13,6 +13,7 @@ import time as _time
 import numpy as np
 import warp as wp
 
+from . import features as FE
 from .control import kernels as CK
 from .control.gait import Gait, load_gait
 from .control.model import build_control_model
@@ -44,9 +45,11 @@ def rollout_kernel(
     rec_pos: wp.array3d(dtype=wp.vec3),
     rec_rot: wp.array3d(dtype=wp.quat),
     rec_contact: wp.array3d(dtype=int),
+    fe: FE.Features,
     world_offset: int,
 ):
-    """Advance each world by nsteps controlled steps of dt [s], recording as it goes."""
+    """Advance each world by nsteps controlled steps of dt [s], recording as it goes and
+    accumulating the objective's features."""
     w = wp.tid() + world_offset
     nv = qd.shape[1]
     nrec = rec_pos.shape[0]
@@ -66,6 +69,7 @@ def rollout_kernel(
                 for leg in range(4):
                     rec_contact[r, w, leg] = ct.active[w, cm.foot_cp[leg]]
         CK.control(m, sc, cm, st, ct.active, q, qd, params, w, t, dt)
+        FE.accumulate(m, sc, cm, st, fe, ct.active, params, w, t, step_count[w], dt)
         K.push_forces(m, sc, pu, w, t)
         K.joint_forces(m, sc, q, qd, st.tau, 0, q, w)
         K.articulated_dynamics(m, sc, q, qd, w)
@@ -129,12 +133,28 @@ class Rollout:
         st.fallen.zero_()
         st.fall_time.fill_(-1.0)
 
-    def run(self, seconds: float, *, record_hz: float = 100.0, progress=None) -> Trajectory:
-        """Simulate `seconds` from the current state; return the recorded Trajectory."""
+    def run(self, seconds: float, *, record_hz: float = 100.0, features_from: float | None = None,
+            progress=None) -> Trajectory:
+        """Simulate `seconds` from the current state; return the recorded Trajectory.
+
+        Args:
+            seconds: simulated time [s].
+            record_hz: rate of the recorded link poses and foot contacts [Hz]; 0 records
+                nothing (the features still accumulate).
+            features_from: accumulate the objective's features (Trajectory.features) from
+                this time on [s]; None: no features.
+            progress: callback(sim_seconds_done, sim_seconds_total, wall_seconds).
+        """
         sim = self.sim
         steps = int(round(seconds / sim.dt))
-        every = max(1, int(round(1.0 / (record_hz * sim.dt))))
-        nrec = steps // every + 1
+        if record_hz > 0:
+            every = max(1, int(round(1.0 / (record_hz * sim.dt))))
+            nrec = steps // every + 1
+        else:
+            every, nrec = 1 << 30, 0
+        fe = FE.allocate(self.worlds, t_start=1e30 if features_from is None else features_from,
+                         head=self.dog.link_index("head"), device=sim.device)
+        self._features = fe
         L = self.dog.nlinks
         start_step = int(sim._steps.numpy().min())
         if start_step != 0:
@@ -148,12 +168,13 @@ class Rollout:
         t0 = _time.perf_counter()
         while done < steps:
             n = min(chunk, steps - done)
-            self._launch(n, every, rec_pos, rec_rot, rec_contact)
+            self._launch(n, every, rec_pos, rec_rot, rec_contact, fe)
             done += n
             if progress is not None:
                 progress(done * sim.dt, seconds, _time.perf_counter() - t0)
         wall = _time.perf_counter() - t0
-        self._final_record(steps, every, nrec, rec_pos, rec_rot, rec_contact)
+        if nrec:
+            self._final_record(steps, every, nrec, rec_pos, rec_rot, rec_contact)
         quat = rec_rot.numpy()[..., [3, 0, 1, 2]].astype(np.float64)
         quat *= np.where(quat[..., :1] < 0, -1.0, 1.0)
         return Trajectory(
@@ -171,14 +192,15 @@ class Rollout:
             param_names=list(self.gait.params.names),
             dt=sim.dt,
             wall_s=wall,
+            features=None if features_from is None else FE.summarize(fe),
         )
 
-    def _launch(self, n, every, rec_pos, rec_rot, rec_contact):
+    def _launch(self, n, every, rec_pos, rec_rot, rec_contact, fe):
         sim = self.sim
         m, sc, ct, pu = sim.model, sim._scratch, sim._contact, sim._pushes
         sim._launch(rollout_kernel, lambda o: [m, sc, ct, pu, self.cm, self.state, sim._q, sim._qd, self._params,
                                                sim._steps, sim._diverged, n, sim.dt, every, rec_pos, rec_rot,
-                                               rec_contact, o])
+                                               rec_contact, fe, o])
 
     def _final_record(self, steps, every, nrec, rec_pos, rec_rot, rec_contact):
         """The last sample (t = seconds) when it falls on the end: from the final state."""
@@ -204,7 +226,7 @@ class Rollout:
 
 def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1, seed: int | None = 0,
             pushes=None, record_hz: float = 100.0, *, device: str = "cpu", threads: int | None = None,
-            progress=None) -> Trajectory:
+            features_from: float | None = None, progress=None) -> Trajectory:
     """Simulate `worlds` dogs running `gait` for `seconds` from a standing start.
 
     Args:
@@ -219,6 +241,7 @@ def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1,
             worlds (optional)}.
         record_hz: recording rate [Hz].
         device, threads: where to run.
+        features_from: accumulate the objective's gait features from this time [s].
         progress: callback(sim_seconds_done, sim_seconds_total, wall_seconds).
 
     Returns:
@@ -229,6 +252,6 @@ def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1,
         r.reset(params, seed=seed)
         for pu in pushes or ():
             r.sim.add_push(pu["link"], pu["force"], pu["start"], pu["duration"], worlds=pu.get("worlds"))
-        return r.run(seconds, record_hz=record_hz, progress=progress)
+        return r.run(seconds, record_hz=record_hz, features_from=features_from, progress=progress)
     finally:
         r.close()

@@ -38,6 +38,7 @@ class Trajectory:
     param_names: list = field(default_factory=list)
     dt: float = 1e-3
     wall_s: float = 0.0
+    features: dict | None = None  # in-kernel gait features (warpquad.features.summarize)
 
     @property
     def worlds(self) -> int:

@@ -1,0 +1,138 @@
+"""Per-gait reference features: scenes/reference/<gait>.toml.
+
+A reference holds what the objective's data term f_d compares a rollout with: the stride
+period [s], speed [m/s], duty factors and footfall phases (LF, RF, LH, RH, relative to
+LH), and where motion capture exists each foot's path relative to its hip/shoulder over
+the normalized cycle [m], the pelvis height and head height profiles [m].
+
+References for trot, pace and canter are derived from the motion-capture clips
+(build_from_clip / `warpquad reference`); walk and the gallops, which the clips lack,
+hold published figures only (stride period, duty factors, limb phases, with citations).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SceneError
+from .io import atomic_write_text
+from .mocap import MOCAP_HIP_HEIGHT, Clip, gait_features
+
+REFERENCE_DIR = Path(__file__).resolve().parents[1] / "scenes" / "reference"
+MOCAP_CREDIT = ("Derived from motion capture by Zhang, Starke, Komura and Saito 2018 (Mode-Adaptive Neural "
+                "Networks for Quadruped Motion Control), as trimmed in google-research/motion_imitation; "
+                "CC BY-NC 4.0.")
+# the mocap dog's leg lengths (README bone lengths): fore 0.152+0.178+0.072, hind 0.160+0.180+0.108 [m]
+MOCAP_LEG = {"front": 0.402, "rear": 0.448}
+
+
+@dataclass
+class Reference:
+    """Reference gait features (see the module docstring). Optional parts are None."""
+
+    gait: str
+    source: str
+    speed: float
+    stride_period: float
+    duty_factor: np.ndarray
+    footfall_phase: np.ndarray
+    foot_path: np.ndarray | None = None  # (4, NB, 3)
+    pelvis_height: np.ndarray | None = None  # (NB,)
+    head_height: np.ndarray | None = None  # (NB,)
+    weights: dict | None = None  # objective weights w_d, w_v, w_h, w_r
+
+
+DEFAULT_WEIGHTS = {"w_d": 100.0, "w_v": 5.0, "w_h": 0.5, "w_r": 5.0}  # Coros et al. 2011
+
+
+def _vec(file, key, v, n):
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise SceneError(file, key, f"must be {n} finite numbers")
+    return a
+
+
+def load_reference(gait: str, path=None) -> Reference:
+    """Load scenes/reference/<gait>.toml (or `path`). SceneError names file and key."""
+    path = Path(path) if path is not None else REFERENCE_DIR / f"{gait}.toml"
+    file = str(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise SceneError(file, "-", f"cannot read: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(file, "-", f"not valid TOML: {e}") from None
+    r = data.get("reference")
+    if not isinstance(r, dict):
+        raise SceneError(file, "reference", "missing table [reference]")
+    for k in ("gait", "source", "speed", "stride_period", "duty_factor", "footfall_phase"):
+        if k not in r:
+            raise SceneError(file, f"reference.{k}", "missing")
+    weights = dict(DEFAULT_WEIGHTS)
+    for k, v in data.get("weights", {}).items():
+        if k not in DEFAULT_WEIGHTS:
+            raise SceneError(file, f"weights.{k}", f"unknown (allowed: {', '.join(DEFAULT_WEIGHTS)})")
+        weights[k] = float(v)
+    ref = Reference(gait=str(r["gait"]), source=str(r["source"]), speed=float(r["speed"]),
+                    stride_period=float(r["stride_period"]),
+                    duty_factor=_vec(file, "reference.duty_factor", r["duty_factor"], 4),
+                    footfall_phase=_vec(file, "reference.footfall_phase", r["footfall_phase"], 4),
+                    weights=weights)
+    cyc = data.get("cycle")
+    if cyc is not None:
+        nb = len(cyc.get("pelvis_height", []))
+        if nb < 4:
+            raise SceneError(file, "cycle.pelvis_height", "needs at least 4 bins")
+        ref.pelvis_height = _vec(file, "cycle.pelvis_height", cyc["pelvis_height"], nb)
+        ref.head_height = _vec(file, "cycle.head_height", cyc["head_height"], nb)
+        fp = np.asarray(cyc.get("foot_path"), dtype=float)
+        if fp.shape != (4, nb, 3):
+            raise SceneError(file, "cycle.foot_path", f"must be 4 x {nb} x 3 numbers")
+        ref.foot_path = fp
+    return ref
+
+
+def build_from_clip(clip: Clip, gait: str, dog, *, bins: int = 20, source: str = "") -> Reference:
+    """A Reference from a clip window, scaled to `dog`: foot paths by the ratio of leg
+    lengths (fore and hind separately), heights by the ratio of standing hip heights."""
+    f = gait_features(clip, scale=1.0, bins=bins)
+    height_scale = dog.stand_height / MOCAP_HIP_HEIGHT
+    from .control.model import leg_geometry
+
+    _, seg_len, _, _ = leg_geometry(dog)
+    leg_scale = np.array([seg_len[k].sum() / MOCAP_LEG["front" if k < 2 else "rear"] for k in range(4)])
+    foot_path = f["foot_path"] * leg_scale[:, None, None]
+    return Reference(gait=gait, source=source or MOCAP_CREDIT, speed=f["speed"] * height_scale,
+                     stride_period=f["stride_period"], duty_factor=f["duty_factor"],
+                     footfall_phase=f["footfall_phase"], foot_path=foot_path,
+                     pelvis_height=f["pelvis_height"] * height_scale, head_height=f["head_height"] * height_scale,
+                     weights=dict(DEFAULT_WEIGHTS))
+
+
+def _fmt(a):
+    return "[" + ", ".join(f"{float(x):.4f}" for x in np.ravel(a)) + "]"
+
+
+def write_reference(ref: Reference, path, *, note: str = "") -> Path:
+    """Write a Reference as TOML (atomically)."""
+    lines = [f"# Reference features of the {ref.gait} for warpquad's objective (f_d).",
+             *(f"# {ln}" for ln in note.splitlines() if ln), "", "[reference]", f'gait = "{ref.gait}"',
+             f"source = {ref.source!r}".replace("'", '"'), f"speed = {ref.speed:.4f}  # m/s",
+             f"stride_period = {ref.stride_period:.4f}  # s",
+             f"duty_factor = {_fmt(ref.duty_factor)}  # LF, RF, LH, RH",
+             f"footfall_phase = {_fmt(ref.footfall_phase)}  # relative to LH", "", "[weights]"]
+    for k, v in (ref.weights or DEFAULT_WEIGHTS).items():
+        lines.append(f"{k} = {v}")
+    if ref.foot_path is not None:
+        lines += ["", "# over the normalized cycle (bin 0 = the LH footfall)", "[cycle]",
+                  f"pelvis_height = {_fmt(ref.pelvis_height)}  # m", f"head_height = {_fmt(ref.head_height)}  # m",
+                  "# each foot relative to its hip/shoulder (x forward, y left, z up) [m], LF, RF, LH, RH",
+                  "foot_path = ["]
+        for k in range(4):
+            lines.append("  [" + ", ".join(_fmt(p) for p in ref.foot_path[k]) + "],")
+        lines.append("]")
+    return atomic_write_text(path, "\n".join(lines) + "\n")
