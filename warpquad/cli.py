@@ -219,6 +219,32 @@ def cmd_optimize(args) -> int:
     return 0
 
 
+def cmd_sensitivity(args) -> int:
+    """emcee probe of which parameters matter, around a parameter file."""
+    _quiet_warp()
+    from .control.gait import load_gait
+    from .morphology import load_dog
+    from .sensitivity import run_sensitivity
+
+    dog = load_dog(args.dog)
+    gait = load_gait(args.gait)
+    params = load_params_file(args.params, gait) if args.params else gait.params.default
+    out = Path(args.out or f"out/sensitivity-{gait.name}")
+
+    def progress(k, steps, best):
+        print(f"[{k:4d}/{steps}] best f_obj in the ensemble {best:.4f}", flush=True)
+
+    res = run_sensitivity(dog, gait, params, walkers=args.walkers, steps=args.steps, seconds=args.seconds,
+                          seed=args.seed, out_dir=out, resume=args.resume, threads=args.threads, device=args.device,
+                          progress=progress)
+    print(f"matters most: {', '.join(res['matters_most'])}")
+    print(f"matters least: {', '.join(res['matters_least'])}")
+    for c in res["correlations"][:3]:
+        print(f"correlated: {c['a']} ~ {c['b']} (r = {c['r']:+.2f})")
+    print(f"wrote {out}/sensitivity.md, sensitivity.json, sensitivity.png, chain.h5")
+    return 0
+
+
 # ---------------------------------------------------------------------------------------
 # reference
 
@@ -345,6 +371,20 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--device", default="cpu")
     o.add_argument("--dog", default=None)
     o.set_defaults(func=cmd_optimize)
+
+    se = sub.add_parser("sensitivity", help="emcee probe of which controller parameters matter")
+    se.add_argument("--gait", required=True)
+    se.add_argument("--params", default=None, help="parameter file (e.g. best.toml); default the gait's")
+    se.add_argument("--walkers", type=_positive_int, default=None, help="default 2 x free parameters + 2")
+    se.add_argument("--steps", type=_positive_int, default=40)
+    se.add_argument("--seconds", type=_positive_float, default=4.0)
+    se.add_argument("--seed", type=int, default=0)
+    se.add_argument("--out", default=None, help="default out/sensitivity-<gait>")
+    se.add_argument("--resume", action="store_true")
+    se.add_argument("--threads", type=_positive_int, default=None)
+    se.add_argument("--device", default="cpu")
+    se.add_argument("--dog", default=None)
+    se.set_defaults(func=cmd_sensitivity)
 
     rf = sub.add_parser("reference", help="build a gait reference from a motion-capture clip window")
     rf.add_argument("--clip", required=True, help="a *_joint_pos.txt clip (e.g. ../shared/mocap/dog_trot_joint_pos.txt)")
