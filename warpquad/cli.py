@@ -312,6 +312,19 @@ def cmd_bench_throughput(args) -> int:
     return 0
 
 
+def cmd_bench_search(args) -> int:
+    """Rollouts/s of the search's batched evaluations."""
+    _quiet_warp()
+    from .bench import search_speed as S
+
+    r = S.run(gait=args.gait, population=args.population, seconds=args.seconds, threads=args.threads,
+              device=args.device)
+    if args.out:
+        S.write_results(r, Path(args.out))
+    print(json.dumps(r, indent=2) if args.json else S.format_report(r))
+    return 0
+
+
 def cmd_bench_gaits(args) -> int:
     """The six gaits on their own: fall, speed, drift, footfalls, duty factors."""
     _quiet_warp()
@@ -422,6 +435,15 @@ def build_parser() -> argparse.ArgumentParser:
     gt.add_argument("--out", default=None, help="folder for gaits.json and gaits.md")
     gt.add_argument("--json", action="store_true")
     gt.set_defaults(func=cmd_bench_gaits)
+    sb = bsub.add_parser("search", help="rollouts/s of the optimizer's batched evaluations")
+    sb.add_argument("--gait", default="trot", choices=GAITS)
+    sb.add_argument("--population", type=_positive_int, default=256)
+    sb.add_argument("--seconds", type=_positive_float, default=5.0)
+    sb.add_argument("--threads", type=_positive_int, default=None)
+    sb.add_argument("--device", default="cpu")
+    sb.add_argument("--out", default=None)
+    sb.add_argument("--json", action="store_true")
+    sb.set_defaults(func=cmd_bench_search)
     return p
 
 
