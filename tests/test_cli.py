@@ -63,3 +63,9 @@ def test_link_quaternions_match_rotations(dog):
     sim = wq.Simulator(dog, worlds=1, threads=1)
     s = sim.link_states()
     assert s["quat"].shape == (1, 30, 4) and np.allclose(s["quat"][0, :, 0], 1.0)
+
+
+def test_bench_search_smoke(tmp_path):
+    out = json.loads(_cli("bench", "search", "--population", "4", "--seconds", "0.3", "--json", "--out", str(tmp_path)))
+    assert out["rollouts_per_s"] > 0 and out["projected_100x128_search_minutes"] > 0
+    assert json.loads((tmp_path / "search_speed.json").read_text())["population"] == 4

@@ -178,6 +178,15 @@ def leg_ik(cm: ControlModel, leg: int, d: wp.vec3, alpha_m: float, alpha_t: floa
 
 
 @wp.func
+def swing_fraction(p: wp.array2d(dtype=float), w: int, leg: int, ramp_frac: float):
+    """The leg's swing fraction now: 1 - start_duty at v = 0, the gait graph's at full
+    speed (dogs shorten their stance as they speed up)."""
+    sw = p[w, L.P_SWING + leg]
+    sw0 = 1.0 - p[w, L.P_START_DUTY]
+    return sw0 + (sw - sw0) * ramp_frac
+
+
+@wp.func
 def frame_param(p: wp.array2d(dtype=float), w: int, front: int, i_front: int, i_rear: int):
     if front != 0:
         return p[w, i_front]
@@ -212,16 +221,20 @@ def control(
     T = p[w, L.P_STRIDE_PERIOD]
     ramp = p[w, L.P_SPEED_RAMP]
     vd = p[w, L.P_SPEED]
+    ramp_frac = float(1.0)
     if ramp > 0.0:
-        vd = vd * wp.min(t / ramp, 1.0)
+        ramp_frac = wp.min(t / ramp, 1.0)
+    vd = vd * ramp_frac
     phi = st.phase[w]
     g = m.gravity
+    # follow the straight line y = 0: a dog that drifted sideways aims back at it
+    vyd = wp.clamp(-p[w, L.P_PATH_KP] * sc.p[w, cm.pelvis][1], -0.3, 0.3)
     gc = p[w, L.P_GRAVITY_COMP]
 
     # -- 1. gait graph ------------------------------------------------------------------
     for leg in range(4):
         lo = p[w, L.P_LIFTOFF + leg]
-        sw = p[w, L.P_SWING + leg]
+        sw = swing_fraction(p, w, leg, ramp_frac)
         s = frac(phi - lo)
         in_window = s < sw
         phi_sw = s / sw
@@ -304,7 +317,7 @@ def control(
         p_hip = sc.p[w, up]
         foot = sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
         lo = p[w, L.P_LIFTOFF + leg]
-        sw = p[w, L.P_SWING + leg]
+        sw = swing_fraction(p, w, leg, ramp_frac)
         t_sw = sw * T
         t_st = (1.0 - sw) * T
         s = frac(phi - lo)
@@ -326,7 +339,7 @@ def control(
             offs = frame_param(p, w, front, L.P_FP_OFFSET_FRONT, L.P_FP_OFFSET_REAR)
             target = p_hip + heading * (vd * t_left + 0.5 * vd * t_st + offs)
             target = target + heading * (wp.dot(v_h, heading) - vd) * p[w, L.P_SFP]
-            target = target + lateral * wp.dot(v_h, lateral) * p[w, L.P_SFP_LATERAL]
+            target = target + lateral * (wp.dot(v_h, lateral) - vyd) * p[w, L.P_SFP_LATERAL]
             start = st.liftoff_pos[w, leg]
             a = smoothstep(phi_sw)
             pos = start * (1.0 - a) + target * a
@@ -370,7 +383,7 @@ def control(
             fh = -cm.frame_mass[1 - front] * g[2] + p[w, L.P_VF_KP_HEIGHT] * (h_des - h) - p[w, L.P_VF_KD_HEIGHT] * v_lf[2]
             F = wp.vec3(0.0, 0.0, fh / fn)
             F = F + heading * (p[w, L.P_VF_KV] * (vd - wp.dot(v_lf, heading)) / fn)
-            F = F - lateral * (p[w, L.P_VF_KV] * wp.dot(v_lf, lateral) / fn)
+            F = F + lateral * (p[w, L.P_VF_KV] * (vyd - wp.dot(v_lf, lateral)) / fn)
             if front != 0:
                 F = F + lateral * (yaw_couple / fn)
             else:

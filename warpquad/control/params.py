@@ -20,6 +20,7 @@ FRAMES = ("front", "rear")
 PARAMS: dict[str, tuple[str, str]] = {
     "speed": ("m/s", "desired forward speed v_d"),
     "speed_ramp": ("s", "time over which v_d ramps up from 0 at the start"),
+    "start_duty": ("-", "duty factor at v = 0; it shortens to the gait graph's as v_d ramps up"),
     "stride_period": ("s", "gait cycle period T"),
     **{f"liftoff_{leg}": ("phase", f"gait phase at which {leg} lifts off") for leg in LEGS},
     **{f"swing_{leg}": ("phase", f"fraction of the cycle {leg} spends in swing (1 - duty factor)") for leg in LEGS},
@@ -37,6 +38,7 @@ PARAMS: dict[str, tuple[str, str]] = {
     **{f"fd1_{f}": ("N/m", f"F_D(D) slope in D (forward progress) for the {f} legs") for f in FRAMES},
     "sfp": ("s", "velocity-based foot placement gain s_fp"),
     "sfp_lateral": ("s", "lateral foot placement gain"),
+    "path_kp": ("1/s", "steering back to the straight path: desired sideways velocity = -path_kp y"),
     **{f"fp_offset_{f}": ("m", f"forward offset of the {f} footfall target") for f in FRAMES},
     **{f"swing_height_{f}": ("m", f"peak foot clearance of a {f} swing") for f in FRAMES},
     **{f"theta_a_{f}": ("rad", f"toe-off angle of the {f} metacarpal/metatarsal (+ backward)") for f in FRAMES},
