@@ -1,12 +1,19 @@
-"""The simulation kernels compile for the GPU (sm_90) here, without one (Warp's NVRTC)."""
+"""The kernels compile for the GPU (sm_90) here, without one (Warp's bundled NVRTC): the
+physics module and the fused rollout kernel (controller, features, recorder)."""
 
+import importlib
+
+import pytest
 import warp as wp
 
 from warpquad.sim import kernels
 
+rollout_module = importlib.import_module("warpquad.rollout")  # the module (the package exports the function)
 
-def test_kernels_compile_for_cuda(tmp_path):
+
+@pytest.mark.parametrize("module", [kernels, rollout_module], ids=["physics", "rollout"])
+def test_kernels_compile_for_cuda(tmp_path, module):
     wp.init()
-    paths = wp.compile_aot_module(kernels, arch=90, module_dir=str(tmp_path))
+    paths = wp.compile_aot_module(module, arch=90, module_dir=str(tmp_path))
     assert paths and all(p.exists() and p.stat().st_size > 0 for p in paths)
     assert any(str(p).endswith(".cubin") or str(p).endswith(".ptx") for p in paths)
