@@ -10,7 +10,7 @@ from warpquad.bench.gaits import DUTY_TOL, PHASE_TOL, evaluate_gait
 
 # Gaits whose defaults meet the controller issue's acceptance in the 20-s benchmark
 # (results/gaits.md); the others are still being tuned and are reported there.
-ACCEPTED = ("walk", "trot", "pace", "canter")
+ACCEPTED = ("walk", "trot", "pace", "canter", "rotary_gallop")
 
 
 @pytest.mark.parametrize("name", ACCEPTED)
