@@ -69,6 +69,15 @@ def main():
         rows.append({"gait": name, "command": " ".join(cmd), "search_wall_s": wall,
                      "hand_set": evaluate(dog, gait, None), "optimized": evaluate(dog, gait, best)})
         print(json.dumps(rows[-1]), flush=True)
+    # a run over some gaits keeps the other gaits' rows from the last run (same settings)
+    old_path = ROOT / "results" / "optimization.json"
+    if old_path.exists():
+        old = json.loads(old_path.read_text())
+        if (old.get("iterations"), old.get("population"), old.get("search_seconds")) == (
+                a.iterations, a.population, a.seconds):
+            done = {r["gait"] for r in rows}
+            rows = [r for r in old["gaits"] if r["gait"] not in done] + rows
+            rows.sort(key=lambda r: list(wq.GAITS).index(r["gait"]))
     res = {"machine": machine_info(), "iterations": a.iterations, "population": a.population,
            "search_seconds": a.seconds, "evaluation": "20-s rollouts, 4 start perturbations (seed 7), measured after 5 s",
            "gaits": rows}

@@ -7,10 +7,11 @@ import sys
 import pytest
 
 from warpquad.bench.gaits import DUTY_TOL, PHASE_TOL, evaluate_gait
+from warpquad.control.gait import GAITS
 
-# Gaits whose defaults meet the controller issue's acceptance in the 20-s benchmark
-# (results/gaits.md); the others are still being tuned and are reported there.
-ACCEPTED = ("walk", "trot", "pace", "canter", "rotary_gallop")
+# All six gaits' defaults meet the controller issue's acceptance in the 20-s benchmark
+# (results/gaits.md); CI checks the short version of each.
+ACCEPTED = GAITS
 
 
 @pytest.mark.parametrize("name", ACCEPTED)
