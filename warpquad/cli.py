@@ -119,17 +119,11 @@ def cmd_demo(args) -> int:
 def load_params_file(path, gait):
     """A params TOML ([params] name = value, or the gait-file form name = {default = ...})
     -> flat vector for `gait`; SceneError naming file and key on bad input."""
-    import tomllib
-
     from .errors import SceneError
+    from .io import read_toml
 
     file = str(path)
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except OSError as e:
-        raise SceneError(file, "-", f"cannot read: {e.strerror or e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(file, "-", f"not valid TOML: {e}") from None
+    data = read_toml(path)
     raw = data.get("params")
     if not isinstance(raw, dict):
         raise SceneError(file, "params", "missing table [params]")

@@ -9,13 +9,13 @@ device. MJCF export writes the same model for MuJoCo, which serves as the oracle
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .errors import SceneError
+from .io import read_toml
 
 DEFAULT_DOG = Path(__file__).resolve().parent.parent / "scenes" / "dog.toml"
 
@@ -218,14 +218,7 @@ def load_dog(path=None) -> Morphology:
     """
     path = Path(path) if path is not None else DEFAULT_DOG
     file = str(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise SceneError(file, "-", f"cannot read: {e.strerror or e}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(file, "-", f"not valid TOML: {e}") from None
+    data = read_toml(path)
     for k in data:
         if k not in _TOP_KEYS:
             raise SceneError(file, k, f"unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")

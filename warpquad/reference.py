@@ -12,14 +12,13 @@ hold published figures only (stride period, duty factors, limb phases, with cita
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import SceneError
-from .io import atomic_write_text
+from .io import atomic_write_text, read_toml
 from .mocap import MOCAP_HIP_HEIGHT, Clip, gait_features
 
 REFERENCE_DIR = Path(__file__).resolve().parents[1] / "scenes" / "reference"
@@ -60,12 +59,7 @@ def load_reference(gait: str, path=None) -> Reference:
     """Load scenes/reference/<gait>.toml (or `path`). SceneError names file and key."""
     path = Path(path) if path is not None else REFERENCE_DIR / f"{gait}.toml"
     file = str(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise SceneError(file, "-", f"cannot read: {e.strerror or e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(file, "-", f"not valid TOML: {e}") from None
+    data = read_toml(path)
     r = data.get("reference")
     if not isinstance(r, dict):
         raise SceneError(file, "reference", "missing table [reference]")

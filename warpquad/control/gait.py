@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SceneError
+from ..io import read_toml
 from .params import LEGS, PARAM_NAMES, ParamSpace
 
 GAITS_DIR = Path(__file__).resolve().parents[2] / "scenes" / "gaits"
@@ -48,12 +48,7 @@ def load_gait(gait) -> Gait:
             raise SceneError(str(gait), "gait", f"unknown gait (known: {', '.join(GAITS)}; or a .toml path)")
         path = GAITS_DIR / f"{gait}.toml"
     file = str(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise SceneError(file, "-", f"cannot read: {e.strerror or e}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(file, "-", f"not valid TOML: {e}") from None
+    data = read_toml(path)
     for k in data:
         if k not in ("gait", "params"):
             raise SceneError(file, k, "unknown key (allowed: gait, params)")
