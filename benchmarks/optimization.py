@@ -27,6 +27,7 @@ from warpquad.cli import load_params_file  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import load_reference  # noqa: E402
+from warpquad.trajectory import phase_distance  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -35,11 +36,10 @@ def evaluate(dog, gait, params, seconds=20.0, worlds=4):
     tr = wq.rollout(dog, gait, seconds, params=params, worlds=worlds, seed=7, record_hz=100, features_from=5.0)
     t = objective_terms(tr.features, load_reference(gait.name), target_speed=gait.target_speed, fallen=tr.fallen,
                         fall_time=tr.fall_time, seconds=seconds)
-    circ = lambda a, b: np.abs((a - b + 0.5) % 1.0 - 0.5)  # noqa: E731
     ph = tr.footfall_phase(5.0)
     return {k: float(np.mean(v)) for k, v in t.items()} | {
         "fallen": int(tr.fallen.sum()), "speed": float(tr.mean_speed(5.0).mean()),
-        "footfall_phase_error": float(np.nan_to_num(circ(ph, gait.footfall_phase(params)), nan=0.5).max()),
+        "footfall_phase_error": float(np.nan_to_num(phase_distance(ph, gait.footfall_phase(params)), nan=0.5).max()),
         "duty_factor_error": float(np.abs(tr.duty_factor(5.0) - gait.duty_factor(params)).max()),
     }
 

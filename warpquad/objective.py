@@ -18,12 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from .reference import Reference
+from .trajectory import phase_distance
 
 FALL_PENALTY = 1.0e4
-
-
-def _circ(a, b):
-    return np.abs((a - b + 0.5) % 1.0 - 0.5)
 
 
 def objective_terms(features: dict, ref: Reference, *, target_speed: float, fallen: np.ndarray,
@@ -38,7 +35,7 @@ def objective_terms(features: dict, ref: Reference, *, target_speed: float, fall
     f_h = features["head_accel_rms"]
     f_r = features["rotation_deg"]
     stride_len = max(ref.speed, 1e-3) * ref.stride_period
-    parts = [np.abs(np.nan_to_num(_circ(features["footfall_phase"], ref.footfall_phase), nan=0.5)).mean(axis=1)
+    parts = [np.abs(np.nan_to_num(phase_distance(features["footfall_phase"], ref.footfall_phase), nan=0.5)).mean(axis=1)
              * stride_len,
              np.abs(features["duty_factor"] - ref.duty_factor).mean(axis=1) * stride_len]
     if ref.foot_path is not None:

@@ -73,12 +73,9 @@ def rollout_kernel(
         K.push_forces(m, sc, pu, w, t)
         K.joint_forces(m, sc, q, qd, st.tau, 0, q, w)
         K.articulated_dynamics(m, sc, q, qd, w)
-        if K.velocities_ok(m, sc, qd, w, nv, dt) == 0:
+        if K.euler_update(m, sc, q, qd, w, nv, dt) == 0:
             diverged[w] = 1
             return
-        for d in range(nv):
-            qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
-        K.advance_positions(m, q, q, qd, w, dt)
         step_count[w] = step_count[w] + 1
 
 
@@ -154,7 +151,6 @@ class Rollout:
             every, nrec = 1 << 30, 0
         fe = FE.allocate(self.worlds, t_start=1e30 if features_from is None else features_from,
                          head=self.dog.link_index("head"), device=sim.device)
-        self._features = fe
         L = self.dog.nlinks
         start_step = int(sim._steps.numpy().min())
         if start_step != 0:

@@ -15,6 +15,11 @@ import numpy as np
 FEET = ("LF", "RF", "LH", "RH")
 
 
+def phase_distance(a, b):
+    """Distance between gait phases on the circle, in cycles: 0 .. 0.5 (0.95 vs 0.05 is 0.1)."""
+    return np.abs((np.asarray(a) - np.asarray(b) + 0.5) % 1.0 - 0.5)
+
+
 @dataclass
 class Trajectory:
     """Recorded rollout. Shapes: T samples, W worlds, L links.

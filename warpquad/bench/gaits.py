@@ -20,16 +20,13 @@ from ..control.gait import GAITS, load_gait
 from ..io import atomic_write_text
 from ..morphology import load_dog
 from ..rollout import rollout
+from ..trajectory import phase_distance
 from .machine import machine_info
 
 SPEED_TOL = 0.15  # relative
 DRIFT_TOL = 0.5  # m
 PHASE_TOL = 0.08  # cycles
 DUTY_TOL = 0.1
-
-
-def _circ(a, b):
-    return np.abs((a - b + 0.5) % 1.0 - 0.5)
 
 
 def evaluate_gait(dog, name: str, *, seconds: float, worlds: int, seed: int = 0, threads=None,
@@ -45,7 +42,7 @@ def evaluate_gait(dog, name: str, *, seconds: float, worlds: int, seed: int = 0,
     drift = traj.lateral_drift()
     exp_phase = gait.footfall_phase(params)
     exp_duty = gait.duty_factor(params)
-    phase_err = np.nan_to_num(_circ(phase, exp_phase), nan=0.5).max(axis=1)
+    phase_err = np.nan_to_num(phase_distance(phase, exp_phase), nan=0.5).max(axis=1)
     duty_err = np.abs(duty - exp_duty).max(axis=1)
     speed_err = np.abs(speed - gait.target_speed) / gait.target_speed
     pelvis_min = traj.body("pelvis")[0][:, :, 2].min(axis=0)

@@ -471,6 +471,19 @@ def velocities_ok(m: Model, sc: Scratch, qd: wp.array2d(dtype=float), w: int, nv
 
 
 @wp.func
+def euler_update(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int,
+                 nv: int, dt: float):
+    """Semi-implicit Euler (MuJoCo's "Euler") from sc.qacc: velocities first, then positions
+    with the new velocities. Returns 0, writing nothing, if the step would diverge."""
+    if velocities_ok(m, sc, qd, w, nv, dt) == 0:
+        return 0
+    for d in range(nv):
+        qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
+    advance_positions(m, q, q, qd, w, dt)
+    return 1
+
+
+@wp.func
 def advance_positions(
     m: Model, q0: wp.array2d(dtype=float), q1: wp.array2d(dtype=float), v: wp.array2d(dtype=float), w: int, h: float
 ):
@@ -601,13 +614,9 @@ def step_kernel(
             advance_positions(m, q, q, sc.vsum, w, dt)
             for d in range(nv):
                 qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
-        else:
-            if velocities_ok(m, sc, qd, w, nv, dt) == 0:
-                diverged[w] = 1
-                return
-            for d in range(nv):
-                qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
-            advance_positions(m, q, q, qd, w, dt)
+        elif euler_update(m, sc, q, qd, w, nv, dt) == 0:
+            diverged[w] = 1
+            return
         step_count[w] = step_count[w] + 1
 
 
