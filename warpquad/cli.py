@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .control.gait import load_params_file  # noqa: F401  (re-exported: benchmarks use it)
 from .errors import WarpquadError
 
 
@@ -114,21 +115,6 @@ def cmd_demo(args) -> int:
 
 # ---------------------------------------------------------------------------------------
 # run
-
-
-def load_params_file(path, gait):
-    """A params TOML ([params] name = value, or the gait-file form name = {default = ...})
-    -> flat vector for `gait`; SceneError naming file and key on bad input."""
-    from .errors import SceneError
-    from .io import read_toml
-
-    file = str(path)
-    data = read_toml(path)
-    raw = data.get("params")
-    if not isinstance(raw, dict):
-        raise SceneError(file, "params", "missing table [params]")
-    values = {k: (v["default"] if isinstance(v, dict) and "default" in v else v) for k, v in raw.items()}
-    return gait.params.from_dict(values, source=file)
 
 
 def cmd_run(args) -> int:
@@ -237,6 +223,92 @@ def cmd_sensitivity(args) -> int:
         print(f"correlated: {c['a']} ~ {c['b']} (r = {c['r']:+.2f})")
     print(f"wrote {out}/sensitivity.md, sensitivity.json, sensitivity.png, chain.h5")
     return 0
+
+
+# ---------------------------------------------------------------------------------------
+# push
+
+
+def _sweep_config(args):
+    from .robustness import SweepConfig
+
+    cfg = SweepConfig(duration=args.duration, phases=args.phases, max_force=args.max_force, tol=args.tol,
+                      forces_per_round=args.forces_per_round)
+    cfg.check()
+    return cfg
+
+
+def cmd_push(args) -> int:
+    """Push sweep of one gait: the largest force survived from each of the 8 directions."""
+    _quiet_warp()
+    from .bench import robustness as R
+    from .control.gait import load_gait
+    from .morphology import load_dog
+
+    cfg = _sweep_config(args)
+    dog = load_dog(args.dog)
+    gait = load_gait(args.gait)
+    progress = None if args.json else (lambda s: print(s, file=sys.stderr, flush=True))
+    res = R.run_gait(dog, gait, cfg, params_file=args.params, compare=not args.no_compare, threads=args.threads,
+                     device=args.device, progress=progress)
+    main_ctl = res["controllers"][0]
+    out = {"gait": res["gait"], "target_speed": res["target_speed"], "duration": cfg.duration,
+           "params": main_ctl["source"], "pushes": [{k: p[k] for k in ("leg_frame", "direction", "max_force",
+                                                                       "impulse", "delta_v", "at_search_limit",
+                                                                       "weakest_phase", "max_force_by_phase")}
+                                                    for p in main_ctl["pushes"]],
+           "min_force": main_ctl["min_force"], "config": main_ctl["config"],
+           "push_start_s": main_ctl["push_start_s"], "rollouts": main_ctl["rollouts"],
+           "wall_s": main_ctl["wall_s"]}
+    for c in res["controllers"][1:]:
+        out[c["label"]] = {"params": c["source"], "min_force": c["min_force"],
+                           "pushes": [{k: p[k] for k in ("leg_frame", "direction", "max_force", "impulse", "delta_v",
+                                                         "at_search_limit")} for p in c["pushes"]]}
+    if args.out:
+        from .io import atomic_write_text
+
+        path = Path(args.out) / f"robustness_{res['gait']}.json"
+        atomic_write_text(path, json.dumps(res, indent=2) + "\n")
+        if not args.json:
+            print(f"wrote {path}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{res['gait']}: largest push survived (target {res['target_speed']:g} m/s)")
+    print(R.describe(main_ctl["config"], res["target_speed"]))
+    print()
+    print(R.format_gait(res, main_ctl["config"]))
+    print(f"\n{sum(c['rollouts'] for c in res['controllers'])} rollouts in "
+          f"{sum(c['wall_s'] for c in res['controllers']):.0f} s wall")
+    return 0
+
+
+def cmd_bench_push(args) -> int:
+    """Push sweeps of several gaits, hand-set vs optimized: results/robustness.*"""
+    _quiet_warp()
+    from .bench import robustness as R
+
+    cfg = _sweep_config(args)
+    progress = None if args.json else (lambda s: print(s, file=sys.stderr, flush=True))
+    res = R.run(gaits=args.gaits, cfg=cfg, threads=args.threads, device=args.device, progress=progress)
+    if args.out:
+        paths = R.write_results(res, Path(args.out))
+        if not args.json:
+            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    print(json.dumps(res, indent=2) if args.json else R.format_report(res))
+    return 0
+
+
+def _push_options(p):
+    p.add_argument("--duration", type=_positive_float, default=0.2, help="how long the force is held [s]")
+    p.add_argument("--phases", type=_positive_int, default=4, help="push start phases over the gait cycle")
+    p.add_argument("--max-force", type=_positive_float, default=2000.0, help="top of the search [N]")
+    p.add_argument("--tol", type=_positive_float, default=5.0, help="search resolution [N]")
+    p.add_argument("--forces-per-round", type=_positive_int, default=8,
+                   help="forces tried per bracket in each batched rollout")
+    p.add_argument("--threads", type=_positive_int, default=None)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--json", action="store_true")
 
 
 # ---------------------------------------------------------------------------------------
@@ -393,6 +465,15 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--dog", default=None)
     se.set_defaults(func=cmd_sensitivity)
 
+    pu = sub.add_parser("push", help="push sweep: the largest force survived on each leg frame from 4 directions")
+    pu.add_argument("--gait", required=True)
+    pu.add_argument("--params", default=None, help="parameter file (default: hand-set, and optimized where present)")
+    pu.add_argument("--no-compare", action="store_true", help="hand-set only, even where optimized params exist")
+    pu.add_argument("--out", default=None, help="folder for robustness_<gait>.json")
+    pu.add_argument("--dog", default=None)
+    _push_options(pu)
+    pu.set_defaults(func=cmd_push)
+
     rf = sub.add_parser("reference", help="build a gait reference from a motion-capture clip window")
     rf.add_argument("--clip", required=True, help="a *_joint_pos.txt clip (e.g. ../shared/mocap/dog_trot_joint_pos.txt)")
     rf.add_argument("--window", default=None, help="frames A:B (default: the whole clip)")
@@ -429,6 +510,11 @@ def build_parser() -> argparse.ArgumentParser:
     gt.add_argument("--out", default=None, help="folder for gaits.json and gaits.md")
     gt.add_argument("--json", action="store_true")
     gt.set_defaults(func=cmd_bench_gaits)
+    bp = bsub.add_parser("push", help="push sweeps of several gaits, hand-set vs optimized")
+    bp.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
+    bp.add_argument("--out", default=None, help="folder for robustness.json, .md and .png")
+    _push_options(bp)
+    bp.set_defaults(func=cmd_bench_push)
     sb = bsub.add_parser("search", help="rollouts/s of the optimizer's batched evaluations")
     sb.add_argument("--gait", default="trot", choices=GAITS)
     sb.add_argument("--population", type=_positive_int, default=256)

@@ -233,8 +233,8 @@ def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1,
         params: controller parameters, (P,) or (worlds, P); None = the gait's defaults.
         worlds: number of parallel dogs.
         seed: seed of the small start perturbations (None: none).
-        pushes: list of dicts {link, force (3,) [N, world], start [s], duration [s],
-            worlds (optional)}.
+        pushes: list of dicts {link, force [N], start [s], duration [s], worlds (optional),
+            frame (optional: "world" (default) or "heading")}; see Simulator.add_push.
         record_hz: recording rate [Hz].
         device, threads: where to run.
         features_from: accumulate the objective's gait features from this time [s].
@@ -247,7 +247,8 @@ def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1,
     try:
         r.reset(params, seed=seed)
         for pu in pushes or ():
-            r.sim.add_push(pu["link"], pu["force"], pu["start"], pu["duration"], worlds=pu.get("worlds"))
+            r.sim.add_push(pu["link"], pu["force"], pu["start"], pu["duration"], worlds=pu.get("worlds"),
+                           frame=pu.get("frame", "world"))
         return r.run(seconds, record_hz=record_hz, features_from=features_from, progress=progress)
     finally:
         r.close()

@@ -12,6 +12,8 @@ from ..io import read_toml
 from .params import LEGS, PARAM_NAMES, ParamSpace
 
 GAITS_DIR = Path(__file__).resolve().parents[2] / "scenes" / "gaits"
+# the optimizer's best parameters per gait (benchmarks/optimization.py writes them)
+OPTIMIZED_DIR = GAITS_DIR / "optimized"
 GAITS = ("walk", "trot", "pace", "canter", "transverse_gallop", "rotary_gallop")
 
 
@@ -80,3 +82,22 @@ def load_gait(gait) -> Gait:
         raise SceneError(file, "params.stride_period.lower", "must be > 0")
     return Gait(name=str(g["name"]), path=path, target_speed=float(g["target_speed"]), params=space,
                 reference=str(g["reference"]))
+
+
+def load_params_file(path, gait) -> np.ndarray:
+    """A params TOML ([params] name = value, or the gait-file form name = {default = ...})
+    -> flat parameter vector for `gait`; SceneError naming file and key on bad input."""
+    gait = load_gait(gait)
+    file = str(path)
+    data = read_toml(path)
+    raw = data.get("params")
+    if not isinstance(raw, dict):
+        raise SceneError(file, "params", "missing table [params]")
+    values = {k: (v["default"] if isinstance(v, dict) and "default" in v else v) for k, v in raw.items()}
+    return gait.params.from_dict(values, source=file)
+
+
+def optimized_params_path(gait) -> Path | None:
+    """scenes/gaits/optimized/<gait>.toml if the optimizer has written one, else None."""
+    p = OPTIMIZED_DIR / f"{load_gait(gait).name}.toml"
+    return p if p.exists() else None

@@ -129,9 +129,16 @@ class Pushes:
     """External forces on links over time windows, per world (K slots)."""
 
     link: wp.array2d(dtype=int)  # -1: slot empty
-    force: wp.array2d(dtype=wp.vec3)  # world frame [N], applied at the link's COM
+    force: wp.array2d(dtype=wp.vec3)  # [N], applied at the link's COM, in the frame below
+    frame: wp.array2d(dtype=int)  # PUSH_WORLD or PUSH_HEADING
     t0: wp.array2d(dtype=float)  # start [s]
     t1: wp.array2d(dtype=float)  # end [s]
+
+
+PUSH_WORLD = wp.constant(0)  # force given in world axes
+# force given in the pushed link's heading frame: x = its forward axis projected on the
+# ground plane, y = left, z = up; so "from the side" stays sideways whatever the dog's yaw
+PUSH_HEADING = wp.constant(1)
 
 
 # ---------------------------------------------------------------------------------------
@@ -270,7 +277,17 @@ def push_forces(m: Model, sc: Scratch, pu: Pushes, w: int, t: float):
         i = pu.link[w, k]
         if i >= 0:
             if t >= pu.t0[w, k] and t < pu.t1[w, k]:
-                add_world_force(m, sc, w, i, sc.p[w, i] + sc.R[w, i] @ m.com[i], pu.force[w, k])
+                f = pu.force[w, k]
+                if pu.frame[w, k] == PUSH_HEADING:
+                    ax = sc.R[w, i] @ wp.vec3(1.0, 0.0, 0.0)
+                    h = wp.vec3(ax[0], ax[1], 0.0)
+                    n = wp.length(h)
+                    if n > 1.0e-6:
+                        h = h / n
+                    else:  # the link points straight up or down: fall back to world x
+                        h = wp.vec3(1.0, 0.0, 0.0)
+                    f = h * f[0] + wp.vec3(-h[1], h[0], 0.0) * f[1] + wp.vec3(0.0, 0.0, f[2])
+                add_world_force(m, sc, w, i, sc.p[w, i] + sc.R[w, i] @ m.com[i], f)
 
 
 @wp.func

@@ -161,6 +161,7 @@ class Simulator:
         pu = K.Pushes()
         pu.link = wp.full((N, _PUSH_SLOTS), -1, dtype=int)
         pu.force = wp.zeros((N, _PUSH_SLOTS), dtype=wp.vec3)
+        pu.frame = wp.zeros((N, _PUSH_SLOTS), dtype=int)
         pu.t0 = wp.zeros((N, _PUSH_SLOTS), dtype=float)
         pu.t1 = wp.zeros((N, _PUSH_SLOTS), dtype=float)
         self._pushes = pu
@@ -266,28 +267,44 @@ class Simulator:
         self._pd_target.assign(self._check("target", target, self.nq).astype(np.float32))
         self._pd_on = int(bool(enabled))
 
-    def add_push(self, link, force, start: float, duration: float, worlds=None):
-        """Push link (name or index) with a world-frame force [N] at its COM over
-        [start, start + duration) [s], in the given worlds (default: all)."""
+    def add_push(self, link, force, start, duration, worlds=None, frame: str = "world"):
+        """Push link (name or index) with a force [N] at its COM over [start, start +
+        duration) [s], in the given worlds (default: all).
+
+        force is (3,) or one row per selected world (k, 3); start and duration are scalars
+        or one per selected world. frame "world": force in world axes; "heading": in the
+        link's heading frame (x its forward axis projected on the ground, y left, z up),
+        evaluated every step, so a sideways push stays sideways whatever the dog's yaw.
+        """
         i = self.dog.link_index(link) if isinstance(link, str) else int(link)
         if not 0 <= i < self.nlinks:
             raise WarpquadError(f"add_push: no link index {i}")
-        f = np.broadcast_to(np.asarray(force, dtype=np.float32), (self.worlds, 3))
-        sel = np.arange(self.worlds) if worlds is None else np.atleast_1d(worlds)
-        links = self._pushes.link.numpy()
-        F = self._pushes.force.numpy()
-        t0 = self._pushes.t0.numpy()
-        t1 = self._pushes.t1.numpy()
-        for w in sel:
+        frames = {"world": 0, "heading": 1}
+        if frame not in frames:
+            raise WarpquadError(f"add_push: frame must be 'world' or 'heading', got {frame!r}")
+        sel = np.arange(self.worlds) if worlds is None else np.atleast_1d(np.asarray(worlds, dtype=int))
+        if sel.size and (sel.min() < 0 or sel.max() >= self.worlds):
+            raise WarpquadError(f"add_push: worlds must be in 0..{self.worlds - 1}")
+        try:
+            f = np.broadcast_to(np.asarray(force, dtype=np.float32), (sel.size, 3))
+            t0 = np.broadcast_to(np.asarray(start, dtype=np.float32), (sel.size,))
+            dur = np.broadcast_to(np.asarray(duration, dtype=np.float32), (sel.size,))
+        except ValueError:
+            raise WarpquadError(f"add_push: force must be (3,) or ({sel.size}, 3), start and duration scalars "
+                                f"or ({sel.size},)") from None
+        if np.any(dur < 0):
+            raise WarpquadError("add_push: duration must be >= 0")
+        pu = self._pushes
+        links, F, fr, T0, T1 = (a.numpy() for a in (pu.link, pu.force, pu.frame, pu.t0, pu.t1))
+        for j, w in enumerate(sel):
             free = np.flatnonzero(links[w] < 0)
             if free.size == 0:
                 raise WarpquadError(f"add_push: world {w} already has {_PUSH_SLOTS} pushes")
             k = free[0]
-            links[w, k], F[w, k], t0[w, k], t1[w, k] = i, f[w], start, start + duration
-        self._pushes.link.assign(links)
-        self._pushes.force.assign(F)
-        self._pushes.t0.assign(t0)
-        self._pushes.t1.assign(t1)
+            links[w, k], F[w, k], fr[w, k] = i, f[j], frames[frame]
+            T0[w, k], T1[w, k] = t0[j], t0[j] + dur[j]
+        for a, v in ((pu.link, links), (pu.force, F), (pu.frame, fr), (pu.t0, T0), (pu.t1, T1)):
+            a.assign(v)
 
     def clear_pushes(self):
         """Remove all pushes."""

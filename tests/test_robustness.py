@@ -1,0 +1,91 @@
+"""Push sweeps (issue 5): heading-frame pushes, a real survival boundary, determinism, CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from warpquad import Simulator, load_gait
+from warpquad.cli import main
+from warpquad.errors import WarpquadError
+from warpquad.robustness import PUSHES, SweepConfig, grid, run_cases, sweep
+
+
+def _yawed_sim(dog, yaw):
+    sim = Simulator(dog, worlds=1, contact=False, gravity=(0.0, 0.0, 0.0))
+    q, qd = sim.get_state()
+    q[0, 3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    sim.set_state(q, qd)
+    return sim
+
+
+def test_heading_frame_push_turns_with_the_dog(dog):
+    # a dog yawed 90 deg heads +y: a forward push in its heading frame is +y in the world
+    a = _yawed_sim(dog, np.pi / 2)
+    a.add_push("pelvis", [100.0, 0.0, 0.0], start=0.0, duration=0.05, frame="heading")
+    b = _yawed_sim(dog, np.pi / 2)
+    b.add_push("pelvis", [0.0, 100.0, 0.0], start=0.0, duration=0.05)
+    a.step(60)
+    b.step(60)
+    np.testing.assert_allclose(a.get_state()[1], b.get_state()[1], atol=1e-4)
+    p = a.momentum()[0][0]
+    assert p[1] == pytest.approx(100.0 * 0.05, rel=0.02) and abs(p[0]) < 0.05
+    with pytest.raises(WarpquadError, match="frame"):
+        a.add_push("pelvis", [1.0, 0.0, 0.0], 0.0, 0.1, frame="body")
+
+
+def test_default_trot_survives_50N_and_not_3000N(dog):
+    g = grid(dog, "trot", [50.0, 3000.0], phases=2)
+    surv = g["survived"]  # (8 pushes, 2 forces, 2 phases)
+    assert surv.shape == (8, 2, 2)
+    weak = [PUSHES[k] for k in range(8) if not surv[k, 0].all()]
+    assert not weak, f"default trot falls under a 50 N, 0.2 s push: {weak}"
+    assert not surv[:, 1].any(), "a 3000 N, 0.2 s push (18 m/s of the whole body) was survived"
+    assert g["fallen"][:, 1].all()
+
+
+def test_sweep_brackets_a_real_boundary_and_is_deterministic(dog):
+    cfg = SweepConfig(phases=1, max_force=600.0, tol=60.0, forces_per_round=3)
+    a = sweep(dog, "trot", config=cfg)
+    b = sweep(dog, "trot", config=SweepConfig(**cfg.__dict__))
+    assert [p["max_force"] for p in a["pushes"]] == [p["max_force"] for p in b["pushes"]]
+    assert len(a["pushes"]) == 8 and a["rounds"] >= 2
+    rows = [(k, p) for k, p in enumerate(a["pushes"]) if p["failed_force"] is not None]
+    assert rows, "every push survived 600 N"
+    for _, p in rows:
+        assert p["failed_force"] - p["max_force"] <= cfg.tol + 1e-9
+        assert p["impulse"] == pytest.approx(p["max_force"] * cfg.duration)
+        assert p["delta_v"] == pytest.approx(p["impulse"] / dog.total_mass)
+    # re-run each bracket's two ends in a fresh batch: survived below, failed at the top
+    ks = np.array([k for k, _ in rows] * 2)
+    f = np.array([p["max_force"] for _, p in rows] + [p["failed_force"] for _, p in rows])
+    out = run_cases(dog, "trot", None, ks, np.zeros(len(ks)), f, cfg)
+    n = len(rows)
+    assert out["survived"][:n].all() and not out["survived"][n:].any()
+
+
+def test_sweep_config_errors():
+    with pytest.raises(WarpquadError, match="duration"):
+        SweepConfig(duration=0.0).check()
+    with pytest.raises(WarpquadError, match="speed_window"):
+        SweepConfig(recover=1.0, speed_window=2.0).check()
+
+
+def test_cli_push_json(capsys):
+    rc = main(["push", "--gait", "trot", "--phases", "1", "--max-force", "300", "--tol", "150",
+               "--forces-per-round", "1", "--no-compare", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [(p["leg_frame"], p["direction"]) for p in out["pushes"]] == list(PUSHES)
+    for p in out["pushes"]:
+        assert set(p) >= {"leg_frame", "direction", "max_force", "impulse", "delta_v"}
+        assert 0.0 <= p["max_force"] <= 300.0 and np.isfinite(p["delta_v"])
+
+
+def test_cli_push_bad_params_file(tmp_path, capsys):
+    bad = tmp_path / "p.toml"
+    bad.write_text("[params]\nspeed = 'fast'\n")
+    assert main(["push", "--gait", "trot", "--params", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "p.toml" in err[0] and "speed" in err[0]
+    assert load_gait("trot").target_speed > 0

@@ -1,0 +1,176 @@
+"""Push robustness of the gaits: hand-set vs optimized, as tables, JSON and a plot.
+
+`warpquad push --gait G` runs one gait; `warpquad bench push` runs several and writes
+results/robustness.{md,json,png}.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..control.gait import GAITS, load_gait, load_params_file, optimized_params_path
+from ..io import atomic_write_text
+from ..morphology import load_dog
+from ..robustness import PUSHES, SweepConfig, sweep
+from .machine import machine_info
+
+GOAL_N = 150.0  # the issue's goal for walk, trot and pace: 150 N for 0.2 s in all 8
+
+
+def controllers(gait, params_file=None, compare: bool = True) -> list[tuple[str, str, np.ndarray | None]]:
+    """[(label, source, params)]: the given file, or the hand-set defaults and, where the
+    optimizer has written one (and compare), scenes/gaits/optimized/<gait>.toml."""
+    g = load_gait(gait)
+    if params_file is not None:
+        return [("params", str(params_file), load_params_file(params_file, g))]
+    out = [("hand_set", str(g.path), None)]
+    opt = optimized_params_path(g) if compare else None
+    if opt is not None:
+        out.append(("optimized", str(opt), load_params_file(opt, g)))
+    return out
+
+
+def run_gait(dog, gait, cfg: SweepConfig, *, params_file=None, compare=True, threads=None, device="cpu",
+             progress=None) -> dict:
+    """Sweeps of one gait for each of its controllers."""
+    g = load_gait(gait)
+    res = {"gait": g.name, "target_speed": g.target_speed, "controllers": []}
+    for label, source, params in controllers(g, params_file, compare):
+        t0 = time.perf_counter()
+
+        def prog(rnd, width, rollouts, label=label):
+            if progress:
+                progress(f"{g.name} {label}: round {rnd}, widest bracket {width:.0f} N, {rollouts} rollouts, "
+                         f"{time.perf_counter() - t0:.0f} s")
+
+        s = sweep(dog, g, params, config=cfg, threads=threads, device=device, progress=prog)
+        s.update(label=label, source=source, wall_s=time.perf_counter() - t0,
+                 min_force=min(p["max_force"] for p in s["pushes"]))
+        res["controllers"].append(s)
+    return res
+
+
+def run(*, gaits=GAITS, cfg: SweepConfig | None = None, threads=None, device="cpu", progress=None) -> dict:
+    """Push sweeps of the given gaits (hand-set and optimized)."""
+    cfg = cfg or SweepConfig()
+    dog = load_dog()
+    t0 = time.perf_counter()
+    rows = [run_gait(dog, g, cfg, threads=threads, device=device, progress=progress) for g in gaits]
+    return {"benchmark": "robustness", "machine": machine_info(device), "config": cfg.__dict__,
+            "gaits": rows, "wall_s": time.perf_counter() - t0}
+
+
+def _force(p) -> str:
+    return (">= " if p["at_search_limit"] else "") + f"{p['max_force']:.0f}"
+
+
+def format_gait(res: dict, cfg: dict) -> str:
+    """One gait's 8-row table, a column group per controller."""
+    ctl = res["controllers"]
+    head = "| leg frame | push from | " + " | ".join(
+        f"{c['label']}: max force [N] | impulse [N s] | delta v [m/s]" for c in ctl) + " |"
+    lines = [head, "| --- | --- |" + " --- | --- | --- |" * len(ctl)]
+    for k, (lf, d) in enumerate(PUSHES):
+        cells = []
+        for c in ctl:
+            p = c["pushes"][k]
+            cells += [_force(p), f"{p['impulse']:.1f}", f"{p['delta_v']:.2f}"]
+        lines.append(f"| {lf} | {d} | " + " | ".join(cells) + " |")
+    lines.append("| weakest | | " + " | ".join(
+        f"**{c['min_force']:.0f}** | {min(p['impulse'] for p in c['pushes']):.1f} | "
+        f"{min(p['delta_v'] for p in c['pushes']):.2f}" for c in ctl) + " |")
+    for c in ctl:
+        if not all(p["survives_unpushed"] for p in c["pushes"]):
+            lines.append(f"\n{c['label']}: the gait does not meet the survival criteria even without a push.")
+    return "\n".join(lines)
+
+
+def describe(cfg: dict, target: float | None = None) -> str:
+    """The survival criterion in words."""
+    tgt = f" of {target:g} m/s" if target is not None else " of the target"
+    return (f"Force held {cfg['duration']:g} s on the chest (front leg frame) or the pelvis (rear), in the dog's "
+            f"heading frame; \"from the left\" pushes it to its right. Pushes start at {cfg['phases']} evenly spaced "
+            f"gait phases of the first cycle after {cfg['settle']:g} s; the weakest phase sets the result. Survived: no "
+            f"fall within {cfg['recover']:g} s after the push, and mean speed over the last {cfg['speed_window']:g} s "
+            f"within {cfg['speed_tol'] * 100:.0f}%{tgt}. Batched k-ary search to {cfg['tol']:g} N, "
+            f"{cfg['forces_per_round']} forces per round, up to {cfg['max_force']:g} N.")
+
+
+def format_report(res: dict, command: str | None = None) -> str:
+    """Markdown of a bench result: machine, criterion, a table per gait, the summary."""
+    m = res["machine"]
+    cfg = res["config"]
+    out = []
+    if command:
+        out += [f"Made by: `{command}` ({res['wall_s']:.0f} s wall)", ""]
+    out += [f"Machine: {m['cpu']} ({m['cores']} cores), warp {m['warp']}, commit {m['commit']}.", "",
+            describe(cfg), "", "## Weakest push survived (N, 0.2 s)", "",
+            "| gait | " + " | ".join(["hand-set", "optimized"]) + f" | goal {GOAL_N:.0f} N (walk, trot, pace) |",
+            "| --- | --- | --- | --- |"]
+    for r in res["gaits"]:
+        by = {c["label"]: c for c in r["controllers"]}
+        cells = [f"{by[k]['min_force']:.0f}" if k in by else "-" for k in ("hand_set", "optimized")]
+        best = max(c["min_force"] for c in r["controllers"])
+        goal = ("met" if best >= GOAL_N else "not met") if r["gait"] in ("walk", "trot", "pace") else "-"
+        out.append(f"| {r['gait']} | " + " | ".join(cells) + f" | {goal} |")
+    for r in res["gaits"]:
+        out += ["", f"## {r['gait']} (target {r['target_speed']:g} m/s)", "", format_gait(r, cfg)]
+    return "\n".join(out) + "\n"
+
+
+def plot(res: dict, path: Path):
+    """Bar chart per gait: max force survived per push, hand-set vs optimized, goal line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = res["gaits"]
+    ncol = min(3, len(rows))
+    nrow = (len(rows) + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.0 * ncol, 3.2 * nrow), squeeze=False)
+    labels = [f"{lf[0].upper()}:{d}" for lf, d in PUSHES]
+    colours = {"hand_set": "#4c72b0", "optimized": "#dd8452", "params": "#55a868"}
+    for ax, r in zip(axes.ravel(), rows):
+        ctl = r["controllers"]
+        w = 0.8 / len(ctl)
+        for j, c in enumerate(ctl):
+            x = np.arange(len(PUSHES)) + (j - (len(ctl) - 1) / 2) * w
+            ax.bar(x, [p["max_force"] for p in c["pushes"]], w, label=c["label"].replace("_", "-"),
+                   color=colours.get(c["label"], "#888888"))
+        if r["gait"] in ("walk", "trot", "pace"):
+            ax.axhline(GOAL_N, color="k", lw=0.8, ls="--")
+        ax.set_title(f"{r['gait']} ({r['target_speed']:g} m/s)", fontsize=9)
+        ax.set_xticks(np.arange(len(PUSHES)), labels, rotation=60, fontsize=7)
+        ax.set_ylabel("max force [N], 0.2 s", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=7)
+    for ax in axes.ravel()[len(rows):]:
+        ax.axis("off")
+    fig.suptitle("largest push survived (F: front leg frame = chest, R: rear = pelvis; push from ...); "
+                 "dashed: 150 N goal", fontsize=9)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def write_results(res: dict, out_dir: Path, argv=None) -> list[Path]:
+    """results/robustness.json, .md and .png, with the command that made them at the top."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    command = "warpquad " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    res = dict(res, command=command)
+    png = out_dir / "robustness.png"
+    plot(res, png)
+    return [atomic_write_text(out_dir / "robustness.json", json.dumps(res, indent=2) + "\n"),
+            atomic_write_text(out_dir / "robustness.md", "# Push robustness\n\n" + format_report(res, command)
+                              + "\n![largest push survived](robustness.png)\n"),
+            png]

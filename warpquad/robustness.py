@@ -1,0 +1,281 @@
+"""Robustness: how hard a push each gait survives (Coros et al. 2011, Sec. 6).
+
+The paper's test pushes the front and the rear leg frame (chest, pelvis) from the front,
+the back, the left and the right: 8 perturbations. Here each is a constant force held for
+`duration` seconds at the link's centre of mass, given in the link's heading frame (so a
+push from the left is sideways whatever the dog's yaw), starting at one of several gait
+phases once the gait has settled.
+
+A push is survived when, counted from the end of the push,
+  - the dog does not fall within `recover` seconds (5 s), and
+  - its mean forward speed over the last `speed_window` seconds (2 s) of that interval is
+    within `speed_tol` (20%) of the gait's target speed.
+
+sweep() finds, for every (push, phase), the largest force survived by a batched k-ary
+search: each round runs one batched rollout with `forces_per_round` forces inside every
+case's bracket [last survived, first failed] and shrinks the bracket by that factor + 1,
+so a whole sweep is 3-4 launches of a few hundred worlds. The weakest phase sets each
+push's result. grid() runs a forces x phases table for plots.
+
+All worlds start from the same unperturbed standing pose, so, before its push, every
+world is the same dog; the result is deterministic (the rollouts are bit-identical
+whatever the batch size or thread count).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .control.gait import load_gait
+from .errors import WarpquadError
+from .morphology import Morphology
+from .rollout import Rollout
+
+LEG_FRAMES = {"front": "chest", "rear": "pelvis"}  # leg frame -> pushed link
+# direction = the side the push comes from; the unit force in the heading frame (x fwd, y left)
+DIRECTIONS = {
+    "front": (-1.0, 0.0, 0.0),  # from ahead: pushes the dog backwards
+    "back": (1.0, 0.0, 0.0),  # from behind: pushes it forwards
+    "left": (0.0, -1.0, 0.0),  # from its left side: pushes it to its right
+    "right": (0.0, 1.0, 0.0),  # from its right side: pushes it to its left
+}
+PUSHES = tuple((lf, d) for lf in LEG_FRAMES for d in DIRECTIONS)  # the 8, in table order
+
+
+@dataclass
+class SweepConfig:
+    """Settings of a push sweep (times in s, forces in N)."""
+
+    duration: float = 0.2  # how long the force is held [s]
+    phases: int = 4  # push start phases, evenly spread over the gait cycle
+    settle: float = 4.0  # earliest push start [s]: the speed ramp is over and the gait steady
+    recover: float = 5.0  # the dog must not fall for this long after the push [s]
+    speed_window: float = 2.0  # mean speed measured over the last part of `recover` [s]
+    speed_tol: float = 0.2  # relative speed error allowed at the end
+    max_force: float = 2000.0  # top of the search [N]; survived there -> reported as ">="
+    tol: float = 5.0  # the search stops when every bracket is this narrow [N]
+    forces_per_round: int = 8  # forces tried inside each bracket per batched rollout
+    record_hz: float = 20.0  # pelvis sampling for the speed check [Hz]
+
+    def check(self):
+        """WarpquadError naming the bad setting."""
+        for k in ("duration", "settle", "recover", "speed_window", "max_force", "tol", "record_hz"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise WarpquadError(f"push sweep: {k} must be > 0, got {v}")
+        if self.speed_window > self.recover:
+            raise WarpquadError(f"push sweep: speed_window {self.speed_window} must not exceed recover {self.recover}")
+        if not 0 < self.speed_tol < 1:
+            raise WarpquadError(f"push sweep: speed_tol must be in (0, 1), got {self.speed_tol}")
+        if self.phases < 1 or self.forces_per_round < 1:
+            raise WarpquadError("push sweep: phases and forces_per_round must be >= 1")
+
+
+def push_start(gait, params, phase, settle: float) -> np.ndarray:
+    """Push start times [s] at gait phase(s) `phase` (fractions of the cycle) of the first
+    gait cycle that begins after `settle` [s] (the gait phase is a clock: phi = t / T mod 1).
+    params: (P,) or (n, P)."""
+    T = np.asarray(params, dtype=float)[..., gait.params.index("stride_period")]
+    return np.ceil(settle / T - 1e-9) * T + np.asarray(phase, dtype=float) * T
+
+
+def run_cases(dog: Morphology, gait, params, push, phase, force, cfg: SweepConfig, *, threads=None,
+              device: str = "cpu") -> dict:
+    """One batched rollout of push cases; which were survived.
+
+    Case i: controller params[i] ((n, P), or (P,) for all), push index push[i] (into
+    PUSHES), start phase phase[i] (fraction of the cycle), force force[i] [N] held for
+    cfg.duration.
+
+    Returns per case: survived, fallen (within the recovery time), speed [m/s] over the
+    end window, fall_time [s] (-1: none), push_start [s]; and "seconds" simulated."""
+    gait = load_gait(gait)
+    force = np.asarray(force, dtype=float)
+    push = np.asarray(push, dtype=int)
+    n = force.size
+    P = gait.params.batch(params, n)
+    t_push = push_start(gait, P, phase, cfg.settle)
+    seconds = float(t_push.max() + cfg.duration + cfg.recover)
+    r = Rollout(dog, gait, worlds=n, threads=threads, device=device)
+    try:
+        r.reset(P, seed=None)
+        for k, (lf, d) in enumerate(PUSHES):
+            sel = np.flatnonzero(push == k)
+            if sel.size:
+                f = force[sel, None] * np.asarray(DIRECTIONS[d])[None, :]
+                r.sim.add_push(LEG_FRAMES[lf], f, t_push[sel], cfg.duration, worlds=sel, frame="heading")
+        traj = r.run(seconds, record_hz=cfg.record_hz)
+    finally:
+        r.close()
+    t_end = t_push + cfg.duration + cfg.recover
+    x = traj.body("pelvis")[0][:, :, 0]  # (T, W) forward position [m]
+    speed = np.array([(np.interp(t_end[w], traj.time, x[:, w]) -
+                       np.interp(t_end[w] - cfg.speed_window, traj.time, x[:, w])) / cfg.speed_window
+                      for w in range(n)])
+    fell = traj.fallen & ((traj.fall_time < t_end) | traj.diverged)
+    target = gait.target_speed
+    ok = ~fell & (np.abs(speed - target) <= cfg.speed_tol * target)
+    return {"survived": ok, "fallen": fell, "speed": speed, "push_start": t_push,
+            "fall_time": np.where(traj.fallen, traj.fall_time, -1.0), "seconds": seconds}
+
+
+class _Batch:
+    """One controller's push cases, run batch by batch, with the work counted."""
+
+    def __init__(self, dog: Morphology, gait, params, cfg: SweepConfig, *, threads=None, device="cpu"):
+        self.dog, self.gait, self.cfg = dog, load_gait(gait), cfg
+        self.params = self.gait.params.batch(params, 1)[0]
+        self.phases = np.arange(cfg.phases) / cfg.phases
+        self.starts = push_start(self.gait, self.params, self.phases, cfg.settle)
+        self.threads, self.device = threads, device
+        self.mass = dog.total_mass
+        self.rollouts = 0
+        self.sim_seconds = 0.0
+
+    def run(self, push: np.ndarray, phase: np.ndarray, force: np.ndarray) -> dict:
+        """Cases: push index, phase index (into self.phases), force [N]."""
+        out = run_cases(self.dog, self.gait, self.params, push, self.phases[phase], force, self.cfg,
+                        threads=self.threads, device=self.device)
+        self.rollouts += len(force)
+        self.sim_seconds += len(force) * out["seconds"]
+        return out
+
+
+def _result_rows(best: np.ndarray, failed: np.ndarray, censored: np.ndarray, cfg: SweepConfig, mass: float,
+                 baseline_ok: np.ndarray) -> list[dict]:
+    rows = []
+    for k, (lf, d) in enumerate(PUSHES):
+        weakest = int(np.argmin(best[k]))
+        f = float(best[k, weakest])
+        rows.append({
+            "leg_frame": lf,
+            "direction": d,
+            "link": LEG_FRAMES[lf],
+            "max_force": f,  # [N], weakest phase
+            "impulse": f * cfg.duration,  # [N s]
+            "delta_v": f * cfg.duration / mass,  # [m/s] of the whole body
+            "at_search_limit": bool(censored[k, weakest]),  # survived max_force: a lower bound
+            "failed_force": None if censored[k, weakest] else float(failed[k, weakest]),  # [N] the bracket's top
+            "weakest_phase": weakest / cfg.phases,
+            "max_force_by_phase": [float(x) for x in best[k]],
+            "survives_unpushed": bool(baseline_ok[weakest]),
+        })
+    return rows
+
+
+def sweep(dog: Morphology, gait, params=None, duration: float = 0.2, *, phases: int = 4,
+          max_force: float = 2000.0, tol: float = 5.0, forces_per_round: int = 8, config: SweepConfig | None = None,
+          threads=None, device: str = "cpu", progress=None) -> dict:
+    """Largest push force [N] held for `duration` [s] that the dog survives, for each of
+    the 8 pushes (front/rear leg frame x front/back/left/right), weakest start phase.
+
+    Args:
+        dog: the Morphology.
+        gait: gait name, file or Gait.
+        params: controller parameters (P,); None = the gait's defaults.
+        duration, phases, max_force, tol, forces_per_round: see SweepConfig (config, if
+            given, overrides them all).
+        progress: callback(round, rounds_so_far_max_bracket_N, wall_rollouts) per round.
+
+    Returns:
+        {"gait", "config", "push_start_s", "target_speed", "pushes": [8 rows {leg_frame,
+        direction, link, max_force [N], impulse [N s], delta_v [m/s], at_search_limit,
+        failed_force [N] (the smallest force seen to fail at the weakest phase), weakest_phase,
+        max_force_by_phase, survives_unpushed}], "rounds", "rollouts",
+        "simulated_s"}.
+    """
+    cfg = config or SweepConfig(duration=duration, phases=phases, max_force=max_force, tol=tol,
+                                forces_per_round=forces_per_round)
+    cfg.check()
+    b = _Batch(dog, gait, params, cfg, threads=threads, device=device)
+    npush, nph, K = len(PUSHES), cfg.phases, cfg.forces_per_round
+    lo = np.zeros((npush, nph))  # largest force known survived (0 once the unpushed gait is checked)
+    hi = np.full((npush, nph), np.inf)  # smallest force known to fail
+    censored = np.zeros((npush, nph), dtype=bool)
+    baseline_ok = np.ones(nph, dtype=bool)
+    rnd = 0
+    while True:
+        if rnd == 0:  # the unpushed gait (one world per phase) and K forces up to max_force
+            fr = cfg.max_force * np.arange(1, K + 1) / K
+            cases = [(k, p, f) for k in range(npush) for p in range(nph) for f in fr]
+            cases += [(0, p, 0.0) for p in range(nph)]
+        else:
+            active = np.argwhere((hi - lo > cfg.tol) & np.isfinite(hi))
+            if len(active) == 0:
+                break
+            cases = [(k, p, lo[k, p] + (hi[k, p] - lo[k, p]) * j / (K + 1))
+                     for k, p in active for j in range(1, K + 1)]
+        push, phase, force = (np.array(c) for c in zip(*cases))
+        push, phase = push.astype(int), phase.astype(int)
+        out = b.run(push, phase, force)
+        ok = out["survived"]
+        if rnd == 0:
+            base = force == 0.0
+            baseline_ok[phase[base]] = ok[base]
+            keep = ~base
+            push, phase, force, ok = push[keep], phase[keep], force[keep], ok[keep]
+        # update each bracket: hi = the smallest failing force, lo = the largest survived below it
+        for k in range(npush):
+            for p in range(nph):
+                sel = (push == k) & (phase == p)
+                if not sel.any():
+                    continue
+                f, s = force[sel], ok[sel]
+                if not baseline_ok[p]:
+                    lo[k, p], hi[k, p] = 0.0, 0.0
+                    continue
+                fails = f[~s]
+                if fails.size:
+                    hi[k, p] = min(hi[k, p], fails.min())
+                good = f[s & (f < hi[k, p])]
+                if good.size:
+                    lo[k, p] = max(lo[k, p], good.max())
+                if rnd == 0 and not fails.size:
+                    censored[k, p] = True
+                    lo[k, p] = cfg.max_force
+        rnd += 1
+        if progress is not None:
+            width = np.where(np.isfinite(hi), hi - lo, 0.0).max()
+            progress(rnd, float(width), b.rollouts)
+    return {
+        "gait": b.gait.name,
+        "target_speed": b.gait.target_speed,
+        "config": asdict(cfg),
+        "push_start_s": [float(t) for t in b.starts],
+        "pushes": _result_rows(lo, hi, censored, cfg, b.mass, baseline_ok),
+        "rounds": rnd,
+        "rollouts": b.rollouts,
+        "simulated_s": b.sim_seconds,
+    }
+
+
+def grid(dog: Morphology, gait, forces, params=None, duration: float = 0.2, *, phases: int = 4,
+         config: SweepConfig | None = None, threads=None, device: str = "cpu") -> dict:
+    """Survival of every (push, force, phase) in one batched rollout, for plots.
+
+    Returns {"gait", "forces" [N], "phases" (fractions of the cycle), "push_start_s",
+    "pushes": [(leg_frame, direction)] x 8, "survived" (8, F, phases) bool, "fallen",
+    "speed" [m/s] (8, F, phases)}."""
+    cfg = config or SweepConfig(duration=duration, phases=phases)
+    cfg.check()
+    forces = np.asarray(forces, dtype=float)
+    if forces.ndim != 1 or forces.size == 0 or np.any(forces < 0) or not np.all(np.isfinite(forces)):
+        raise WarpquadError("push grid: forces must be a non-empty list of finite values >= 0")
+    b = _Batch(dog, gait, params, cfg, threads=threads, device=device)
+    npush, nf, nph = len(PUSHES), forces.size, cfg.phases
+    k, fi, p = (a.ravel() for a in np.meshgrid(np.arange(npush), np.arange(nf), np.arange(nph), indexing="ij"))
+    out = b.run(k, p, forces[fi])
+    shape = (npush, nf, nph)
+    return {
+        "gait": b.gait.name,
+        "forces": forces.tolist(),
+        "phases": (np.arange(nph) / nph).tolist(),
+        "push_start_s": [float(t) for t in b.starts],
+        "pushes": list(PUSHES),
+        "survived": out["survived"].reshape(shape),
+        "fallen": out["fallen"].reshape(shape),
+        "speed": out["speed"].reshape(shape),
+    }
