@@ -117,6 +117,23 @@ def cmd_demo(args) -> int:
 # run
 
 
+def _usd_worlds(args, n, labels):
+    """(worlds, labels) to export for --usd / --usd-worlds, checked before the run."""
+    if labels is not None:  # hand-set vs optimized: the first world of each half
+        return [0, n // 2], list(labels)
+    spec = args.usd_worlds
+    if spec == "all":
+        return list(range(n)), None
+    try:
+        w = [int(x) for x in spec.split(",")]
+    except ValueError:
+        raise WarpquadError(f"--usd-worlds: expected 'all' or a list like 0,2, got {spec!r}") from None
+    bad = [x for x in w if not 0 <= x < n]
+    if bad:
+        raise WarpquadError(f"--usd-worlds: world {bad[0]} not in 0..{n - 1}")
+    return w, None
+
+
 def cmd_run(args) -> int:
     """Run a gait for some seconds and summarise the motion."""
     _quiet_warp()
@@ -132,22 +149,43 @@ def cmd_run(args) -> int:
         if not args.json:
             print(f"\r  {done:6.1f} / {total:g} s simulated, {wall:6.1f} s wall", end="", file=sys.stderr, flush=True)
 
-    traj = rollout(dog, gait, args.seconds, params=params, worlds=args.worlds, seed=args.seed,
-                   threads=args.threads, device=args.device, progress=progress)
+    labels = None
+    if args.compare_optimized:
+        from .control.gait import optimized_params_path
+
+        opt = optimized_params_path(gait)
+        if opt is None:
+            raise WarpquadError(f"--compare-optimized: no optimized parameters for {gait.name} "
+                                f"(scenes/gaits/optimized/{gait.name}.toml)")
+        a = gait.params.batch(params, 1)[0]
+        params = np.vstack([np.tile(a, (args.worlds, 1)), np.tile(load_params_file(opt, gait), (args.worlds, 1))])
+        labels = ("params" if args.params else "hand_set", "optimized")
+    usd_worlds = _usd_worlds(args, args.worlds * (2 if labels else 1), labels)
+    n = args.worlds * (2 if labels else 1)
+    traj = rollout(dog, gait, args.seconds, params=params, worlds=n, seed=args.seed,
+                   threads=args.threads, device=args.device, progress=progress, record_hz=args.record_hz)
     if not args.json:
         print(file=sys.stderr)
+    p0 = None if params is None else np.atleast_2d(params)[0]  # the gait graph of the first world
+    if args.usd:
+        from .usd import export
+
+        w, lab = usd_worlds
+        path = export(traj, dog, args.usd, worlds=w, labels=lab, params_source=args.params or str(gait.path))
+        print(f"wrote {path} (worlds {', '.join(map(str, w))}; view it with: warpquad view {path} --out run.gif)",
+              file=sys.stderr)
     after = min(5.0, args.seconds / 2)
     rows = traj.summary(after=after)
     if args.json:
         print(json.dumps({"gait": gait.name, "seconds": args.seconds, "measured_after_s": after,
-                          "expected_footfall_phase": gait.footfall_phase(params).tolist(),
-                          "expected_duty_factor": gait.duty_factor(params).tolist(),
+                          "expected_footfall_phase": gait.footfall_phase(p0).tolist(),
+                          "expected_duty_factor": gait.duty_factor(p0).tolist(),
                           "worlds": rows}, indent=2))
         return 0
-    print(f"{gait.name}: {args.worlds} world(s), {args.seconds:g} s, target {gait.target_speed:g} m/s "
+    print(f"{gait.name}: {n} world(s), {args.seconds:g} s, target {gait.target_speed:g} m/s "
           f"(measured after {after:g} s)")
-    exp_ph = gait.footfall_phase(params)
-    exp_df = gait.duty_factor(params)
+    exp_ph = gait.footfall_phase(p0)
+    exp_df = gait.duty_factor(p0)
     print(f"  gait graph:  footfall phase LF RF LH RH = {' '.join(f'{x:.2f}' for x in exp_ph)}; "
           f"duty = {' '.join(f'{x:.2f}' for x in exp_df)}")
 
@@ -161,7 +199,7 @@ def cmd_run(args) -> int:
         print(f"  world {r['world']}: {state}; speed {sp} m/s; stride {per} s; "
               f"drift {r['lateral_drift']:.2f} m")
         print(f"           footfall phase {fmt(r['footfall_phase'])}; duty {fmt(r['duty_factor'])}")
-    print(f"  wall {traj.wall_s:.2f} s ({args.worlds * args.seconds / max(traj.wall_s, 1e-9):.0f} simulated "
+    print(f"  wall {traj.wall_s:.2f} s ({n * args.seconds / max(traj.wall_s, 1e-9):.0f} simulated "
           "dog-seconds per wall second)")
     return 0
 
@@ -196,6 +234,14 @@ def cmd_optimize(args) -> int:
     t = res["best_terms"]
     print(f"best f_obj {t['f_obj']:.4f} (f_d {t['f_d']:.4f}, f_v {t['f_v']:.4f}, f_h {t['f_h']:.3f}, "
           f"f_r {t['f_r']:.3f}) -> {out / 'best.toml'}")
+    if args.usd:
+        from .rollout import rollout
+        from .usd import export
+
+        traj = rollout(dog, gait, cfg.seconds, params=res["best"], worlds=1, seed=cfg.seed, threads=args.threads,
+                       device=args.device)
+        print(f"wrote {export(traj, dog, args.usd, params_source=str(out / 'best.toml'))} (the best candidate, "
+              f"{cfg.seconds:g} s)")
     return 0
 
 
@@ -222,6 +268,27 @@ def cmd_sensitivity(args) -> int:
     for c in res["correlations"][:3]:
         print(f"correlated: {c['a']} ~ {c['b']} (r = {c['r']:+.2f})")
     print(f"wrote {out}/sensitivity.md, sensitivity.json, sensitivity.png, chain.h5")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------
+# view
+
+
+def cmd_view(args) -> int:
+    """Play a USD stage in a window, or render it to PNG / GIF / MP4."""
+    from .viewer import render
+
+    try:
+        w, h = (int(x) for x in args.size.lower().split("x"))
+        if w < 16 or h < 16:
+            raise ValueError
+    except ValueError:
+        raise WarpquadError(f"--size: expected WIDTHxHEIGHT (>= 16 px), got {args.size!r}") from None
+    out = render(args.file, args.out, fps=args.fps, camera=args.camera, compare=args.compare, size=(w, h),
+                 time=args.time, footprints=not args.no_footprints, progress=not args.quiet)
+    if out is not None:
+        print(f"wrote {out}")
     return 0
 
 
@@ -432,6 +499,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--threads", type=_positive_int, default=None)
     r.add_argument("--device", default="cpu")
+    r.add_argument("--record-hz", type=_positive_float, default=100.0, help="trajectory sample rate [Hz]")
+    r.add_argument("--usd", default=None, help="write the run as a USD stage (.usda or .usdc)")
+    r.add_argument("--usd-worlds", default="0", help="worlds to put in the stage side by side: 0,1,... or all")
+    r.add_argument("--compare-optimized", action="store_true",
+                   help="also run the optimized parameters (scenes/gaits/optimized), side by side in the stage")
     r.add_argument("--dog", default=None)
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_run)
@@ -448,6 +520,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
     o.add_argument("--threads", type=_positive_int, default=None)
     o.add_argument("--device", default="cpu")
+    o.add_argument("--usd", default=None, help="write the best candidate's rollout as a USD stage")
     o.add_argument("--dog", default=None)
     o.set_defaults(func=cmd_optimize)
 
@@ -464,6 +537,20 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--device", default="cpu")
     se.add_argument("--dog", default=None)
     se.set_defaults(func=cmd_sensitivity)
+
+    from .viewer import CAMERAS
+
+    v = sub.add_parser("view", help="play a USD stage, or render it offscreen to .png/.gif/.mp4")
+    v.add_argument("file", help="a stage written by --usd (warpquad.usd.export)")
+    v.add_argument("--out", default=None, help="PATH.png (one frame), .gif or .mp4; default: a window")
+    v.add_argument("--fps", type=_positive_float, default=30.0)
+    v.add_argument("--camera", choices=CAMERAS, default="follow")
+    v.add_argument("--compare", default=None, help="a second stage, drawn side by side")
+    v.add_argument("--size", default="800x450", help="WIDTHxHEIGHT per view [px]")
+    v.add_argument("--time", type=float, default=None, help="time of the PNG frame [s] (default: the end)")
+    v.add_argument("--no-footprints", action="store_true")
+    v.add_argument("--quiet", action="store_true", help="no progress bar")
+    v.set_defaults(func=cmd_view)
 
     pu = sub.add_parser("push", help="push sweep: the largest force survived on each leg frame from 4 directions")
     pu.add_argument("--gait", required=True)
