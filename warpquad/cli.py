@@ -426,6 +426,26 @@ def cmd_export_mjcf(args) -> int:
 # bench
 
 
+def cmd_bench(args) -> int:
+    """The six-gait benchmark with the MuJoCo baseline (results/BENCH.md)."""
+    _quiet_warp()
+    from .bench import suite
+
+    progress = None if args.bench_json else (lambda s: print(s, file=sys.stderr, flush=True))
+    res = suite.run(quick=args.quick, gaits=args.bench_gaits,
+                    threads=args.bench_threads, device=args.bench_device, progress=progress)
+    bad = suite.finite_figures(res)
+    if args.bench_out:
+        paths = suite.write_results(res, Path(args.bench_out))
+        if not args.bench_json:
+            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    print(json.dumps(res, indent=2) if args.bench_json else suite.format_report(res))
+    if bad:
+        print(f"warpquad: bench: figures not finite: {', '.join(bad[:5])}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_bench_throughput(args) -> int:
     """Throughput of the standing dog, warpquad vs MuJoCo."""
     _quiet_warp()
@@ -575,8 +595,19 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-actuators", action="store_true")
     e.set_defaults(func=cmd_export_mjcf)
 
-    b = sub.add_parser("bench", help="benchmarks")
-    bsub = b.add_subparsers(dest="bench", required=True)
+    from .control.gait import GAITS
+
+    b = sub.add_parser("bench", help="the six-gait benchmark (or one part: throughput, gaits, search, push)",
+                       description="Without a subcommand: each gait, hand-set and optimized (fell, speed, footfalls, "
+                                   "f_obj and its terms, max push, throughput) and the throughput against MuJoCo.")
+    b.add_argument("--quick", action="store_true", help="the smoke-test size (under 3 minutes on 2 cores)")
+    b.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS), dest="bench_gaits")
+    b.add_argument("--threads", type=_positive_int, default=None, dest="bench_threads")
+    b.add_argument("--device", default="cpu", dest="bench_device")
+    b.add_argument("--out", default=None, dest="bench_out", help="folder for BENCH.md and bench.json")
+    b.add_argument("--json", action="store_true", dest="bench_json")
+    b.set_defaults(func=cmd_bench)
+    bsub = b.add_subparsers(dest="bench", required=False)
     t = bsub.add_parser("throughput", help="standing dog under PD: warpquad vs MuJoCo env-steps/s")
     t.add_argument("--worlds", type=_positive_int, default=256)
     t.add_argument("--seconds", type=_positive_float, default=2.0)
@@ -586,7 +617,6 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default=None, help="folder for throughput.json and throughput.md")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=cmd_bench_throughput)
-    from .control.gait import GAITS
 
     gt = bsub.add_parser("gaits", help="the six gaits on their own: falls, speed, footfalls, duty factors")
     gt.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))

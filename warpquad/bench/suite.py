@@ -1,0 +1,203 @@
+"""`warpquad bench`: where the project stands, in one command.
+
+For each gait, with its hand-set parameters and (where present) the optimizer's:
+  - one batched rollout from a standing start (several start perturbations): fallen,
+    mean speed against the target, footfall-phase and duty-factor error against the gait
+    graph, f_obj and its four terms over the measured window, and the rollout's own
+    throughput (env-steps/s, simulated seconds per wall second);
+  - a push sweep (warpquad.robustness; coarse in quick mode): the weakest of the 8
+    pushes survived [N, 0.2 s];
+and, in the same run, the physics throughput against MuJoCo on the same model
+(warpquad.bench.throughput).
+
+--quick is the smoke test (under 3 minutes on 2 cores); the full run is the record
+(results/BENCH.md states its wall time).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shlex
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..control.gait import GAITS, load_gait
+from ..io import atomic_write_text
+from ..morphology import load_dog
+from ..objective import objective_terms
+from ..reference import load_reference
+from ..robustness import SweepConfig, sweep
+from ..rollout import rollout
+from ..trajectory import phase_distance
+from . import throughput as TP
+from .machine import machine_info
+from .robustness import controllers
+
+
+@dataclass
+class Settings:
+    """How much work each part does."""
+
+    seconds: float = 20.0  # gait rollouts [s]
+    worlds: int = 16  # start perturbations per gait and controller
+    measured_after: float = 5.0  # the speed ramp is over [s]
+    throughput_worlds: int = 256
+    throughput_seconds: float = 2.0
+    push: SweepConfig = field(default_factory=SweepConfig)
+
+
+FULL = Settings()
+QUICK = Settings(seconds=8.0, worlds=8, measured_after=4.0, throughput_worlds=64, throughput_seconds=0.5,
+                 push=SweepConfig(phases=1, max_force=600.0, tol=50.0, forces_per_round=3))
+
+
+def evaluate_controller(dog, gait, params, *, seconds: float, worlds: int, after: float, seed: int = 7,
+                        threads=None, device: str = "cpu") -> dict:
+    """Gait figures, f_obj and its terms, and the rollout's throughput, for one controller."""
+    gait = load_gait(gait)
+    tr = rollout(dog, gait, seconds, params=params, worlds=worlds, seed=seed, record_hz=100, features_from=after,
+                 threads=threads, device=device)
+    terms = objective_terms(tr.features, load_reference(gait.name), target_speed=gait.target_speed,
+                            fallen=tr.fallen, fall_time=tr.fall_time, seconds=seconds)
+    speed = tr.mean_speed(after)
+    phase_err = np.nan_to_num(phase_distance(tr.footfall_phase(after), gait.footfall_phase(params)), nan=0.5)
+    duty_err = np.abs(tr.duty_factor(after) - gait.duty_factor(params))
+    steps = int(round(seconds / tr.dt))
+    return {
+        "fallen": bool(tr.fallen.any()),
+        "fallen_worlds": int(tr.fallen.sum()),
+        "worlds": worlds,
+        "mean_speed": float(speed.mean()),
+        "target_speed": gait.target_speed,
+        "speed_error": float(np.abs(speed - gait.target_speed).max() / gait.target_speed),
+        "footfall_phase_error": float(phase_err.max()),
+        "duty_factor_error": float(duty_err.max()),
+        **{k: float(np.mean(v)) for k, v in terms.items()},
+        "env_steps_per_s": worlds * steps / tr.wall_s,
+        "sim_s_per_wall_s": worlds * seconds / tr.wall_s,
+    }
+
+
+def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", progress=None) -> dict:
+    """The benchmark: a row per (gait, controller), and the throughput against MuJoCo."""
+    say = progress or (lambda s: None)
+    s = QUICK if quick else FULL
+    dog = load_dog()
+    t_start = time.perf_counter()
+    rows = []
+    for g in gaits:
+        gait = load_gait(g)
+        for label, source, params in controllers(gait):
+            t0 = time.perf_counter()
+            say(f"{gait.name} ({label}): {s.worlds} worlds x {s.seconds:g} s ...")
+            row = {"gait": gait.name, "params": label, "params_file": source}
+            row.update(evaluate_controller(dog, gait, params, seconds=s.seconds, worlds=s.worlds,
+                                           after=s.measured_after, threads=threads, device=device))
+            say(f"{gait.name} ({label}): push sweep ...")
+            sw = sweep(dog, gait, params, config=SweepConfig(**asdict(s.push)), threads=threads, device=device)
+            row["max_push_n"] = min(p["max_force"] for p in sw["pushes"])
+            row["max_push_by_direction"] = {f"{p['leg_frame']}/{p['direction']}": p["max_force"] for p in sw["pushes"]}
+            row["push_at_search_limit"] = any(p["at_search_limit"] for p in sw["pushes"])
+            row["wall_s"] = time.perf_counter() - t0
+            rows.append(row)
+    say(f"throughput: {s.throughput_worlds} worlds x {s.throughput_seconds:g} s, warpquad and MuJoCo ...")
+    tp = TP.run(worlds=s.throughput_worlds, seconds=s.throughput_seconds, device=device, with_mujoco=True, cold=False)
+    cores = tp["machine"]["cores"]
+    key = f"threads_{cores}" if device.startswith("cpu") else device
+    throughput = {
+        "scene": tp["scene"],
+        "worlds": tp["worlds"],
+        "seconds": tp["seconds"],
+        "warpquad_env_steps_per_s": tp["warpquad"][key]["env_steps_per_s"],
+        "mujoco_env_steps_per_s": tp["mujoco"][f"threads_{cores}"]["env_steps_per_s"],
+        "ratio_vs_mujoco": tp["ratio_vs_mujoco_all_cores"],
+        "ratio_vs_mujoco_per_core": tp.get("ratio_vs_mujoco_per_core"),
+        "warpquad_us_per_env_step_1_core": tp["warpquad"].get("threads_1", {}).get("us_per_env_step"),
+        "mujoco_us_per_env_step_1_core": tp["mujoco"]["threads_1"]["us_per_env_step"],
+        "controller_overhead": tp["controller_overhead"],
+        "controller_env_steps_per_s": tp["warpquad_controller"][key]["env_steps_per_s"],
+        "flops_per_step": tp["flops_per_step"],
+        "standing_ok": all(r["standing_ok"] for e in ("warpquad", "mujoco") for r in tp[e].values()),
+    }
+    return {"benchmark": "bench", "mode": "quick" if quick else "full", "machine": machine_info(device),
+            "settings": asdict(s), "throughput": throughput, "gaits": rows,
+            "wall_s": time.perf_counter() - t_start}
+
+
+def finite_figures(res: dict) -> list[str]:
+    """Names of the figures that are not finite numbers (empty when the table is sound)."""
+    bad = []
+
+    def walk(x, name):
+        if isinstance(x, bool) or x is None or isinstance(x, str):
+            return
+        if isinstance(x, (int, float)):
+            if not math.isfinite(x):
+                bad.append(name)
+        elif isinstance(x, dict):
+            for k, v in x.items():
+                walk(v, f"{name}.{k}")
+        elif isinstance(x, list):
+            for i, v in enumerate(x):
+                walk(v, f"{name}[{i}]")
+
+    walk(res["throughput"], "throughput")
+    for r in res["gaits"]:
+        walk({k: v for k, v in r.items() if k != "settings"}, f"gaits[{r['gait']}/{r['params']}]")
+    return bad
+
+
+def format_report(res: dict, command: str | None = None) -> str:
+    """Markdown: machine and commit, the gait table, the throughput lines."""
+    m = res["machine"]
+    s = res["settings"]
+    tp = res["throughput"]
+    out = [f"Machine: {m['cpu']} ({m['cores']} cores), {m['platform']}; warp {m['warp']}, "
+           f"mujoco {m.get('mujoco', '-')}; commit {m['commit']}.",
+           f"Mode: {res['mode']}; wall time {res['wall_s']:.0f} s" + (f"; made by `{command}`." if command else "."),
+           "",
+           f"Each row: {s['worlds']} start perturbations x {s['seconds']:g} s from a standing start, measured after "
+           f"{s['measured_after']:g} s; push: the weakest of the 8 (front/rear leg frame x front/back/left/right) "
+           f"held {s['push']['duration']:g} s, {s['push']['phases']} start phase(s), to {s['push']['tol']:g} N "
+           f"(search up to {s['push']['max_force']:g} N). Throughput columns are those rollouts' own "
+           f"({s['worlds']} worlds: a small batch).",
+           "",
+           "| gait | params | fell | speed [m/s] (target) | phase err | duty err | f_obj | f_d [m] | f_v [m/s] "
+           "| f_h [m/s^2] | f_r [deg] | max push [N] | env-steps/s | sim s / wall s |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in res["gaits"]:
+        push = (">= " if r["push_at_search_limit"] and r["max_push_n"] >= s["push"]["max_force"] else "") + \
+            f"{r['max_push_n']:.0f}"
+        out.append(f"| {r['gait']} | {r['params'].replace('_', '-')} | {r['fallen_worlds']}/{r['worlds']} | "
+                   f"{r['mean_speed']:.2f} ({r['target_speed']:g}) | {r['footfall_phase_error']:.3f} | "
+                   f"{r['duty_factor_error']:.3f} | {r['f_obj']:.2f} | {r['f_d']:.3f} | {r['f_v']:.3f} | "
+                   f"{r['f_h']:.2f} | {r['f_r']:.2f} | {push} | {r['env_steps_per_s']:,.0f} | "
+                   f"{r['sim_s_per_wall_s']:.0f} |")
+    out += ["",
+            f"Throughput ({tp['scene']}, {tp['worlds']} worlds, {tp['seconds']:g} s, all cores): warpquad "
+            f"{tp['warpquad_env_steps_per_s']:,.0f} env-steps/s, MuJoCo {tp['mujoco_env_steps_per_s']:,.0f}: "
+            f"**{tp['ratio_vs_mujoco']:.2f}x**"
+            + (f" ({tp['ratio_vs_mujoco_per_core']:.2f}x per core: {tp['warpquad_us_per_env_step_1_core']:.2f} vs "
+               f"{tp['mujoco_us_per_env_step_1_core']:.2f} us per env-step)" if tp.get("ratio_vs_mujoco_per_core")
+               else "") + ".",
+            f"With the controller (trot): {tp['controller_env_steps_per_s']:,.0f} env-steps/s, "
+            f"{tp['controller_overhead']:.2f}x the physics-only time per step. "
+            f"{tp['flops_per_step']:,} flops per physics step (counted).",
+            "" if tp["standing_ok"] else "\nWARNING: some standing dogs fell in the throughput run."]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def write_results(res: dict, out_dir: Path, argv=None) -> list[Path]:
+    """results/BENCH.md and bench.json (quick runs: BENCH_quick.md, bench_quick.json)."""
+    out_dir = Path(out_dir)
+    command = "warpquad " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
+    res = dict(res, command=command)
+    stem = "" if res["mode"] == "full" else "_quick"
+    return [atomic_write_text(out_dir / f"bench{stem}.json", json.dumps(res, indent=2) + "\n"),
+            atomic_write_text(out_dir / f"BENCH{stem}.md", "# warpquad bench: the six gaits\n\n"
+                              + format_report(res, command))]
