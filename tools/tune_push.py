@@ -5,8 +5,10 @@ perturbs the incumbent's free parameters, except the gait graph (lift-off phases
 fractions, stride period) and the target speed, which stay as the gait file has them,
 and scores every candidate on the 8 pushes x `phases` start phases x `forces`, held for
 0.2 s: the number survived (warpquad.robustness criteria), ties broken by the mean
-end-window speed error. A candidate must first, unpushed, keep its target speed within
---speed-tol (5%), so robustness is not bought by running slower. One batched rollout per
+end-window speed error. A candidate must first keep its gait, unpushed: no fall, footfall
+phases, duty factors and drift within `warpquad bench gaits`' tolerances over 14 s from 2
+starts, and its target speed within --speed-tol (5%), so robustness is bought neither by
+running slower nor by changing the gait. One batched rollout per
 iteration.
 
     python tools/tune_push.py --gait trot --iterations 15 --population 8 [--write]
@@ -31,15 +33,33 @@ sys.path.insert(0, str(ROOT))
 
 import warp as wp  # noqa: E402
 
-from warpquad import load_dog, load_gait  # noqa: E402
+from warpquad import load_dog, load_gait, rollout  # noqa: E402
+from warpquad.bench.gaits import DRIFT_TOL, DUTY_TOL, PHASE_TOL  # noqa: E402
 from warpquad.robustness import PUSHES, SweepConfig, run_cases  # noqa: E402
+from warpquad.trajectory import phase_distance  # noqa: E402
 
 FIXED = re.compile(r"^(speed|stride_period|liftoff_.*|swing_(LF|RF|LH|RH))$")
 
 
+def gait_ok(dog, gait, cands, seconds=14.0, seeds=2, after=5.0, speed_tol=0.05):
+    """Per candidate: unpushed, from `seeds` start perturbations, it meets the gait
+    acceptance (no fall, footfall phases, duty factors, drift: warpquad bench gaits'
+    tolerances) and keeps its target speed within speed_tol."""
+    P = np.repeat(cands, seeds, axis=0)
+    tr = rollout(dog, gait, seconds, params=P, worlds=len(P), seed=0, record_hz=100)
+    ok = ~tr.fallen
+    ok &= np.abs(tr.mean_speed(after) - gait.target_speed) <= speed_tol * gait.target_speed
+    ok &= tr.lateral_drift() < DRIFT_TOL
+    for w in range(len(P)):
+        ph = np.nan_to_num(phase_distance(tr.footfall_phase(after)[w], gait.footfall_phase(P[w])), nan=0.5)
+        ok[w] &= ph.max() <= PHASE_TOL and np.abs(tr.duty_factor(after)[w] - gait.duty_factor(P[w])).max() <= DUTY_TOL
+    return ok.reshape(len(cands), seeds).all(axis=1)
+
+
 def score(dog, gait, cands, forces, phases, cfg, speed_tol):
-    """(feasible, survived, speed error) per candidate. Feasible: unpushed, it keeps its
-    target speed within speed_tol (relative); each candidate's first world is unpushed."""
+    """(feasible, survived, speed error) per candidate. Feasible: it keeps the gait
+    (gait_ok) and, unpushed in the push batch (each candidate's first world), it keeps
+    its target speed within speed_tol (relative)."""
     n = len(cands)
     rows = [(c, k, ph, f) for c in range(n) for k, ph, f in
             [(0, 0.0, 0.0)] + [(k, ph, f) for k in range(len(PUSHES)) for ph in phases for f in forces]]
@@ -48,6 +68,7 @@ def score(dog, gait, cands, forces, phases, cfg, speed_tol):
     ok = out["survived"].reshape(n, -1)
     speed = out["speed"].reshape(n, -1)
     feasible = ok[:, 0] & (np.abs(speed[:, 0] - gait.target_speed) <= speed_tol * gait.target_speed)
+    feasible &= gait_ok(dog, gait, cands, speed_tol=speed_tol)
     err = np.abs(speed[:, 1:] - gait.target_speed).mean(axis=1)
     return feasible, ok[:, 1:].sum(axis=1), err
 

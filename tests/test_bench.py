@@ -1,0 +1,47 @@
+"""`warpquad bench --quick` (issue 7): the smoke test of the whole benchmark."""
+
+import json
+
+import pytest
+
+from warpquad.bench.suite import finite_figures
+from warpquad.cli import main
+from warpquad.control.gait import GAITS, optimized_params_path
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    return out, main(["bench", "--quick", "--json", "--out", str(out)])
+
+
+def test_quick_bench_table_shape_and_finite(quick, capsys):
+    out, rc = quick
+    assert rc == 0
+    res = json.loads((out / "bench_quick.json").read_text())
+    assert res["mode"] == "quick"
+    for k in ("cpu", "cores", "warp", "commit"):
+        assert res["machine"][k]
+    tp = res["throughput"]
+    for k in ("warpquad_env_steps_per_s", "mujoco_env_steps_per_s", "ratio_vs_mujoco"):
+        assert tp[k] > 0
+    assert tp["ratio_vs_mujoco"] == pytest.approx(tp["warpquad_env_steps_per_s"] / tp["mujoco_env_steps_per_s"])
+    want = [(g, "hand_set") for g in GAITS]
+    want += [(g, "optimized") for g in GAITS if optimized_params_path(g) is not None]
+    assert sorted((r["gait"], r["params"]) for r in res["gaits"]) == sorted(want)
+    for r in res["gaits"]:
+        for k in ("gait", "fallen", "mean_speed", "target_speed", "f_obj", "f_d", "f_v", "f_h", "f_r", "max_push_n",
+                  "footfall_phase_error", "duty_factor_error", "env_steps_per_s", "sim_s_per_wall_s"):
+            assert k in r, k
+        assert isinstance(r["fallen"], bool)
+        assert r["f_obj"] >= 0 and r["max_push_n"] >= 0 and len(r["max_push_by_direction"]) == 8
+    assert finite_figures(res) == []
+    md = (out / "BENCH_quick.md").read_text()
+    assert res["machine"]["cpu"] in md and res["machine"]["commit"] in md
+    assert md.count("\n| ") == 2 + len(res["gaits"])  # header, rule, one line per row
+
+
+def test_finite_figures_flags_nan():
+    res = {"throughput": {"ratio_vs_mujoco": float("nan")}, "gaits": [{"gait": "trot", "params": "x",
+                                                                      "f_obj": float("inf")}]}
+    assert finite_figures(res) == ["throughput.ratio_vs_mujoco", "gaits[trot/x].f_obj"]
