@@ -106,3 +106,20 @@ def test_cli_run_writes_usd(tmp_path, capsys):
     assert [p.GetName() for p in dog_prims(stage)] == ["Dog_w0", "Dog_w1"]
     assert main(["run", "--gait", "walk", "--seconds", "1", "--usd", str(out), "--usd-worlds", "3"]) == 2
     assert "--usd-worlds" in capsys.readouterr().err
+
+
+def test_cli_optimize_writes_the_best_candidate(tmp_path):
+    out = tmp_path / "best.usda"
+    assert main(["optimize", "--gait", "trot", "--iterations", "1", "--population", "2", "--seconds", "1",
+                 "--out", str(tmp_path / "opt"), "--usd", str(out)]) == 0
+    stage = Usd.Stage.Open(str(out))
+    dogs = dog_prims(stage)
+    assert len(dogs) == 1 and dogs[0].GetCustomDataByKey("warpquad:params").endswith("best.toml")
+    assert stage.GetEndTimeCode() == 100  # 1 s at 100 Hz
+
+
+def test_cli_run_compare_optimized(tmp_path):
+    out = tmp_path / "cmp.usda"
+    assert main(["run", "--gait", "trot", "--seconds", "0.5", "--compare-optimized", "--usd", str(out)]) == 0
+    stage = Usd.Stage.Open(str(out))
+    assert [p.GetName() for p in dog_prims(stage)] == ["Dog_hand_set", "Dog_optimized"]

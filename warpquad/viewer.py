@@ -300,12 +300,9 @@ def render(path, out=None, *, fps: float = 30.0, camera: str = "follow", compare
             v.frame(f)
         p.render()  # in-place edits do not mark the window for a redraw by themselves
 
-    if out is None:  # interactive: play once at the stage's pace, then leave the window open
+    if out is None:  # interactive: a timer plays the run once at `fps`, then the window stays open
         draw(0)
-        p.show(interactive_update=True, auto_close=False)
-        for f in range(n):
-            draw(f)
-            p.update(int(1000 / fps))
+        p.add_timer_event(max_steps=n, duration=max(1, int(1000 / fps)), callback=lambda step: draw(min(step, n - 1)))
         p.show()
         return None
     out.parent.mkdir(parents=True, exist_ok=True)
