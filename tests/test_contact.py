@@ -1,6 +1,7 @@
 """Ground contact: a dropped dog held in its standing pose by PD comes to rest."""
 
 import numpy as np
+import pytest
 
 import warpquad as wq
 
@@ -67,3 +68,66 @@ def test_push_moves_momentum(dog):
     sim.step(300)
     p1, _ = sim.momentum()
     assert np.allclose(p1[0] - p0[0], [6.0, -4.0, 2.0], atol=2e-3)
+
+
+def _stand(dog, worlds):
+    from warpquad import Simulator
+
+    sim = Simulator(dog, worlds=worlds)
+    sim.set_pd()
+    return sim
+
+
+def test_a_far_away_step_changes_nothing(dog):
+    sim = _stand(dog, 2)
+    sim.set_terrain([100.0, 0.0], [0.1, 0.0])  # world 0: a step 100 m ahead; world 1: flat
+    q, qd = sim.get_state()
+    q[:, 2] += 0.05
+    sim.set_state(q, qd)
+    sim.step(500)
+    q, qd = sim.get_state()
+    np.testing.assert_array_equal(q[0], q[1])
+    np.testing.assert_array_equal(qd[0], qd[1])
+
+
+@pytest.mark.parametrize("h", [0.05, -0.05])
+def test_standing_on_a_step_level(dog, h):
+    # the whole dog past the edge: it stands h higher (or lower), carried by its feet
+    sim = _stand(dog, 1)
+    sim.set_terrain(-5.0, h)
+    q, qd = sim.get_state()
+    q[:, 2] += h + 0.02
+    sim.set_state(q, qd)
+    sim.step(2500)
+    q, _ = sim.get_state()
+    c = sim.contact_state()
+    flat = _stand(dog, 1)
+    flat.step(2500)
+    assert q[0, 2] - flat.get_state()[0][0, 2] == pytest.approx(h, abs=2e-4)
+    assert c["force"][0, :, 2].sum() == pytest.approx(dog.total_mass * 9.81, rel=0.01)
+    assert set(np.flatnonzero(c["depth"][0] > 0)) <= set(c["feet"])
+
+
+def test_the_riser_pushes_back(dog):
+    # a 10 cm step just in front of the fore feet; push the dog forward into it: the
+    # riser stops the fore feet with horizontal forces while the floor still carries them
+    sim = _stand(dog, 1)
+    sim.step(300)
+    c = sim.contact_state()
+    feet = c["feet"]
+    pos = sim.link_states()["pos"]
+    toe_x = max(pos[0, dog.link_index("lf_toe"), 0], pos[0, dog.link_index("rf_toe"), 0])
+    sim.set_terrain(toe_x + 0.03, 0.10)
+    sim.add_push("pelvis", [80.0, 0.0, 0.0], start=0.3, duration=1.0)
+    fx_min, fz_front = 0.0, 0.0
+    for _ in range(40):
+        sim.step(10)
+        f = sim.contact_state()["force"][0]
+        fx_min = min(fx_min, f[feet[:2], 0].sum())
+        fz_front = max(fz_front, f[feet[:2], 2].sum())
+    assert fx_min < -20.0, "the riser did not push the fore feet back"
+    assert fz_front > 50.0, "the fore feet lost the floor"
+    q, _ = sim.get_state()
+    assert q[0, 0] < toe_x  # the pelvis did not pass through the step
+    with pytest.raises(Exception, match="finite"):
+        sim.set_terrain(float("nan"), 0.1)

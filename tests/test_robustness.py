@@ -89,3 +89,22 @@ def test_cli_push_bad_params_file(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "p.toml" in err[0] and "speed" in err[0]
     assert load_gait("trot").target_speed > 0
+
+
+def test_step_sweep_finds_a_real_boundary(dog):
+    from warpquad.robustness import step_sweep
+
+    r = step_sweep(dog, "trot", heights=[0.001, 0.30], offsets=2)
+    assert r["up"]["survived"] == [2, 0], "a 1 mm step must be run over and a 30 cm wall must stop the trot"
+    assert r["down"]["survived"][0] == 2
+    assert r["up"]["max_height"] == 0.001
+    assert r == step_sweep(dog, "trot", heights=[0.001, 0.30], offsets=2)  # deterministic
+    with pytest.raises(WarpquadError, match="heights"):
+        step_sweep(dog, "trot", heights=[-0.02])
+
+
+def test_cli_steps_json(capsys):
+    assert main(["steps", "--gait", "walk", "--heights", "0.02", "--offsets", "1", "--no-compare", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    (c,) = out["controllers"]
+    assert c["label"] == "hand_set" and c["heights"] == [0.02] and set(c) >= {"up", "down"}

@@ -350,6 +350,30 @@ def cmd_push(args) -> int:
     return 0
 
 
+def cmd_steps(args) -> int:
+    """Step sweep of one gait: which steps up and down it runs over."""
+    _quiet_warp()
+    from .bench import robustness as R
+    from .control.gait import load_gait
+    from .morphology import load_dog
+    from .robustness import SweepConfig, step_sweep
+
+    dog = load_dog(args.dog)
+    gait = load_gait(args.gait)
+    rows = []
+    for label, source, params in R.controllers(gait, args.params, compare=not args.no_compare):
+        r = step_sweep(dog, gait, params, heights=args.heights, offsets=args.offsets, config=SweepConfig(),
+                       threads=args.threads, device=args.device)
+        rows.append(dict(r, label=label, params=source))
+    if args.json:
+        print(json.dumps({"gait": gait.name, "controllers": rows}, indent=2))
+        return 0
+    print(f"{gait.name}: steps across the path, {args.offsets} edge positions over a stride; survived = no fall, "
+          "speed within 20% over the last 2 s")
+    print(R.format_steps(rows))
+    return 0
+
+
 def cmd_bench_push(args) -> int:
     """Push sweeps of several gaits, hand-set vs optimized: results/robustness.*"""
     _quiet_warp()
@@ -557,6 +581,19 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--device", default="cpu")
     se.add_argument("--dog", default=None)
     se.set_defaults(func=cmd_sensitivity)
+
+    st = sub.add_parser("steps", help="step sweep: which steps up and down (2-10 cm) a gait runs over")
+    st.add_argument("--gait", required=True)
+    st.add_argument("--params", default=None, help="parameter file (default: hand-set, and optimized where present)")
+    st.add_argument("--no-compare", action="store_true")
+    st.add_argument("--heights", type=_positive_float, nargs="+", default=[0.02, 0.04, 0.06, 0.08, 0.10],
+                    help="step heights [m]")
+    st.add_argument("--offsets", type=_positive_int, default=4, help="edge positions over a stride length")
+    st.add_argument("--threads", type=_positive_int, default=None)
+    st.add_argument("--device", default="cpu")
+    st.add_argument("--dog", default=None)
+    st.add_argument("--json", action="store_true")
+    st.set_defaults(func=cmd_steps)
 
     from .viewer import CAMERAS
 

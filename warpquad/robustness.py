@@ -279,3 +279,67 @@ def grid(dog: Morphology, gait, forces, params=None, duration: float = 0.2, *, p
         "fallen": out["fallen"].reshape(shape),
         "speed": out["speed"].reshape(shape),
     }
+
+
+def step_sweep(dog: Morphology, gait, params=None, heights=(0.02, 0.04, 0.06, 0.08, 0.10), *, offsets: int = 4,
+               config: SweepConfig | None = None, threads=None, device: str = "cpu") -> dict:
+    """Which steps up and down [m] the gait runs over, in one batched rollout.
+
+    The edge lies across the path, 0.9 m (plus k / offsets of a stride length, k = 0 ..
+    offsets - 1, so that different feet meet it first) ahead of where the pelvis is at
+    cfg.settle. Survived: no fall over the whole run, which goes on cfg.recover after
+    the pelvis is due at the edge, and the mean speed over its last cfg.speed_window
+    within cfg.speed_tol of the target.
+
+    Returns {"gait", "heights" [m], "offsets_m", "step_x" (probe-based, per offset),
+    "up": {"survived": [per height: offsets survived], "max_height": [m] (the largest
+    height with every height up to it survived at every offset; 0 if none)}, "down":
+    {...}, "rollouts"}.
+    """
+    cfg = config or SweepConfig()
+    cfg.check()
+    heights = np.asarray(heights, dtype=float)
+    if heights.ndim != 1 or heights.size == 0 or np.any(heights <= 0) or not np.all(np.isfinite(heights)):
+        raise WarpquadError("step sweep: heights must be a non-empty list of positive numbers [m]")
+    if offsets < 1:
+        raise WarpquadError("step sweep: offsets must be >= 1")
+    g = load_gait(gait)
+    P = g.params.batch(params, 1)[0]
+    speed = g.target_speed
+    T = float(P[g.params.index("stride_period")])
+    # where the unpushed dog is when the gait has settled (the same dog in every world)
+    probe = Rollout(dog, g, worlds=1, threads=threads, device=device)
+    try:
+        probe.reset(P, seed=None)
+        tr = probe.run(cfg.settle, record_hz=cfg.record_hz)
+    finally:
+        probe.close()
+    x_settle = float(tr.body("pelvis")[0][-1, 0, 0])
+    offs = 0.9 + speed * T * np.arange(offsets) / offsets
+    edge = x_settle + offs
+    seconds = float(cfg.settle + (offs.max() + 0.3) / speed + cfg.recover)
+    signs = np.array([1.0, -1.0])
+    s_i, h_i, o_i = (a.ravel() for a in np.meshgrid(np.arange(2), np.arange(heights.size), np.arange(offsets),
+                                                     indexing="ij"))
+    n = s_i.size
+    r = Rollout(dog, g, worlds=n, threads=threads, device=device)
+    try:
+        r.reset(P, seed=None)
+        r.sim.set_terrain(edge[o_i], signs[s_i] * heights[h_i])
+        out = r.run(seconds, record_hz=cfg.record_hz)
+    finally:
+        r.close()
+    x = out.body("pelvis")[0][:, :, 0]
+    t1 = out.time[-1]
+    v = np.array([(np.interp(t1, out.time, x[:, w]) - np.interp(t1 - cfg.speed_window, out.time, x[:, w]))
+                  / cfg.speed_window for w in range(n)])
+    ok = ~out.fallen & (np.abs(v - speed) <= cfg.speed_tol * speed)
+    ok = ok.reshape(2, heights.size, offsets)
+    res = {"gait": g.name, "heights": heights.tolist(), "offsets_m": offs.tolist(), "step_x": edge.tolist(),
+           "seconds": seconds, "rollouts": n + 1}
+    for k, name in enumerate(("up", "down")):
+        every = ok[k].all(axis=1)
+        upto = np.cumprod(every).astype(bool)
+        res[name] = {"survived": ok[k].sum(axis=1).tolist(), "of": offsets,
+                     "max_height": float(heights[upto].max()) if upto.any() else 0.0}
+    return res

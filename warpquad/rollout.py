@@ -222,7 +222,7 @@ class Rollout:
 
 def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1, seed: int | None = 0,
             pushes=None, record_hz: float = 100.0, *, device: str = "cpu", threads: int | None = None,
-            features_from: float | None = None, progress=None) -> Trajectory:
+            features_from: float | None = None, progress=None, terrain=None) -> Trajectory:
     """Simulate `worlds` dogs running `gait` for `seconds` from a standing start.
 
     Args:
@@ -239,6 +239,8 @@ def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1,
         device, threads: where to run.
         features_from: accumulate the objective's gait features from this time [s].
         progress: callback(sim_seconds_done, sim_seconds_total, wall_seconds).
+        terrain: None (flat), or {step_x [m], step_height [m], worlds (optional)}: a step
+            in the ground (Simulator.set_terrain); scalars or one value per world.
 
     Returns:
         The Trajectory (time, body_pos, body_quat, foot_contact, fallen, ...).
@@ -246,6 +248,8 @@ def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1,
     r = Rollout(dog, gait, worlds=worlds, device=device, threads=threads)
     try:
         r.reset(params, seed=seed)
+        if terrain is not None:
+            r.sim.set_terrain(terrain.get("step_x", 0.0), terrain.get("step_height", 0.0), worlds=terrain.get("worlds"))
         for pu in pushes or ():
             r.sim.add_push(pu["link"], pu["force"], pu["start"], pu["duration"], worlds=pu.get("worlds"),
                            frame=pu.get("frame", "world"))

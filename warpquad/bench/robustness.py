@@ -17,7 +17,7 @@ import numpy as np
 from ..control.gait import GAITS, load_gait, load_params_file, optimized_params_path
 from ..io import atomic_write_text
 from ..morphology import load_dog
-from ..robustness import PUSHES, SweepConfig, sweep
+from ..robustness import PUSHES, SweepConfig, step_sweep, sweep
 from .machine import machine_info
 
 GOAL_N = 150.0  # the issue's goal for walk, trot and pace: 150 N for 0.2 s in all 8
@@ -37,8 +37,8 @@ def controllers(gait, params_file=None, compare: bool = True) -> list[tuple[str,
 
 
 def run_gait(dog, gait, cfg: SweepConfig, *, params_file=None, compare=True, threads=None, device="cpu",
-             progress=None) -> dict:
-    """Sweeps of one gait for each of its controllers."""
+             progress=None, steps: bool = False) -> dict:
+    """Push sweeps (and, with steps, step sweeps) of one gait for each of its controllers."""
     g = load_gait(gait)
     res = {"gait": g.name, "target_speed": g.target_speed, "controllers": []}
     for label, source, params in controllers(g, params_file, compare):
@@ -52,16 +52,21 @@ def run_gait(dog, gait, cfg: SweepConfig, *, params_file=None, compare=True, thr
         s = sweep(dog, g, params, config=cfg, threads=threads, device=device, progress=prog)
         s.update(label=label, source=source, wall_s=time.perf_counter() - t0,
                  min_force=min(p["max_force"] for p in s["pushes"]))
+        if steps:
+            if progress:
+                progress(f"{g.name} {label}: step sweep ...")
+            s["steps"] = step_sweep(dog, g, params, config=cfg, threads=threads, device=device)
         res["controllers"].append(s)
     return res
 
 
-def run(*, gaits=GAITS, cfg: SweepConfig | None = None, threads=None, device="cpu", progress=None) -> dict:
-    """Push sweeps of the given gaits (hand-set and optimized)."""
+def run(*, gaits=GAITS, cfg: SweepConfig | None = None, threads=None, device="cpu", progress=None,
+        steps: bool = True) -> dict:
+    """Push and step sweeps of the given gaits (hand-set and optimized)."""
     cfg = cfg or SweepConfig()
     dog = load_dog()
     t0 = time.perf_counter()
-    rows = [run_gait(dog, g, cfg, threads=threads, device=device, progress=progress) for g in gaits]
+    rows = [run_gait(dog, g, cfg, threads=threads, device=device, progress=progress, steps=steps) for g in gaits]
     return {"benchmark": "robustness", "machine": machine_info(device), "config": cfg.__dict__,
             "gaits": rows, "wall_s": time.perf_counter() - t0}
 
@@ -88,6 +93,18 @@ def format_gait(res: dict, cfg: dict) -> str:
     for c in ctl:
         if not all(p["survives_unpushed"] for p in c["pushes"]):
             lines.append(f"\n{c['label']}: the gait does not meet the survival criteria even without a push.")
+    return "\n".join(lines)
+
+
+def format_steps(rows: list[dict]) -> str:
+    """Step sweep table: per controller, offsets survived at each height, up and down."""
+    hs = rows[0]["heights"]
+    lines = ["| params | direction | " + " | ".join(f"{h * 100:g} cm" for h in hs) + " | highest passed |",
+             "| --- | --- |" + " --- |" * len(hs) + " --- |"]
+    for r in rows:
+        for d in ("up", "down"):
+            cells = [f"{n}/{r[d]['of']}" for n in r[d]["survived"]]
+            lines.append(f"| {r['label']} | {d} | " + " | ".join(cells) + f" | {r[d]['max_height'] * 100:g} cm |")
     return "\n".join(lines)
 
 
@@ -121,6 +138,11 @@ def format_report(res: dict, command: str | None = None) -> str:
         out.append(f"| {r['gait']} | " + " | ".join(cells) + f" | {goal} |")
     for r in res["gaits"]:
         out += ["", f"## {r['gait']} (target {r['target_speed']:g} m/s)", "", format_gait(r, cfg)]
+        steps = [dict(c["steps"], label=c["label"]) for c in r["controllers"] if "steps" in c]
+        if steps:
+            out += ["", f"Steps across the path ({steps[0]['up']['of']} edge positions over a stride; survived: no "
+                    "fall, speed within 20% over the last 2 s; the controller knows the terrain height under each "
+                    "foot):", "", format_steps(steps)]
     return "\n".join(out) + "\n"
 
 

@@ -343,7 +343,7 @@ def control(
             start = st.liftoff_pos[w, leg]
             a = smoothstep(phi_sw)
             pos = start * (1.0 - a) + target * a
-            gz = ground_height(pos[0], pos[1])
+            gz = ground_height(m, w, pos[0], pos[1])
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
             # the height profile ends 1.5 cm below the ground: the foot reaches for the
             # ground and lands inside its swing window (then the early-strike rule hands
@@ -368,7 +368,7 @@ def control(
             th_off = float(0.0)
             if t_to_lo < dta:
                 th_off = theta_a * (1.0 - t_to_lo / wp.max(dta, 1.0e-3))
-            gz = ground_height(foot[0], foot[1])
+            gz = ground_height(m, w, foot[0], foot[1])
             hip_des = p_hip + wp.vec3(0.0, 0.0, (gz + h_des) - p_lf[2])
             d = wp.transpose(R_lf) @ (foot - hip_des)
             roll, th = leg_ik(cm, leg, d, beta_m - th_off, beta_t)

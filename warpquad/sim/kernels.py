@@ -75,6 +75,10 @@ class Model:
     cn: float  # normal damping [N s/m]
     kt: float  # tangential (anchor) stiffness [N/m]
     ct: float  # tangential damping [N s/m]
+    # terrain, per world: flat ground at z = 0 before step_x, at z = step_h from there on
+    # (step_h = 0: flat everywhere; > 0 a step up, < 0 a step down) [m]
+    step_x: wp.array(dtype=float)
+    step_h: wp.array(dtype=float)
     # feature switches (ints so that one compiled kernel serves every combination)
     use_contact: int
     use_limits: int
@@ -146,15 +150,73 @@ PUSH_HEADING = wp.constant(1)
 
 
 @wp.func
-def ground_height(x: float, y: float):
-    """Terrain height at (x, y) [m]. Flat for now; height fields plug in here."""
+def ground_height(m: Model, w: int, x: float, y: float):
+    """Terrain height under (x, y) in world w [m]: 0, or step_h past the step's edge."""
+    h = m.step_h[w]
+    if h != 0.0 and x >= m.step_x[w]:
+        return h
     return 0.0
 
 
 @wp.func
-def ground_normal(x: float, y: float):
-    """Terrain normal at (x, y) (unit, world)."""
-    return wp.vec3(0.0, 0.0, 1.0)
+def ground_contact(m: Model, w: int, c: wp.vec3, rad: float):
+    """(penetration depth [m], unit contact normal) of a sphere (centre c, radius rad)
+    against world w's terrain; depth <= 0: apart.
+
+    Flat ground: depth = rad - c.z, normal +z. With a step, the terrain's profile in
+    (u, z), u = distance past the edge towards the high side, is the lower plane (u < 0),
+    the riser (u = 0) and the top (u >= 0); the sphere meets whichever is nearest: the
+    riser pushes it back horizontally and the edge pushes it away from the corner.
+    """
+    h = m.step_h[w]
+    if h == 0.0:
+        return rad - c[2], wp.vec3(0.0, 0.0, 1.0)
+    s = float(1.0)
+    if h < 0.0:
+        s = -1.0
+    low = wp.min(0.0, h)
+    high = wp.max(0.0, h)
+    u = s * (c[0] - m.step_x[w])
+    z = c[2]
+    d = float(0.0)  # signed distance to the solid
+    nu = float(0.0)
+    nz = float(1.0)
+    if u >= 0.0:
+        if z >= high:
+            d = z - high
+        elif z > low and u < high - z:  # inside the block, nearer its riser than its top
+            d = -u
+            nu = -1.0
+            nz = 0.0
+        else:
+            d = z - high
+    else:
+        if z <= low:
+            d = z - low
+        elif z < high:  # in the concave corner: the lower plane and the riser at once
+            a = rad - (z - low)  # penetration into the lower plane
+            b = rad + u  # ... into the riser
+            if a > 0.0 and b > 0.0:
+                # both: the smallest move out of both is (-b, a), so the penalty force
+                # along it is the sum of the two faces' forces
+                depth = wp.sqrt(a * a + b * b)
+                return depth, wp.vec3(-s * b / depth, 0.0, a / depth)
+            if b > a:
+                d = -u
+                nu = -1.0
+                nz = 0.0
+            else:
+                d = z - low
+        else:  # above the top's level, before the edge: the corner or the lower plane
+            dz = z - high
+            dc = wp.sqrt(u * u + dz * dz)
+            if dc < z - low:
+                d = dc
+                nu = u / wp.max(dc, 1.0e-9)
+                nz = dz / wp.max(dc, 1.0e-9)
+            else:
+                d = z - low
+    return rad - d, wp.vec3(s * nu, 0.0, nz)
 
 
 @wp.func
@@ -230,15 +292,13 @@ def contact_forces(m: Model, sc: Scratch, ct: Contact, w: int, update: int):
         R = sc.R[w, i]
         centre = sc.p[w, i] + R @ m.cp_pos[k]
         rad = m.cp_radius[k]
-        gz = ground_height(centre[0], centre[1])
-        depth = rad - (centre[2] - gz)
+        depth, nrm = ground_contact(m, w, centre, rad)
         if depth <= 0.0:
             if update != 0:
                 ct.active[w, k] = 0
                 ct.force[w, k] = wp.vec3()
                 ct.depth[w, k] = 0.0
             continue
-        nrm = ground_normal(centre[0], centre[1])
         point = centre - nrm * rad
         # velocity of the contact point (world)
         rl = wp.transpose(R) @ (point - sc.p[w, i])

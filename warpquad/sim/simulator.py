@@ -133,6 +133,8 @@ class Simulator:
         m.cn = d.contact_damping
         m.kt = d.contact_tangential_stiffness
         m.ct = d.contact_tangential_damping
+        m.step_x = wp.zeros(self.worlds, dtype=float)
+        m.step_h = wp.zeros(self.worlds, dtype=float)
         m.use_contact = int(bool(contact))
         m.use_limits = int(bool(joint_limits))
         m.use_damping = int(bool(joint_damping))
@@ -305,6 +307,26 @@ class Simulator:
             T0[w, k], T1[w, k] = t0[j], t0[j] + dur[j]
         for a, v in ((pu.link, links), (pu.force, F), (pu.frame, fr), (pu.t0, T0), (pu.t1, T1)):
             a.assign(v)
+
+    def set_terrain(self, step_x=0.0, step_height=0.0, worlds=None):
+        """A step in the ground of the given worlds (default all): flat at z = 0 for
+        x < step_x [m], at z = step_height [m] from there on (> 0 up, < 0 down, 0 flat).
+        Scalars or one value per selected world. Terrain stays across reset()."""
+        sel = np.arange(self.worlds) if worlds is None else np.atleast_1d(np.asarray(worlds, dtype=int))
+        if sel.size and (sel.min() < 0 or sel.max() >= self.worlds):
+            raise WarpquadError(f"set_terrain: worlds must be in 0..{self.worlds - 1}")
+        try:
+            x = np.broadcast_to(np.asarray(step_x, dtype=np.float32), (sel.size,))
+            h = np.broadcast_to(np.asarray(step_height, dtype=np.float32), (sel.size,))
+        except ValueError:
+            raise WarpquadError(f"set_terrain: step_x and step_height must be scalars or ({sel.size},)") from None
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(h))):
+            raise WarpquadError("set_terrain: step_x and step_height must be finite")
+        m = self.model
+        X, H = m.step_x.numpy(), m.step_h.numpy()
+        X[sel], H[sel] = x, h
+        m.step_x.assign(X)
+        m.step_h.assign(H)
 
     def clear_pushes(self):
         """Remove all pushes."""
