@@ -4,11 +4,11 @@ A greedy stochastic search (as warpquad.search, but scored on pushes): each iter
 perturbs the incumbent's free parameters, except the gait graph (lift-off phases, swing
 fractions, stride period) and the target speed, which stay as the gait file has them,
 and scores every candidate on the 8 pushes x `phases` start phases x `forces`, held for
-0.2 s: the number survived (warpquad.robustness criteria), ties broken by the mean
+0.2 s (default 60, 110 and 160 N): the number survived (warpquad.robustness criteria), ties broken by the mean
 end-window speed error. A candidate must first keep its gait, unpushed: no fall, footfall
-phases, duty factors and drift within `warpquad bench gaits`' tolerances over 14 s from 2
-starts, and its target speed within --speed-tol (5%), so robustness is bought neither by
-running slower nor by changing the gait. One batched rollout per
+phases, duty factors and drift within `warpquad bench gaits`' tolerances over 14 s and
+over 7 s from 2 starts, and its target speed within --speed-tol (5%), so robustness is
+bought neither by running slower nor by changing the gait. One batched rollout per
 iteration.
 
     python tools/tune_push.py --gait trot --iterations 15 --population 8 [--write]
@@ -41,18 +41,23 @@ from warpquad.trajectory import phase_distance  # noqa: E402
 FIXED = re.compile(r"^(speed|stride_period|liftoff_.*|swing_(LF|RF|LH|RH))$")
 
 
-def gait_ok(dog, gait, cands, seconds=14.0, seeds=2, after=5.0, speed_tol=0.05):
+def gait_ok(dog, gait, cands, seeds=2, speed_tol=0.05):
     """Per candidate: unpushed, from `seeds` start perturbations, it meets the gait
     acceptance (no fall, footfall phases, duty factors, drift: warpquad bench gaits'
-    tolerances) and keeps its target speed within speed_tol."""
+    tolerances) over a long run (14 s, measured after 5 s) and over a short one (7 s,
+    measured after 3.5 s, as tests/test_gaits.py does), and keeps its target speed within
+    speed_tol on the long one."""
     P = np.repeat(cands, seeds, axis=0)
-    tr = rollout(dog, gait, seconds, params=P, worlds=len(P), seed=0, record_hz=100)
-    ok = ~tr.fallen
-    ok &= np.abs(tr.mean_speed(after) - gait.target_speed) <= speed_tol * gait.target_speed
-    ok &= tr.lateral_drift() < DRIFT_TOL
-    for w in range(len(P)):
-        ph = np.nan_to_num(phase_distance(tr.footfall_phase(after)[w], gait.footfall_phase(P[w])), nan=0.5)
-        ok[w] &= ph.max() <= PHASE_TOL and np.abs(tr.duty_factor(after)[w] - gait.duty_factor(P[w])).max() <= DUTY_TOL
+    ok = np.ones(len(P), dtype=bool)
+    for seconds, after, check_speed in ((14.0, 5.0, True), (7.0, 3.5, False)):
+        tr = rollout(dog, gait, seconds, params=P, worlds=len(P), seed=0, record_hz=100)
+        ok &= ~tr.fallen & (tr.lateral_drift() < DRIFT_TOL)
+        if check_speed:
+            ok &= np.abs(tr.mean_speed(after) - gait.target_speed) <= speed_tol * gait.target_speed
+        phase, duty = tr.footfall_phase(after), tr.duty_factor(after)
+        for w in range(len(P)):
+            ph = np.nan_to_num(phase_distance(phase[w], gait.footfall_phase(P[w])), nan=0.5)
+            ok[w] &= ph.max() <= PHASE_TOL and np.abs(duty[w] - gait.duty_factor(P[w])).max() <= DUTY_TOL
     return ok.reshape(len(cands), seeds).all(axis=1)
 
 
@@ -89,7 +94,8 @@ def main():
     ap.add_argument("--gait", required=True)
     ap.add_argument("--iterations", type=int, default=15)
     ap.add_argument("--population", type=int, default=8)
-    ap.add_argument("--forces", type=float, nargs="+", default=[100.0, 160.0])
+    # a ladder of forces, so that a gain on the weakest push counts wherever it lies
+    ap.add_argument("--forces", type=float, nargs="+", default=[60.0, 110.0, 160.0])
     ap.add_argument("--phases", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--speed-tol", type=float, default=0.05,
