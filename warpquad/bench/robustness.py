@@ -71,6 +71,17 @@ def run(*, gaits=GAITS, cfg: SweepConfig | None = None, threads=None, device="cp
             "gaits": rows, "wall_s": time.perf_counter() - t0}
 
 
+def unpushed_ok(c: dict) -> bool:
+    """Whether the controller meets the survival criteria with no push at all."""
+    return all(p["survives_unpushed"] for p in c["pushes"])
+
+
+def _weakest(c: dict) -> str:
+    if not unpushed_ok(c):
+        return "0 (fails unpushed)"
+    return f"{c['min_force']:.0f}"
+
+
 def _force(p) -> str:
     return (">= " if p["at_search_limit"] else "") + f"{p['max_force']:.0f}"
 
@@ -91,8 +102,9 @@ def format_gait(res: dict, cfg: dict) -> str:
         f"**{c['min_force']:.0f}** | {min(p['impulse'] for p in c['pushes']):.1f} | "
         f"{min(p['delta_v'] for p in c['pushes']):.2f}" for c in ctl) + " |")
     for c in ctl:
-        if not all(p["survives_unpushed"] for p in c["pushes"]):
-            lines.append(f"\n{c['label']}: the gait does not meet the survival criteria even without a push.")
+        if not unpushed_ok(c):
+            lines.append(f"\n{c['label']}: the gait does not meet the survival criteria even without a push "
+                         "(it falls, or runs more than 20% off its target speed), so every push scores 0.")
     return "\n".join(lines)
 
 
@@ -132,7 +144,7 @@ def format_report(res: dict, command: str | None = None) -> str:
             "| --- | --- | --- | --- |"]
     for r in res["gaits"]:
         by = {c["label"]: c for c in r["controllers"]}
-        cells = [f"{by[k]['min_force']:.0f}" if k in by else "-" for k in ("hand_set", "optimized")]
+        cells = [(_weakest(by[k]) if k in by else "-") for k in ("hand_set", "optimized")]
         best = max(c["min_force"] for c in r["controllers"])
         goal = ("met" if best >= GOAL_N else "not met") if r["gait"] in ("walk", "trot", "pace") else "-"
         out.append(f"| {r['gait']} | " + " | ".join(cells) + f" | {goal} |")

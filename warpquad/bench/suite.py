@@ -36,7 +36,7 @@ from ..rollout import rollout
 from ..trajectory import phase_distance
 from . import throughput as TP
 from .machine import machine_info
-from .robustness import controllers
+from .robustness import controllers, unpushed_ok
 
 
 @dataclass
@@ -103,6 +103,7 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
             row["max_push_n"] = min(p["max_force"] for p in sw["pushes"])
             row["max_push_by_direction"] = {f"{p['leg_frame']}/{p['direction']}": p["max_force"] for p in sw["pushes"]}
             row["push_at_search_limit"] = any(p["at_search_limit"] for p in sw["pushes"])
+            row["unpushed_ok"] = unpushed_ok(sw)  # False: max_push_n is 0 because it fails with no push
             row["wall_s"] = time.perf_counter() - t0
             rows.append(row)
     say(f"throughput: {s.throughput_worlds} worlds x {s.throughput_seconds:g} s, warpquad and MuJoCo ...")
@@ -164,15 +165,16 @@ def format_report(res: dict, command: str | None = None) -> str:
            f"Each row: {s['worlds']} start perturbations x {s['seconds']:g} s from a standing start, measured after "
            f"{s['measured_after']:g} s; push: the weakest of the 8 (front/rear leg frame x front/back/left/right) "
            f"held {s['push']['duration']:g} s, {s['push']['phases']} start phase(s), to {s['push']['tol']:g} N "
-           f"(search up to {s['push']['max_force']:g} N). Throughput columns are those rollouts' own "
-           f"({s['worlds']} worlds: a small batch).",
+           f"(search up to {s['push']['max_force']:g} N); \"fails unpushed\": with no push the controller already "
+           f"falls or runs more than {s['push']['speed_tol'] * 100:.0f}% off its target speed in the sweep's own "
+           f"rollout. Throughput columns are those rollouts' own ({s['worlds']} worlds: a small batch).",
            "",
            "| gait | params | fell | speed [m/s] (target) | phase err | duty err | f_obj | f_d [m] | f_v [m/s] "
            "| f_h [m/s^2] | f_r [deg] | max push [N] | env-steps/s | sim s / wall s |",
            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in res["gaits"]:
         push = (">= " if r["push_at_search_limit"] and r["max_push_n"] >= s["push"]["max_force"] else "") + \
-            f"{r['max_push_n']:.0f}"
+            f"{r['max_push_n']:.0f}" + ("" if r["unpushed_ok"] else " (fails unpushed)")
         out.append(f"| {r['gait']} | {r['params'].replace('_', '-')} | {r['fallen_worlds']}/{r['worlds']} | "
                    f"{r['mean_speed']:.2f} ({r['target_speed']:g}) | {r['footfall_phase_error']:.3f} | "
                    f"{r['duty_factor_error']:.3f} | {r['f_obj']:.2f} | {r['f_d']:.3f} | {r['f_v']:.3f} | "
