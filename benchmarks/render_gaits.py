@@ -46,7 +46,7 @@ def main():
         stage = export(traj, dog, stages / f"{name}.usdc", worlds=range(len(params)), labels=labels)
         render(stage, out / f"{name}.png", camera="follow", size=(900, 500), progress=False)
         if name == "trot":
-            render(stage, out / "trot.gif", fps=20, camera="follow", size=(480, 270), progress=False)
+            render(stage, out / "trot.gif", fps=12, camera="follow", size=(420, 236), progress=False)
         print(f"{name}: {out / (name + '.png')} ({time.perf_counter() - t0:.0f} s)", flush=True)
 
 
