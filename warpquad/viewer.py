@@ -231,12 +231,20 @@ def _title(scene: Scene) -> str:
     return f"{scene.path.name}  " + ", ".join(parts)
 
 
+_last_progress = [0.0]
+
+
 def _progress(k, n, t0):
+    """A one-line progress bar on stderr, redrawn at most 4 times a second."""
     if n < 2:
         return
+    now = _time.perf_counter()
+    if k < n and now - _last_progress[0] < 0.25:
+        return
+    _last_progress[0] = now
     w = 30
     done = int(w * k / n)
-    print(f"\r  rendering [{'#' * done}{'.' * (w - done)}] {k}/{n} frames, {_time.perf_counter() - t0:5.1f} s",
+    print(f"\r  rendering [{'#' * done}{'.' * (w - done)}] {k}/{n} frames, {now - t0:5.1f} s",
           end="" if k < n else "\n", file=sys.stderr, flush=True)
 
 
