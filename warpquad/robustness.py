@@ -178,7 +178,7 @@ def sweep(dog: Morphology, gait, params=None, duration: float = 0.2, *, phases: 
         params: controller parameters (P,); None = the gait's defaults.
         duration, phases, max_force, tol, forces_per_round: see SweepConfig (config, if
             given, overrides them all).
-        progress: callback(round, rounds_so_far_max_bracket_N, wall_rollouts) per round.
+        progress: callback(round, widest open bracket [N], rollouts so far), after each round.
 
     Returns:
         {"gait", "config", "push_start_s", "target_speed", "pushes": [8 rows {leg_frame,
