@@ -16,32 +16,23 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import warp as wp
 
 wp.config.log_level = 30
 
 import warpquad as wq  # noqa: E402
 from warpquad.bench.machine import machine_info  # noqa: E402
+from warpquad.bench.suite import evaluate_controller  # noqa: E402
 from warpquad.cli import load_params_file  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
-from warpquad.objective import objective_terms  # noqa: E402
-from warpquad.reference import load_reference  # noqa: E402
-from warpquad.trajectory import phase_distance  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def evaluate(dog, gait, params, seconds=20.0, worlds=4):
-    tr = wq.rollout(dog, gait, seconds, params=params, worlds=worlds, seed=7, record_hz=100, features_from=5.0)
-    t = objective_terms(tr.features, load_reference(gait.name), target_speed=gait.target_speed, fallen=tr.fallen,
-                        fall_time=tr.fall_time, seconds=seconds)
-    ph = tr.footfall_phase(5.0)
-    return {k: float(np.mean(v)) for k, v in t.items()} | {
-        "fallen": int(tr.fallen.sum()), "speed": float(tr.mean_speed(5.0).mean()),
-        "footfall_phase_error": float(np.nan_to_num(phase_distance(ph, gait.footfall_phase(params)), nan=0.5).max()),
-        "duty_factor_error": float(np.abs(tr.duty_factor(5.0) - gait.duty_factor(params)).max()),
-    }
+    """f_obj, its terms and the gait figures on the 20-s scoring rollouts (seed 7)."""
+    r = evaluate_controller(dog, gait, params, seconds=seconds, worlds=worlds, after=5.0, seed=7)
+    return r | {"fallen": r["fallen_worlds"], "speed": r["mean_speed"]}
 
 
 def main():

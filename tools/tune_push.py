@@ -34,9 +34,8 @@ sys.path.insert(0, str(ROOT))
 import warp as wp  # noqa: E402
 
 from warpquad import load_dog, load_gait, rollout  # noqa: E402
-from warpquad.bench.gaits import DRIFT_TOL, DUTY_TOL, PHASE_TOL  # noqa: E402
+from warpquad.bench.gaits import DRIFT_TOL, DUTY_TOL, PHASE_TOL, graph_errors  # noqa: E402
 from warpquad.robustness import PUSHES, SweepConfig, run_cases  # noqa: E402
-from warpquad.trajectory import phase_distance  # noqa: E402
 
 FIXED = re.compile(r"^(speed|stride_period|liftoff_.*|swing_(LF|RF|LH|RH))$")
 
@@ -54,10 +53,8 @@ def gait_ok(dog, gait, cands, seeds=2, speed_tol=0.05):
         ok &= ~tr.fallen & (tr.lateral_drift() < DRIFT_TOL)
         if check_speed:
             ok &= np.abs(tr.mean_speed(after) - gait.target_speed) <= speed_tol * gait.target_speed
-        phase, duty = tr.footfall_phase(after), tr.duty_factor(after)
-        for w in range(len(P)):
-            ph = np.nan_to_num(phase_distance(phase[w], gait.footfall_phase(P[w])), nan=0.5)
-            ok[w] &= ph.max() <= PHASE_TOL and np.abs(duty[w] - gait.duty_factor(P[w])).max() <= DUTY_TOL
+        phase_err, duty_err = graph_errors(tr, gait, P, after)
+        ok &= (phase_err <= PHASE_TOL) & (duty_err <= DUTY_TOL)
     return ok.reshape(len(cands), seeds).all(axis=1)
 
 

@@ -160,8 +160,8 @@ def cmd_run(args) -> int:
         a = gait.params.batch(params, 1)[0]
         params = np.vstack([np.tile(a, (args.worlds, 1)), np.tile(load_params_file(opt, gait), (args.worlds, 1))])
         labels = ("params" if args.params else "hand_set", "optimized")
-    usd_worlds = _usd_worlds(args, args.worlds * (2 if labels else 1), labels)
     n = args.worlds * (2 if labels else 1)
+    usd_worlds = _usd_worlds(args, n, labels)
     traj = rollout(dog, gait, args.seconds, params=params, worlds=n, seed=args.seed,
                    threads=args.threads, device=args.device, progress=progress, record_hz=args.record_hz)
     if not args.json:

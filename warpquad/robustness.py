@@ -82,6 +82,18 @@ def push_start(gait, params, phase, settle: float) -> np.ndarray:
     return np.ceil(settle / T - 1e-9) * T + np.asarray(phase, dtype=float) * T
 
 
+def _judge(traj, t_end, target: float, cfg: SweepConfig):
+    """The survival criterion per world, judged at t_end [s] (scalar or (W,)): (survived,
+    fell before t_end, mean forward speed [m/s] over [t_end - speed_window, t_end])."""
+    t_end = np.broadcast_to(np.asarray(t_end, dtype=float), (traj.worlds,))
+    x = traj.body("pelvis")[0][:, :, 0]  # (T, W) forward position [m]
+    speed = np.array([(np.interp(t_end[w], traj.time, x[:, w]) -
+                       np.interp(t_end[w] - cfg.speed_window, traj.time, x[:, w])) / cfg.speed_window
+                      for w in range(traj.worlds)])
+    fell = traj.fallen & ((traj.fall_time < t_end) | traj.diverged)
+    return ~fell & (np.abs(speed - target) <= cfg.speed_tol * target), fell, speed
+
+
 def run_cases(dog: Morphology, gait, params, push, phase, force, cfg: SweepConfig, *, threads=None,
               device: str = "cpu") -> dict:
     """One batched rollout of push cases; which were survived.
@@ -110,14 +122,7 @@ def run_cases(dog: Morphology, gait, params, push, phase, force, cfg: SweepConfi
         traj = r.run(seconds, record_hz=cfg.record_hz)
     finally:
         r.close()
-    t_end = t_push + cfg.duration + cfg.recover
-    x = traj.body("pelvis")[0][:, :, 0]  # (T, W) forward position [m]
-    speed = np.array([(np.interp(t_end[w], traj.time, x[:, w]) -
-                       np.interp(t_end[w] - cfg.speed_window, traj.time, x[:, w])) / cfg.speed_window
-                      for w in range(n)])
-    fell = traj.fallen & ((traj.fall_time < t_end) | traj.diverged)
-    target = gait.target_speed
-    ok = ~fell & (np.abs(speed - target) <= cfg.speed_tol * target)
+    ok, fell, speed = _judge(traj, t_push + cfg.duration + cfg.recover, gait.target_speed, cfg)
     return {"survived": ok, "fallen": fell, "speed": speed, "push_start": t_push,
             "fall_time": np.where(traj.fallen, traj.fall_time, -1.0), "seconds": seconds}
 
@@ -329,12 +334,8 @@ def step_sweep(dog: Morphology, gait, params=None, heights=(0.02, 0.04, 0.06, 0.
         out = r.run(seconds, record_hz=cfg.record_hz)
     finally:
         r.close()
-    x = out.body("pelvis")[0][:, :, 0]
-    t1 = out.time[-1]
-    v = np.array([(np.interp(t1, out.time, x[:, w]) - np.interp(t1 - cfg.speed_window, out.time, x[:, w]))
-                  / cfg.speed_window for w in range(n)])
-    ok = ~out.fallen & (np.abs(v - speed) <= cfg.speed_tol * speed)
-    ok = ok.reshape(2, heights.size, offsets)
+    # judged just past the end, so that a fall in the last step still counts
+    ok = _judge(out, out.time[-1] + 1e-9, speed, cfg)[0].reshape(2, heights.size, offsets)
     res = {"gait": g.name, "heights": heights.tolist(), "offsets_m": offs.tolist(), "step_x": edge.tolist(),
            "seconds": seconds, "rollouts": n + 1}
     for k, name in enumerate(("up", "down")):

@@ -117,7 +117,7 @@ class Rollout:
             rng = np.random.default_rng(seed)
             dog = self.dog
             for i, t in enumerate(dog.joint_type):
-                s, d = dog.q_start[i], dog.dof_start[i]
+                s = dog.q_start[i]
                 if t == JOINT_HINGE:
                     q[:, s] += rng.uniform(-0.01, 0.01, self.worlds)
                 elif t == JOINT_BALL:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import WarpquadError
-from .morphology import FOOT_NAMES, Morphology
+from .morphology import Morphology
 from .trajectory import Trajectory
 
 BODY_COLOUR = (0.80, 0.52, 0.25)  # tan: the dog's coat (the viewer's tests look for it)
@@ -252,4 +252,4 @@ def dog_prims(stage) -> list:
     return [p for p in root.GetChildren() if p.GetCustomDataByKey("warpquad:dog")]
 
 
-__all__ = ["export", "local_poses", "dog_prims", "FOOT_NAMES"]
+__all__ = ["export", "local_poses", "dog_prims"]

@@ -174,7 +174,8 @@ class _View:
             self.actors.append(acts)
         plotter.add_text(title, position="upper_left", font_size=10, color="black")
         self.clock = plotter.add_text("", position="lower_right", font_size=9, color="black")
-        # the path and footprints are meshes edited in place each frame (no new actors)
+        # the path and footprints are meshes edited in place each frame (no new actors);
+        # footprints: (frame of each touch-down, its point, the cloud) per dog, or None
         self.paths, self.prints = [], []
         for dg in scene.dogs:
             path = pv.lines_from_points(np.column_stack([dg.root[:, :2], np.full(len(dg.root), 0.003)]))
@@ -182,14 +183,15 @@ class _View:
             plotter.add_mesh(path, color=(0.15, 0.35, 0.75), line_width=3, reset_camera=False)
             c = dg.contact
             fi, leg = np.nonzero(c[1:] & ~c[:-1])  # touch-downs
-            pts = dg.feet[fi + 1, leg].copy() if fi.size else np.zeros((0, 3))
+            if not (footprints and fi.size):
+                self.prints.append(None)
+                continue
+            pts = dg.feet[fi + 1, leg].copy()
             pts[:, 2] = 0.004
-            self.prints.append((fi + 1, pts))
-            if footprints and fi.size:
-                cloud = pv.PolyData(pts[:1].copy())
-                self.prints[-1] = (fi + 1, pts, cloud)
-                plotter.add_mesh(cloud, color=(0.35, 0.22, 0.12), point_size=7, render_points_as_spheres=True,
-                                 reset_camera=False)
+            cloud = pv.PolyData(pts[:1].copy())
+            plotter.add_mesh(cloud, color=(0.35, 0.22, 0.12), point_size=7, render_points_as_spheres=True,
+                             reset_camera=False)
+            self.prints.append((fi + 1, pts, cloud))
 
     def frame(self, f: int):
         t = self.scene.times[f]
@@ -200,7 +202,7 @@ class _View:
             if f == 0:
                 pts = np.vstack([pts, pts])
             self.paths[k].copy_from(self.pv.lines_from_points(pts))
-            if len(self.prints[k]) == 3:
+            if self.prints[k] is not None:
                 when, fp, cloud = self.prints[k]
                 shown = fp[when <= f]
                 # none yet: park one point under the ground plane (a cloud cannot be empty)
@@ -231,21 +233,21 @@ def _title(scene: Scene) -> str:
     return f"{scene.path.name}  " + ", ".join(parts)
 
 
-_last_progress = [0.0]
-
-
-def _progress(k, n, t0):
+class _Progress:
     """A one-line progress bar on stderr, redrawn at most 4 times a second."""
-    if n < 2:
-        return
-    now = _time.perf_counter()
-    if k < n and now - _last_progress[0] < 0.25:
-        return
-    _last_progress[0] = now
-    w = 30
-    done = int(w * k / n)
-    print(f"\r  rendering [{'#' * done}{'.' * (w - done)}] {k}/{n} frames, {now - t0:5.1f} s",
-          end="" if k < n else "\n", file=sys.stderr, flush=True)
+
+    def __init__(self, n: int):
+        self.n, self.t0, self.last = n, _time.perf_counter(), 0.0
+
+    def __call__(self, k: int):
+        now = _time.perf_counter()
+        if self.n < 2 or (k < self.n and now - self.last < 0.25):
+            return
+        self.last = now
+        w = 30
+        done = int(w * k / self.n)
+        print(f"\r  rendering [{'#' * done}{'.' * (w - done)}] {k}/{self.n} frames, {now - self.t0:5.1f} s",
+              end="" if k < self.n else "\n", file=sys.stderr, flush=True)
 
 
 def render(path, out=None, *, fps: float = 30.0, camera: str = "follow", compare=None, size=(800, 450),
@@ -315,7 +317,7 @@ def render(path, out=None, *, fps: float = 30.0, camera: str = "follow", compare
         return None
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}{out.suffix}")
-    t0 = _time.perf_counter()
+    bar = _Progress(n) if progress and not single else None
     try:
         if single:
             draw(still)
@@ -333,8 +335,8 @@ def render(path, out=None, *, fps: float = 30.0, camera: str = "follow", compare
                     from PIL import Image
 
                     frames.append(Image.fromarray(img).quantize(colors=128, method=Image.Quantize.MEDIANCUT))
-                if progress:
-                    _progress(f + 1, n, t0)
+                if bar is not None:
+                    bar(f + 1)
             if writer is not None:
                 writer.close()
                 writer = None

@@ -29,6 +29,19 @@ PHASE_TOL = 0.08  # cycles
 DUTY_TOL = 0.1
 
 
+def graph_errors(traj, gait, params=None, after: float = 5.0):
+    """(W,) largest footfall-phase error [cycles] and (W,) largest duty-factor error of
+    each world after `after` [s], against the gait graph of its params: None (the gait's
+    defaults), (P,) for all worlds, or (W, P). An unmeasurable phase counts 0.5."""
+    phase = traj.footfall_phase(after)
+    duty = traj.duty_factor(after)
+    P = gait.params.batch(params, traj.worlds)
+    exp_phase = np.array([gait.footfall_phase(v) for v in P])
+    exp_duty = np.array([gait.duty_factor(v) for v in P])
+    phase_err = np.nan_to_num(phase_distance(phase, exp_phase), nan=0.5).max(axis=1)
+    return phase_err, np.abs(duty - exp_duty).max(axis=1)
+
+
 def evaluate_gait(dog, name: str, *, seconds: float, worlds: int, seed: int = 0, threads=None,
                   device: str = "cpu", params=None) -> dict:
     """Run one gait and measure it against its gait graph and target speed."""
@@ -42,8 +55,7 @@ def evaluate_gait(dog, name: str, *, seconds: float, worlds: int, seed: int = 0,
     drift = traj.lateral_drift()
     exp_phase = gait.footfall_phase(params)
     exp_duty = gait.duty_factor(params)
-    phase_err = np.nan_to_num(phase_distance(phase, exp_phase), nan=0.5).max(axis=1)
-    duty_err = np.abs(duty - exp_duty).max(axis=1)
+    phase_err, duty_err = graph_errors(traj, gait, params, after)
     speed_err = np.abs(speed - gait.target_speed) / gait.target_speed
     pelvis_min = traj.body("pelvis")[0][:, :, 2].min(axis=0)
     checks = {

@@ -20,7 +20,8 @@ from ..morphology import load_dog
 from ..robustness import PUSHES, SweepConfig, step_sweep, sweep
 from .machine import machine_info
 
-GOAL_N = 150.0  # the goal for walk, trot and pace: 150 N for 0.2 s in all 8
+GOAL_N = 150.0  # the goal: 150 N for 0.2 s in all 8 directions ...
+GOAL_GAITS = ("walk", "trot", "pace")  # ... for these gaits
 
 
 def controllers(gait, params_file=None, compare: bool = True) -> list[tuple[str, str, np.ndarray | None]]:
@@ -140,13 +141,13 @@ def format_report(res: dict, command: str | None = None) -> str:
         out += [f"Made by: `{command}` ({res['wall_s']:.0f} s wall)", ""]
     out += [f"Machine: {m['cpu']} ({m['cores']} cores), warp {m['warp']}, commit {m['commit']}.", "",
             describe(cfg), "", "## Weakest push survived (N, 0.2 s)", "",
-            "| gait | " + " | ".join(["hand-set", "optimized"]) + f" | goal {GOAL_N:.0f} N (walk, trot, pace) |",
+            "| gait | " + " | ".join(["hand-set", "optimized"]) + f" | goal {GOAL_N:.0f} N ({', '.join(GOAL_GAITS)}) |",
             "| --- | --- | --- | --- |"]
     for r in res["gaits"]:
         by = {c["label"]: c for c in r["controllers"]}
         cells = [(_weakest(by[k]) if k in by else "-") for k in ("hand_set", "optimized")]
         best = max(c["min_force"] for c in r["controllers"])
-        goal = ("met" if best >= GOAL_N else "not met") if r["gait"] in ("walk", "trot", "pace") else "-"
+        goal = ("met" if best >= GOAL_N else "not met") if r["gait"] in GOAL_GAITS else "-"
         out.append(f"| {r['gait']} | " + " | ".join(cells) + f" | {goal} |")
     for r in res["gaits"]:
         out += ["", f"## {r['gait']} (target {r['target_speed']:g} m/s)", "", format_gait(r, cfg)]
@@ -178,7 +179,7 @@ def plot(res: dict, path: Path):
             x = np.arange(len(PUSHES)) + (j - (len(ctl) - 1) / 2) * w
             ax.bar(x, [p["max_force"] for p in c["pushes"]], w, label=c["label"].replace("_", "-"),
                    color=colours.get(c["label"], "#888888"))
-        if r["gait"] in ("walk", "trot", "pace"):
+        if r["gait"] in GOAL_GAITS:
             ax.axhline(GOAL_N, color="k", lw=0.8, ls="--")
         ax.set_title(f"{r['gait']} ({r['target_speed']:g} m/s)", fontsize=9)
         ax.set_xticks(np.arange(len(PUSHES)), labels, rotation=60, fontsize=7)

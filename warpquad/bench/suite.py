@@ -33,8 +33,8 @@ from ..objective import objective_terms
 from ..reference import load_reference
 from ..robustness import SweepConfig, sweep
 from ..rollout import rollout
-from ..trajectory import phase_distance
 from . import throughput as TP
+from .gaits import graph_errors
 from .machine import machine_info
 from .robustness import controllers, unpushed_ok
 
@@ -65,8 +65,7 @@ def evaluate_controller(dog, gait, params, *, seconds: float, worlds: int, after
     terms = objective_terms(tr.features, load_reference(gait.name), target_speed=gait.target_speed,
                             fallen=tr.fallen, fall_time=tr.fall_time, seconds=seconds)
     speed = tr.mean_speed(after)
-    phase_err = np.nan_to_num(phase_distance(tr.footfall_phase(after), gait.footfall_phase(params)), nan=0.5)
-    duty_err = np.abs(tr.duty_factor(after) - gait.duty_factor(params))
+    phase_err, duty_err = graph_errors(tr, gait, params, after)
     steps = int(round(seconds / tr.dt))
     return {
         "fallen": bool(tr.fallen.any()),
@@ -99,7 +98,7 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
             row.update(evaluate_controller(dog, gait, params, seconds=s.seconds, worlds=s.worlds,
                                            after=s.measured_after, threads=threads, device=device))
             say(f"{gait.name} ({label}): push sweep ...")
-            sw = sweep(dog, gait, params, config=SweepConfig(**asdict(s.push)), threads=threads, device=device)
+            sw = sweep(dog, gait, params, config=s.push, threads=threads, device=device)
             row["max_push_n"] = min(p["max_force"] for p in sw["pushes"])
             row["max_push_by_direction"] = {f"{p['leg_frame']}/{p['direction']}": p["max_force"] for p in sw["pushes"]}
             row["push_at_search_limit"] = any(p["at_search_limit"] for p in sw["pushes"])
