@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 
 import warpquad as wq
-from warpquad.morphology import JOINT_BALL, JOINT_FREE, JOINT_HINGE
+from warpquad.constants import JointType
 
 wp.config.log_level = 30  # logging.WARNING: no init banner
 
@@ -27,17 +27,17 @@ def random_states(dog, n, rng, *, speed=5.0, limit_margin=0.95):
     qd = rng.uniform(-speed, speed, (n, dog.nv))
     for i, t in enumerate(dog.joint_type):
         s = dog.q_start[i]
-        if t == JOINT_FREE:
+        if t == JointType.FREE:
             q[:, s : s + 3] += rng.normal(0.0, 0.2, (n, 3))
             qq = rng.normal(size=(n, 4))
             q[:, s + 3 : s + 7] = qq / np.linalg.norm(qq, axis=1, keepdims=True)
-        elif t == JOINT_BALL:
+        elif t == JointType.BALL:
             ax = rng.normal(size=(n, 3))
             ax /= np.linalg.norm(ax, axis=1, keepdims=True)
             ang = rng.uniform(0.0, limit_margin * dog.joint_limit[i, 1], (n, 1))
             q[:, s] = np.cos(ang[:, 0] / 2)
             q[:, s + 1 : s + 4] = ax * np.sin(ang / 2)
-        elif t == JOINT_HINGE:
+        elif t == JointType.HINGE:
             lo, hi = dog.joint_limit[i]
             mid, half = (lo + hi) / 2, (hi - lo) / 2 * limit_margin
             q[:, s] = rng.uniform(mid - half, mid + half, n)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import warpquad as wq
+from warpquad.constants import LEG_PREFIXES
 
 
 def test_drop_and_stand(dog):
@@ -17,7 +18,7 @@ def test_drop_and_stand(dog):
     sim.set_state(q, qd)
     sim.set_pd()
     sim.step(2000)
-    feet_links = [dog.link_index(f"{leg}_toe") for leg in ("lf", "rf", "lh", "rh")]
+    feet_links = [dog.link_index(f"{leg}_toe") for leg in LEG_PREFIXES]
     before = sim.link_states()["pos"][:, feet_links]
     depth_max = np.zeros(n)
     for _ in range(10):

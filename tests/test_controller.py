@@ -9,6 +9,7 @@ from warpquad.control import kernels as CK
 from warpquad.control.gait import GAITS
 from warpquad.control.model import leg_geometry
 from warpquad.sim import kernels as K
+from warpquad.constants import LEG_PREFIXES
 
 wp.set_module_options({"enable_backward": False})
 
@@ -96,7 +97,7 @@ def test_leg_ik_reaches_targets(dog):
     sim = wq.Simulator(dog, worlds=1, threads=1)
     from warpquad.control.model import build_control_model
 
-    cm = build_control_model(dog, sim.contact_link, sim.foot_contact_index, sim.device)
+    cm = build_control_model(dog, sim.foot_contact_index, sim.device)
     links, seg_len, seg_beta, _ = leg_geometry(dog)
     rng = np.random.default_rng(3)
     n = 64
@@ -127,7 +128,7 @@ def test_leg_ik_reaches_targets(dog):
         assert alpha[2] == pytest.approx(am[i], abs=1e-4) and alpha[3] == pytest.approx(at[i], abs=1e-4)
     # the standing pose is the IK solution of the standing foot position
     origin, _ = dog.zero_pose_kinematics()
-    for leg, pre in enumerate(("lf", "rf", "lh", "rh")):
+    for leg, pre in enumerate(LEG_PREFIXES):
         foot = origin[links[leg, 3]] + dog.geoms[dog.feet[pre.upper()]].p0 - origin[links[leg, 0]]
         wp.launch(_ik_kernel, dim=1, inputs=[cm, wp.array([leg], dtype=int), wp.array([foot], dtype=wp.vec3),
                                              wp.array([seg_beta[leg, 2]], dtype=float),
@@ -161,7 +162,8 @@ def test_virtual_force_torques_match_mujoco_jacobian(dog):
     g = dog.geoms[dog.feet["LH"]]
     F = np.array([12.0, -7.0, 150.0])
     r.state.tau.zero_()
-    wp.launch(_jt_kernel, dim=1, inputs=[r.sim.model, r.sim._scratch, r.state, r.sim._q, r.sim._qd,
+    ds = r.sim.device_state
+    wp.launch(_jt_kernel, dim=1, inputs=[ds.model, ds.scratch, r.state, ds.q, ds.qd,
                                          wp.array(np.array(leg[::-1], dtype=np.int32), dtype=int),
                                          dog.link_index("pelvis"), leg[3], wp.vec3(*g.p0), wp.vec3(*F)])
     tau = r.state.tau.numpy()[0]

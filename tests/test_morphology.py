@@ -4,16 +4,17 @@ import numpy as np
 import pytest
 
 import warpquad as wq
-from warpquad.morphology import JOINT_BALL, JOINT_FREE, JOINT_HINGE
+from warpquad.constants import JointType
+from warpquad.constants import LEG_PREFIXES
 
 
 def test_link_counts_and_order(dog):
     names = dog.link_names
     assert len(names) == 30
-    assert names[0] == "pelvis" and dog.joint_type[0] == JOINT_FREE
+    assert names[0] == "pelvis" and dog.joint_type[0] == JointType.FREE
     spine = ["pelvis", "spine1", "spine2", "spine3", "spine4", "chest"]
     assert all(n in names for n in spine)
-    for leg in ("lf", "rf", "lh", "rh"):
+    for leg in LEG_PREFIXES:
         chain = [f"{leg}_{s}" for s in ("upper", "lower", "meta", "toe")]
         idx = [dog.link_index(n) for n in chain]
         assert [dog.parent[i] for i in idx[1:]] == idx[:-1]
@@ -46,9 +47,9 @@ def test_inertias_physical(dog):
 def test_joint_types(dog):
     names = dog.link_names
     for n in ("lf_upper", "rh_upper", "spine3", "neck1", "tail2"):
-        assert dog.joint_type[names.index(n)] == JOINT_BALL
+        assert dog.joint_type[names.index(n)] == JointType.BALL
     for n in ("lf_lower", "lf_meta", "lh_toe"):
-        assert dog.joint_type[names.index(n)] == JOINT_HINGE
+        assert dog.joint_type[names.index(n)] == JointType.HINGE
     assert np.all(dog.dof_torque_limit[6:] > 0) and np.all(dog.dof_armature[6:] > 0)
 
 
@@ -57,7 +58,7 @@ def test_mjcf_matches_model(dog):
     m = mujoco.MjModel.from_xml_string(wq.export_mjcf(dog))
     assert (m.nq, m.nv, m.nbody - 1) == (dog.nq, dog.nv, dog.nlinks)
     assert [m.body(i + 1).name for i in range(dog.nlinks)] == dog.link_names
-    assert m.nu == sum(3 if t == JOINT_BALL else 1 for t in dog.joint_type[1:])
+    assert m.nu == sum(3 if t == JointType.BALL else 1 for t in dog.joint_type[1:])
     assert np.allclose(m.body_mass[1:], dog.mass)
     for i in range(dog.nlinks):
         # MuJoCo stores principal moments; compare the spectra

@@ -72,8 +72,7 @@ def accumulate(m: K.Model, sc: K.Scratch, cm: CK.ControlModel, st: CK.ControlSta
     b = wp.min(int(rel * float(NB)), NB - 1)
     fe.bin_n[w, b] = fe.bin_n[w, b] + 1
     for leg in range(4):
-        toe = cm.leg_links[leg, 3]
-        foot = sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+        foot = CK.foot_position(m, sc, cm, w, leg)
         fe.foot_rel[w, leg, b] = fe.foot_rel[w, leg, b] + (foot - sc.p[w, cm.leg_links[leg, 0]])
         c = contact_active[w, cm.foot_cp[leg]]
         if c != 0:

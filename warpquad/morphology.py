@@ -14,16 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import JOINT_NAMES, JOINT_NQ, JOINT_NV, LEGS, JointType
 from .errors import SceneError
 from .io import read_toml
 
 DEFAULT_DOG = Path(__file__).resolve().parent.parent / "scenes" / "dog.toml"
 
-JOINT_FREE, JOINT_BALL, JOINT_HINGE = 0, 1, 2
-JOINT_TYPES = {"free": JOINT_FREE, "ball": JOINT_BALL, "hinge": JOINT_HINGE}
-JOINT_NQ = {JOINT_FREE: 7, JOINT_BALL: 4, JOINT_HINGE: 1}
-JOINT_NV = {JOINT_FREE: 6, JOINT_BALL: 3, JOINT_HINGE: 1}
-FOOT_NAMES = ("LF", "RF", "LH", "RH")
 
 _LINK_KEYS_REQUIRED = {"name", "parent", "joint", "pos", "mass", "shape"}
 _LINK_KEYS_JOINT = {"damping", "armature", "torque_limit", "kp", "kd"}
@@ -60,7 +56,7 @@ class Morphology:
     name: str
     link_names: list[str]
     parent: np.ndarray  # (L,) int, -1 for the root
-    joint_type: np.ndarray  # (L,) int, JOINT_*
+    joint_type: np.ndarray  # (L,) int, constants.JointType
     joint_pos: np.ndarray  # (L, 3) joint origin in the parent frame [m]
     joint_axis: np.ndarray  # (L, 3) hinge axis in the link frame (unit), 0 otherwise
     joint_limit: np.ndarray  # (L, 2): hinge [lo, hi] [rad]; ball [0, cone angle]; free [0, 0]
@@ -117,9 +113,9 @@ class Morphology:
         q = np.zeros(self.nq)
         for i, t in enumerate(self.joint_type):
             s = self.q_start[i]
-            if t == JOINT_FREE:
+            if t == JointType.FREE:
                 q[s : s + 7] = [0.0, 0.0, self.stand_height, 1.0, 0.0, 0.0, 0.0]
-            elif t == JOINT_BALL:
+            elif t == JointType.BALL:
                 q[s] = 1.0
         return q
 
@@ -135,9 +131,9 @@ class Morphology:
         names = []
         for i, t in enumerate(self.joint_type):
             n = self.link_names[i]
-            if t == JOINT_FREE:
+            if t == JointType.FREE:
                 names += [f"{n}:vx", f"{n}:vy", f"{n}:vz", f"{n}:wx", f"{n}:wy", f"{n}:wz"]
-            elif t == JOINT_BALL:
+            elif t == JointType.BALL:
                 names += [f"{n}:x", f"{n}:y", f"{n}:z"]
             else:
                 names.append(n)
@@ -249,19 +245,19 @@ def load_dog(path=None) -> Morphology:
             raise SceneError(file, f"{key}.name", f"duplicate link name (also link[{names_seen[name]}])")
         names_seen[name] = n
         jname = raw["joint"]
-        if jname not in JOINT_TYPES:
+        if jname not in JOINT_NAMES:
             raise SceneError(file, f"{key}.joint", f"unknown joint type {jname!r} (allowed: free, ball, hinge)")
-        jt = JOINT_TYPES[jname]
+        jt = JOINT_NAMES[jname]
         parent = raw["parent"]
         if not isinstance(parent, str):
             raise SceneError(file, f"{key}.parent", f"must be a link name or \"\" for the root, got {parent!r}")
-        if (parent == "") != (jt == JOINT_FREE):
+        if (parent == "") != (jt == JointType.FREE):
             raise SceneError(file, f"{key}.joint", "the root (parent \"\") and only the root has joint \"free\"")
         mass = _number(file, f"{key}.mass", raw["mass"], positive=True)
         pos = _vec(file, f"{key}.pos", raw["pos"])
         axis = np.zeros(3)
         limit = np.zeros(2)
-        if jt == JOINT_HINGE:
+        if jt == JointType.HINGE:
             if "axis" not in raw:
                 raise SceneError(file, f"{key}.axis", "missing (a hinge needs an axis)")
             axis = _vec(file, f"{key}.axis", raw["axis"])
@@ -276,7 +272,7 @@ def load_dog(path=None) -> Morphology:
                 raise SceneError(file, f"{key}.range", f"needs lo < hi, got {raw['range']!r}")
             if "limit" in raw:
                 raise SceneError(file, f"{key}.limit", "is for ball joints; a hinge takes range")
-        elif jt == JOINT_BALL:
+        elif jt == JointType.BALL:
             if "limit" not in raw:
                 raise SceneError(file, f"{key}.limit", "missing (a ball joint needs a cone limit [rad])")
             cone = _number(file, f"{key}.limit", raw["limit"], positive=True)
@@ -291,7 +287,7 @@ def load_dog(path=None) -> Morphology:
                 if k in raw:
                     raise SceneError(file, f"{key}.{k}", "not allowed on the free root joint")
         jp = {}
-        if jt != JOINT_FREE:
+        if jt != JointType.FREE:
             for k in sorted(_LINK_KEYS_JOINT):
                 if k not in raw:
                     raise SceneError(file, f"{key}.{k}", "missing")
@@ -317,8 +313,8 @@ def load_dog(path=None) -> Morphology:
             raise SceneError(file, f"{key}.shape.type", f"unknown shape {shape['type']!r} (allowed: sphere, capsule)")
         foot = raw.get("foot")
         if foot is not None:
-            if foot not in FOOT_NAMES:
-                raise SceneError(file, f"{key}.foot", f"must be one of {', '.join(FOOT_NAMES)}, got {foot!r}")
+            if foot not in LEGS:
+                raise SceneError(file, f"{key}.foot", f"must be one of {', '.join(LEGS)}, got {foot!r}")
             if geom.kind != "sphere":
                 raise SceneError(file, f"{key}.foot", "a foot's shape must be a sphere")
         parsed.append(dict(name=name, parent=parent, jt=jt, pos=pos, axis=axis, limit=limit, mass=mass,
@@ -357,7 +353,7 @@ def load_dog(path=None) -> Morphology:
             if p["foot"] in feet:
                 raise SceneError(file, f"{p['key']}.foot", f"foot {p['foot']} given twice")
             feet[p["foot"]] = index[p["name"]]
-    missing = [f for f in FOOT_NAMES if f not in feet]
+    missing = [f for f in LEGS if f not in feet]
     if missing:
         raise SceneError(file, "link", f"no link marks foot {', '.join(missing)} (key foot)")
 
@@ -374,7 +370,7 @@ def load_dog(path=None) -> Morphology:
         out = np.zeros(nv)
         for i, p in enumerate(links):
             s, n = dof_start[i], JOINT_NV[p["jt"]]
-            out[s : s + n] = root_value if p["jt"] == JOINT_FREE else p["jp"][k]
+            out[s : s + n] = root_value if p["jt"] == JointType.FREE else p["jp"][k]
         return out
 
     geoms = []
@@ -475,13 +471,13 @@ def export_mjcf(dog: Morphology, *, actuators: bool = True, timestep: float = 1e
         )
         t = dog.joint_type[i]
         d0 = dog.dof_start[i]
-        if t == JOINT_FREE:
+        if t == JointType.FREE:
             out.append(f'{ind}  <freejoint name="{name}"/>')
         else:
             common = (
                 f'damping="{dog.dof_damping[d0]:.9g}" armature="{dog.dof_armature[d0]:.9g}"'
             )
-            if t == JOINT_BALL:
+            if t == JointType.BALL:
                 out.append(f'{ind}  <joint name="{name}" type="ball" range="0 {dog.joint_limit[i][1]:.9g}" {common}/>')
             else:
                 out.append(
@@ -509,7 +505,7 @@ def export_mjcf(dog: Morphology, *, actuators: bool = True, timestep: float = 1e
             d0 = dog.dof_start[i]
             rng = f'forcerange="-{dog.dof_torque_limit[d0]:.9g} {dog.dof_torque_limit[d0]:.9g}"'
             gains = f'kp="{dog.dof_kp[d0]:.9g}" kv="{dog.dof_kd[d0]:.9g}"'
-            if dog.joint_type[i] == JOINT_BALL:
+            if dog.joint_type[i] == JointType.BALL:
                 for a, gear in zip("xyz", ("1 0 0", "0 1 0", "0 0 1")):
                     lines.append(f'    <position name="{name}_{a}" joint="{name}" gear="{gear}" {gains} {rng}/>')
             else:

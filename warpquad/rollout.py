@@ -13,12 +13,14 @@ import time as _time
 import numpy as np
 import warp as wp
 
+from . import falls
 from . import features as FE
+from .constants import JointType
 from .control import kernels as CK
 from .control.gait import Gait, load_gait
 from .control.model import build_control_model
 from .errors import WarpquadError
-from .morphology import JOINT_BALL, JOINT_HINGE, Morphology
+from .morphology import Morphology
 from .sim import kernels as K
 from .sim.simulator import Simulator
 from .trajectory import Trajectory
@@ -34,6 +36,8 @@ def rollout_kernel(
     pu: K.Pushes,
     cm: CK.ControlModel,
     st: CK.ControlState,
+    fm: falls.FallModel,
+    fs: falls.FallState,
     q: wp.array2d(dtype=float),
     qd: wp.array2d(dtype=float),
     params: wp.array2d(dtype=float),
@@ -41,25 +45,29 @@ def rollout_kernel(
     diverged: wp.array(dtype=int),
     nsteps: int,
     dt: float,
+    integrator: int,
+    stop_fallen: int,
     record_every: int,
     rec_pos: wp.array3d(dtype=wp.vec3),
     rec_rot: wp.array3d(dtype=wp.quat),
     rec_contact: wp.array3d(dtype=int),
     fe: FE.Features,
     world_offset: int,
+    world_stride: int,
 ):
-    """Advance each world by nsteps controlled steps of dt [s], recording as it goes and
-    accumulating the objective's features."""
-    w = wp.tid() + world_offset
-    nv = qd.shape[1]
+    """Advance each world by nsteps controlled steps of dt [s]: the physics step of
+    warpquad.sim.kernels (step_begin, then step_end) with the gait controller's torques
+    in between, recording as it goes and accumulating the objective's features. With
+    stop_fallen, a fallen world stops (it costs no more time), like a diverged one."""
+    w = world_offset + wp.tid() * world_stride
     nrec = rec_pos.shape[0]
     for _s in range(nsteps):
         if diverged[w] != 0:
             return
+        if stop_fallen != 0 and fs.fallen[w] != 0:
+            return
         t = float(step_count[w]) * dt
-        K.kinematics(m, sc, q, qd, w)
-        if m.use_contact != 0:
-            K.contact_forces(m, sc, ct, w, 1)
+        K.step_begin(m, sc, ct, q, qd, w)
         if step_count[w] % record_every == 0:
             r = step_count[w] / record_every
             if r < nrec:
@@ -69,11 +77,9 @@ def rollout_kernel(
                 for leg in range(4):
                     rec_contact[r, w, leg] = ct.active[w, cm.foot_cp[leg]]
         CK.control(m, sc, cm, st, ct.active, q, qd, params, w, t, dt)
+        falls.judge_fall(m, sc, fm, fs, ct.active, w, t)
         FE.accumulate(m, sc, cm, st, fe, ct.active, params, w, t, step_count[w], dt)
-        K.push_forces(m, sc, pu, w, t)
-        K.joint_forces(m, sc, q, qd, st.tau, 0, q, w)
-        K.articulated_dynamics(m, sc, q, qd, w)
-        if K.euler_update(m, sc, q, qd, w, nv, dt) == 0:
+        if K.step_end(m, sc, ct, pu, q, qd, st.tau, 0, q, w, t, dt, integrator) == 0:
             diverged[w] = 1
             return
         step_count[w] = step_count[w] + 1
@@ -87,21 +93,21 @@ class Rollout:
     """
 
     def __init__(self, dog: Morphology, gait, *, worlds: int = 1, device: str = "cpu",
-                 threads: int | None = None, dt: float = 1e-3):
+                 threads: int | None = None, dt: float = 1e-3, integrator: str = "euler"):
         self.dog = dog
         self.gait: Gait = load_gait(gait)
-        self.sim = Simulator(dog, worlds=worlds, device=device, threads=threads, dt=dt)
+        self.sim = Simulator(dog, worlds=worlds, device=device, threads=threads, dt=dt, integrator=integrator)
         self.worlds = worlds
         sim = self.sim
-        self.cm = build_control_model(dog, sim.contact_link, sim.foot_contact_index, sim.device)
+        self.cm = build_control_model(dog, sim.foot_contact_index, sim.device)
+        self.fall_model = falls.build_fall_model(dog, sim.contact_link, sim.device)
+        self.falls = falls.allocate(worlds, sim.device)
         with wp.ScopedDevice(sim.device):
             st = CK.ControlState()
             st.phase = wp.zeros(worlds, dtype=float)
             st.swing = wp.zeros((worlds, 4), dtype=int)
             st.liftoff_pos = wp.zeros((worlds, 4), dtype=wp.vec3)
             st.tau = wp.zeros((worlds, dog.nv), dtype=float)
-            st.fallen = wp.zeros(worlds, dtype=int)
-            st.fall_time = wp.full(worlds, -1.0, dtype=float)
             self.state = st
             self._params = wp.zeros((worlds, self.gait.params.size), dtype=float)
         wp.load_module(sys.modules[__name__], device=sim.device)
@@ -118,20 +124,19 @@ class Rollout:
             dog = self.dog
             for i, t in enumerate(dog.joint_type):
                 s = dog.q_start[i]
-                if t == JOINT_HINGE:
+                if t == JointType.HINGE:
                     q[:, s] += rng.uniform(-0.01, 0.01, self.worlds)
-                elif t == JOINT_BALL:
+                elif t == JointType.BALL:
                     q[:, s + 1 : s + 4] += rng.uniform(-0.005, 0.005, (self.worlds, 3))
             qd[:, :3] += rng.uniform(-0.02, 0.02, (self.worlds, 3))
         self.sim.set_state(q, qd)
         st = self.state
         st.phase.zero_()
         st.swing.zero_()
-        st.fallen.zero_()
-        st.fall_time.fill_(-1.0)
+        falls.reset(self.falls)
 
     def run(self, seconds: float, *, record_hz: float = 100.0, features_from: float | None = None,
-            progress=None) -> Trajectory:
+            progress=None, stop_fallen: bool = False) -> Trajectory:
         """Simulate `seconds` from the current state; return the recorded Trajectory.
 
         Args:
@@ -141,6 +146,8 @@ class Rollout:
             features_from: accumulate the objective's features (Trajectory.features) from
                 this time on [s]; None: no features.
             progress: callback(sim_seconds_done, sim_seconds_total, wall_seconds).
+            stop_fallen: stop stepping a world once it has fallen (its record and
+                features freeze there), so lost worlds cost no more time.
         """
         sim = self.sim
         steps = int(round(seconds / sim.dt))
@@ -152,7 +159,7 @@ class Rollout:
         fe = FE.allocate(self.worlds, t_start=1e30 if features_from is None else features_from,
                          head=self.dog.link_index("head"), device=sim.device)
         L = self.dog.nlinks
-        start_step = int(sim._steps.numpy().min())
+        start_step = int(sim.device_state.step_count.numpy().min())
         if start_step != 0:
             raise WarpquadError("Rollout.run: call reset() before each run")
         with wp.ScopedDevice(sim.device):
@@ -164,7 +171,7 @@ class Rollout:
         t0 = _time.perf_counter()
         while done < steps:
             n = min(chunk, steps - done)
-            self._launch(n, every, rec_pos, rec_rot, rec_contact, fe)
+            self._launch(n, every, rec_pos, rec_rot, rec_contact, fe, stop_fallen)
             done += n
             if progress is not None:
                 progress(done * sim.dt, seconds, _time.perf_counter() - t0)
@@ -178,8 +185,8 @@ class Rollout:
             body_pos=rec_pos.numpy().astype(np.float64),
             body_quat=quat,
             foot_contact=rec_contact.numpy().astype(bool),
-            fallen=self.state.fallen.numpy().astype(bool) | sim.diverged,
-            fall_time=self.state.fall_time.numpy().astype(np.float64),
+            fallen=self.falls.fallen.numpy().astype(bool) | sim.diverged,
+            fall_time=self.falls.fall_time.numpy().astype(np.float64),
             diverged=sim.diverged,
             body_names=list(self.dog.link_names),
             gait=self.gait.name,
@@ -191,12 +198,11 @@ class Rollout:
             features=None if features_from is None else FE.summarize(fe),
         )
 
-    def _launch(self, n, every, rec_pos, rec_rot, rec_contact, fe):
-        sim = self.sim
-        m, sc, ct, pu = sim.model, sim._scratch, sim._contact, sim._pushes
-        sim._launch(rollout_kernel, lambda o: [m, sc, ct, pu, self.cm, self.state, sim._q, sim._qd, self._params,
-                                               sim._steps, sim._diverged, n, sim.dt, every, rec_pos, rec_rot,
-                                               rec_contact, fe, o])
+    def _launch(self, n, every, rec_pos, rec_rot, rec_contact, fe, stop_fallen):
+        ds = self.sim.device_state
+        ds.launch(rollout_kernel, [ds.model, ds.scratch, ds.contact, ds.pushes, self.cm, self.state, self.fall_model,
+                                   self.falls, ds.q, ds.qd, self._params, ds.step_count, ds.diverged, n, ds.dt,
+                                   ds.integrator, int(stop_fallen), every, rec_pos, rec_rot, rec_contact, fe])
 
     def _final_record(self, steps, every, nrec, rec_pos, rec_rot, rec_contact):
         """The last sample (t = seconds) when it falls on the end: from the final state."""

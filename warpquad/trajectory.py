@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-FEET = ("LF", "RF", "LH", "RH")
+from .constants import LEGS  # noqa: F401  (the order of foot_contact's last axis)
+
 
 
 def phase_distance(a, b):

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import LEGS
 from .errors import WarpquadError
 
 CAMERAS = ("follow", "side", "top")
@@ -128,8 +129,7 @@ def load_scene(path, fps: float | None = None, times=None) -> Scene:
             for s, p in enumerate(prims):
                 mats[f, s] = np.array(cache.GetLocalToWorldTransform(p)).T  # USD is row-vector
             root[f] = np.array(cache.GetLocalToWorldTransform(root_prim).ExtractTranslation())
-        order = ("LF", "RF", "LH", "RH")
-        foot_idx = [next((i for i, sh in enumerate(shapes) if sh.foot == n), None) for n in order]
+        foot_idx = [next((i for i, sh in enumerate(shapes) if sh.foot == n), None) for n in LEGS]
         feet = np.zeros((F, 4, 3))
         for k, i in enumerate(foot_idx):
             if i is not None:

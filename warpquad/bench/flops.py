@@ -9,7 +9,8 @@ time per step is compared with: flops / time says how close to the core's limit 
 
 from __future__ import annotations
 
-from ..morphology import JOINT_BALL, JOINT_HINGE, Morphology
+from ..constants import JointType
+from ..morphology import Morphology
 
 # per link, by pass (see the functions of the same names in sim/kernels.py)
 _BALL = {
@@ -50,8 +51,8 @@ def flops_per_step(dog: Morphology, *, active_contacts: int = 4) -> dict:
         for k, v in table.items():
             by[k] = by.get(k, 0) + v * n
 
-    nball = int((dog.joint_type == JOINT_BALL).sum())
-    nhinge = int((dog.joint_type == JOINT_HINGE).sum())
+    nball = int((dog.joint_type == JointType.BALL).sum())
+    nhinge = int((dog.joint_type == JointType.HINGE).sum())
     add(_BALL, nball)
     add(_HINGE, nhinge)
     add(_ROOT, 1)

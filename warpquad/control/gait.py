@@ -9,7 +9,8 @@ import numpy as np
 
 from ..errors import SceneError
 from ..io import read_toml
-from .params import LEGS, PARAM_NAMES, ParamSpace
+from ..constants import LEGS
+from .params import PARAM_NAMES, ParamSpace
 
 GAITS_DIR = Path(__file__).resolve().parents[2] / "scenes" / "gaits"
 # the optimizer's best parameters per gait (benchmarks/optimization.py writes them)

@@ -6,7 +6,7 @@ kinematics of the step and before the joint forces; it writes generalized forces
 
 Parts, in the order computed:
 1. gait graph: phase phi += dt / T; per leg a swing window [liftoff, liftoff + swing);
-   a foot that touches down late in swing (phi_sw > 0.8) switches to stance early.
+   a foot that touches down late in swing (phi_sw > EARLY_STRIKE) switches to stance early.
 2. leg frames (pelvis = rear, chest = front): desired orientation (heading +x, pitch a
    function of phi); PD -> the torque tau_LF the legs must exert on the leg frame.
 3. swing legs: velocity-based foot placement, swing trajectory (ground-plane
@@ -25,13 +25,35 @@ Parts, in the order computed:
 
 import warp as wp
 
-from ..sim.kernels import JOINT_BALL, Model, Scratch, ground_height
+from ..constants import JointType
+from ..sim.kernels import Model, Scratch, ground_height
 from ..sim.spatial import quat_rotvec, quat_wxyz
 from . import layout as L
 
 wp.set_module_options({"enable_backward": False})
 
 PI = wp.constant(3.14159265358979)
+
+# Named constants of the controller (every other number is a parameter, params.py).
+# A swing foot that touches down after this fraction of its swing goes to stance at once
+# (strike anticipation); a foot must lift off before it to start a swing.
+EARLY_STRIKE = wp.constant(0.8)
+# Cap on the sideways speed [m/s] that path following may ask for: steering back to the
+# path must not ask more of the legs than a gentle drift.
+PATH_VY_MAX = wp.constant(0.3)
+# The swing height profile ends this far below the ground [m] so the foot reaches for the
+# ground and lands inside its swing window (the early-strike rule then hands it to stance),
+# as a dog's paw does, instead of arriving with no load.
+SWING_REACH_DEPTH = wp.constant(0.015)
+# Leg IK: the hip-ankle distance is kept inside (|L1 - L2| + IK_MIN_FOLD, IK_MAX_REACH (L1 +
+# L2)) so that the law of cosines stays away from its singular ends (straight or folded leg).
+IK_MIN_FOLD = wp.constant(1.0e-3)  # [m]
+IK_MAX_REACH = wp.constant(0.995)
+# Shortest lead time [s] used as a divisor in the toe-off / strike angle ramps (guards a
+# zero dta or swing time; far below any physical ramp).
+MIN_RAMP_TIME = wp.constant(1.0e-3)
+# Rotations smaller than this [rad] count as none (spine split: axis undefined).
+TINY_ANGLE = wp.constant(1.0e-6)
 
 
 @wp.struct
@@ -52,8 +74,6 @@ class ControlModel:
     neck: wp.array(dtype=int)  # neck1, neck2, neck3, head
     tail: wp.array(dtype=int)  # tail1 .. tail4
     frame_mass: wp.array(dtype=float)  # [2] weight share of the front, rear leg frame [kg]
-    stand_height: float  # pelvis height standing [m]
-    is_paw_cp: wp.array(dtype=int)  # per contact point: 1 on a paw link (meta or toe)
 
 
 @wp.struct
@@ -64,8 +84,13 @@ class ControlState:
     swing: wp.array2d(dtype=int)  # [W, 4] 1 while the leg swings
     liftoff_pos: wp.array2d(dtype=wp.vec3)  # foot position at lift-off (world) [m]
     tau: wp.array2d(dtype=float)  # [W, nv] controller output: generalized forces
-    fallen: wp.array(dtype=int)  # 1 once a body part touched the ground or the pelvis sank
-    fall_time: wp.array(dtype=float)  # [s], -1 while standing
+
+
+@wp.func
+def foot_position(m: Model, sc: Scratch, cm: ControlModel, w: int, leg: int):
+    """Centre of the leg's foot sphere in world coordinates [m] (from this step's kinematics)."""
+    toe = cm.leg_links[leg, 3]
+    return sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
 
 
 @wp.func
@@ -118,7 +143,7 @@ def add_point_force(m: Model, sc: Scratch, st: ControlState, w: int, link: int, 
     r = point - sc.p[w, link]
     tw = wp.cross(r, force) * sign  # world torque about the joint
     d = m.dstart[link]
-    if m.jtype[link] == JOINT_BALL:
+    if m.jtype[link] == JointType.BALL:
         tl = wp.transpose(sc.R[w, link]) @ tw
         for k in range(3):
             st.tau[w, d + k] = st.tau[w, d + k] + tl[k]
@@ -142,7 +167,7 @@ def compensate_link(m: Model, sc: Scratch, st: ControlState, w: int, link: int, 
 def joint_torque_world(m: Model, sc: Scratch, st: ControlState, w: int, link: int):
     """The controller's current torque at link's joint, as a world vector (ball) [N m]."""
     d = m.dstart[link]
-    if m.jtype[link] == JOINT_BALL:
+    if m.jtype[link] == JointType.BALL:
         return sc.R[w, link] @ wp.vec3(st.tau[w, d], st.tau[w, d + 1], st.tau[w, d + 2])
     return (sc.R[w, link] @ m.axis[link]) * st.tau[w, d]
 
@@ -163,7 +188,7 @@ def leg_ik(cm: ControlModel, leg: int, d: wp.vec3, alpha_m: float, alpha_t: floa
     ax = X - Lt * wp.sin(alpha_t) - Lm * wp.sin(alpha_m)
     az = Z + Lt * wp.cos(alpha_t) + Lm * wp.cos(alpha_m)
     r = wp.sqrt(ax * ax + az * az)
-    r = wp.clamp(r, wp.abs(L1 - L2) + 1.0e-3, 0.995 * (L1 + L2))
+    r = wp.clamp(r, wp.abs(L1 - L2) + IK_MIN_FOLD, IK_MAX_REACH * (L1 + L2))
     alpha_a = wp.atan2(ax, -az)
     c = wp.clamp((L1 * L1 + r * r - L2 * L2) / (2.0 * L1 * r), -1.0, 1.0)
     alpha1 = alpha_a + cm.bend[leg] * wp.acos(c)
@@ -228,7 +253,7 @@ def control(
     phi = st.phase[w]
     g = m.gravity
     # follow the straight line y = 0: a dog that drifted sideways aims back at it
-    vyd = wp.clamp(-p[w, L.P_PATH_KP] * sc.p[w, cm.pelvis][1], -0.3, 0.3)
+    vyd = wp.clamp(-p[w, L.P_PATH_KP] * sc.p[w, cm.pelvis][1], -PATH_VY_MAX, PATH_VY_MAX)
     gc = p[w, L.P_GRAVITY_COMP]
 
     # -- 1. gait graph ------------------------------------------------------------------
@@ -238,15 +263,14 @@ def control(
         s = frac(phi - lo)
         in_window = s < sw
         phi_sw = s / sw
-        toe = cm.leg_links[leg, 3]
         foot_down = contact_active[w, cm.foot_cp[leg]] != 0
         if st.swing[w, leg] != 0:
-            if (not in_window) or (phi_sw > 0.8 and foot_down):
+            if (not in_window) or (phi_sw > EARLY_STRIKE and foot_down):
                 st.swing[w, leg] = 0
         else:
-            if in_window and phi_sw < 0.8:
+            if in_window and phi_sw < EARLY_STRIKE:
                 st.swing[w, leg] = 1
-                st.liftoff_pos[w, leg] = sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+                st.liftoff_pos[w, leg] = foot_position(m, sc, cm, w, leg)
 
     # -- 2. leg frames: desired orientation (heading +x), PD -> tau_LF (world) ---------
     heading = wp.vec3(1.0, 0.0, 0.0)
@@ -282,7 +306,7 @@ def control(
     nsp = cm.spine.shape[0]
     ang = wp.length(rv)
     q_step = wp.quat_identity()
-    if ang > 1.0e-6:
+    if ang > TINY_ANGLE:
         q_step = wp.quat_from_axis_angle(rv / ang, ang / float(nsp))
     for k in range(nsp):
         pd_ball(m, st, q, qd, w, cm.spine[k], q_step, p[w, L.P_SPINE_GAIN])
@@ -315,7 +339,7 @@ def control(
         p_lf = sc.p[w, lf]
         v_lf = R_lf @ sc.vv[w, lf]
         p_hip = sc.p[w, up]
-        foot = sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+        foot = foot_position(m, sc, cm, w, leg)
         lo = p[w, L.P_LIFTOFF + leg]
         sw = swing_fraction(p, w, leg, ramp_frac)
         t_sw = sw * T
@@ -345,12 +369,11 @@ def control(
             pos = start * (1.0 - a) + target * a
             gz = ground_height(m, w, pos[0], pos[1])
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
-            # the height profile ends 1.5 cm below the ground: the foot reaches for the
-            # ground and lands inside its swing window (then the early-strike rule hands
-            # it to stance), as a dog's paw does, instead of arriving with no load
-            pos = wp.vec3(pos[0], pos[1], gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw) - 0.015 * phi_sw * phi_sw)
+            # the height profile ends SWING_REACH_DEPTH below the ground (see there)
+            pos = wp.vec3(pos[0], pos[1],
+                          gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw) - SWING_REACH_DEPTH * phi_sw * phi_sw)
             # toe-off to strike: theta_a at lift-off, theta_b reached dtb before strike
-            sb = wp.clamp((phi_sw * t_sw) / wp.max(t_sw - dtb, 1.0e-3), 0.0, 1.0)
+            sb = wp.clamp((phi_sw * t_sw) / wp.max(t_sw - dtb, MIN_RAMP_TIME), 0.0, 1.0)
             th_off = theta_a * (1.0 - sb) + theta_b * sb
             d = wp.transpose(R_lf) @ (pos - p_hip)
             roll, th = leg_ik(cm, leg, d, beta_m - th_off, beta_t)
@@ -367,7 +390,7 @@ def control(
             t_to_lo = frac(lo - phi) * T
             th_off = float(0.0)
             if t_to_lo < dta:
-                th_off = theta_a * (1.0 - t_to_lo / wp.max(dta, 1.0e-3))
+                th_off = theta_a * (1.0 - t_to_lo / wp.max(dta, MIN_RAMP_TIME))
             gz = ground_height(m, w, foot[0], foot[1])
             hip_des = p_hip + wp.vec3(0.0, 0.0, (gz + h_des) - p_lf[2])
             d = wp.transpose(R_lf) @ (foot - hip_des)
@@ -441,8 +464,7 @@ def control(
                 if cm.leg_front[leg] == front and st.swing[w, leg] == 0:
                     up = cm.leg_links[leg, 0]
                     d0 = m.dstart[up]
-                    toe = cm.leg_links[leg, 3]
-                    foot = sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+                    foot = foot_position(m, sc, cm, w, leg)
                     # a point foot cannot resist a twist about the hip->foot axis: that
                     # part of the share would only spin the leg, so it is removed, and
                     # the twist is held by a PD of its own
@@ -457,15 +479,5 @@ def control(
                     for k in range(3):
                         st.tau[w, d0 + k] = st.tau[w, d0 + k] + tl[k]
 
-    # -- phase and fall detection ----------------------------------------------------
+    # -- phase ------------------------------------------------------------------------
     st.phase[w] = frac(phi + dt / T)
-    if st.fallen[w] == 0:
-        down = int(0)
-        for k in range(m.ncontact):
-            if cm.is_paw_cp[k] == 0 and contact_active[w, k] != 0:
-                down = 1
-        if sc.p[w, cm.pelvis][2] < 0.6 * cm.stand_height:
-            down = 1
-        if down != 0:
-            st.fallen[w] = 1
-            st.fall_time[w] = t

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import warp as wp
 
+from ..constants import LEG_PREFIXES, LEGS
 from ..morphology import Morphology
 from .kernels import ControlModel
 
-LEG_PREFIX = ("lf", "rf", "lh", "rh")  # LF, RF, LH, RH
 
 
 def leg_geometry(dog: Morphology):
@@ -20,10 +20,10 @@ def leg_geometry(dog: Morphology):
     seg_len = np.zeros((4, 4))
     seg_beta = np.zeros((4, 4))
     bend = np.zeros(4)
-    for k, pre in enumerate(LEG_PREFIX):
+    for k, pre in enumerate(LEG_PREFIXES):
         idx = [dog.link_index(f"{pre}_{s}") for s in ("upper", "lower", "meta", "toe")]
         links[k] = idx
-        foot_geom = dog.geoms[dog.feet[pre.upper()]]
+        foot_geom = dog.geoms[dog.feet[LEGS[k]]]
         offs = [dog.joint_pos[idx[1]], dog.joint_pos[idx[2]], dog.joint_pos[idx[3]], foot_geom.p0]
         for s, o in enumerate(offs):
             seg_len[k, s] = math.hypot(o[0], o[2])
@@ -46,9 +46,8 @@ def weight_shares(dog: Morphology) -> tuple[float, float]:
     return a * dog.total_mass, (1 - a) * dog.total_mass
 
 
-def build_control_model(dog: Morphology, contact_link: np.ndarray, foot_contact_index: np.ndarray,
-                        device) -> ControlModel:
-    """The ControlModel on `device`. contact_link / foot_contact_index: from the Simulator."""
+def build_control_model(dog: Morphology, foot_contact_index: np.ndarray, device) -> ControlModel:
+    """The ControlModel on `device`. foot_contact_index: each foot's contact point (Simulator)."""
     links, seg_len, seg_beta, bend = leg_geometry(dog)
     cm = ControlModel()
     with wp.ScopedDevice(device):
@@ -70,9 +69,4 @@ def build_control_model(dog: Morphology, contact_link: np.ndarray, foot_contact_
         cm.tail = wp.array(np.array([dog.link_index(f"tail{i}") for i in range(1, 5)], dtype=np.int32), dtype=int)
         front, rear = weight_shares(dog)
         cm.frame_mass = wp.array(np.array([front, rear], dtype=np.float32), dtype=float)
-        cm.stand_height = float(dog.stand_height)
-        # paw = toe + metacarpal/metatarsal: their contacts are footing, not a fall
-        paw_links = set(links[:, 2].tolist()) | set(links[:, 3].tolist())
-        is_paw = np.array([1 if int(lk) in paw_links else 0 for lk in contact_link], dtype=np.int32)
-        cm.is_paw_cp = wp.array(is_paw, dtype=int)
     return cm

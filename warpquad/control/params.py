@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import LEGS
 from ..errors import SceneError
 
-LEGS = ("LF", "RF", "LH", "RH")
 FRAMES = ("front", "rear")
 
 # name: (unit, what it is). Order = position in the flat vector; the kernels read it

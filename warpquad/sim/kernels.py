@@ -1,10 +1,17 @@
 """Warp kernels of the articulated dynamics: kinematics, ground contact, joint forces,
-the articulated-body algorithm (Featherstone's ABA, O(n)) and semi-implicit integration.
+the articulated-body algorithm (Featherstone's ABA, O(n)) and integration.
 
 One thread is one world. A world's whole step runs inside one thread, and the step kernel
 loops over many steps per launch, so Python launches once per call of Simulator.step().
 All arrays are indexed [world, ...] (structure of arrays), so the same kernels run on
 "cpu" and "cuda".
+
+The physics step is written once, as two stages that every stepping kernel calls in turn:
+  step_begin(): kinematics at (q, qd) and ground contact (forces, contact state);
+  step_end():   pushes, joint forces (applied + PD + passive), ABA, integration.
+Between the two, a caller may read the kinematics and contact state and write its own
+generalized forces (the gait controller of warpquad.rollout does), as mujoco_warp's
+step1/step2 split lets a controller in.
 
 State follows MuJoCo's qpos/qvel conventions: the free root joint is (position [m],
 quaternion w-x-y-z) with qvel (linear velocity of the pelvis origin in the world frame
@@ -17,6 +24,7 @@ Internally velocities and accelerations are spatial vectors in each link's own f
 
 import warp as wp
 
+from ..constants import Integrator, JointType, PushFrame
 from .spatial import (
     cross_force,
     force_to_parent,
@@ -32,9 +40,6 @@ from .spatial import (
 # CUDA build of the big fused step kernel tractable for NVRTC).
 wp.set_module_options({"enable_backward": False})
 
-JOINT_FREE = wp.constant(0)
-JOINT_BALL = wp.constant(1)
-JOINT_HINGE = wp.constant(2)
 
 # A world whose new velocities exceed this [m/s or rad/s], or turn non-finite, is flagged
 # as diverged and frozen at its last good state.
@@ -134,15 +139,9 @@ class Pushes:
 
     link: wp.array2d(dtype=int)  # -1: slot empty
     force: wp.array2d(dtype=wp.vec3)  # [N], applied at the link's COM, in the frame below
-    frame: wp.array2d(dtype=int)  # PUSH_WORLD or PUSH_HEADING
+    frame: wp.array2d(dtype=int)  # PushFrame
     t0: wp.array2d(dtype=float)  # start [s]
     t1: wp.array2d(dtype=float)  # end [s]
-
-
-PUSH_WORLD = wp.constant(0)  # force given in world axes
-# force given in the pushed link's heading frame: x = its forward axis projected on the
-# ground plane, y = left, z = up; so "from the side" stays sideways whatever the dog's yaw
-PUSH_HEADING = wp.constant(1)
 
 
 # ---------------------------------------------------------------------------------------
@@ -223,7 +222,7 @@ def ground_contact(m: Model, w: int, c: wp.vec3, rad: float):
 def joint_rotation(m: Model, q: wp.array2d(dtype=float), w: int, i: int):
     """Rotation of link i relative to its parent (parent-from-child) from qpos."""
     s = m.qstart[i]
-    if m.jtype[i] == JOINT_BALL:
+    if m.jtype[i] == JointType.BALL:
         return wp.quat_to_matrix(wp.normalize(quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3])))
     return wp.quat_to_matrix(wp.quat_from_axis_angle(m.axis[i], q[w, s]))
 
@@ -253,7 +252,7 @@ def kinematics(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d
             sc.p[w, i] = sc.p[w, par] + Rp @ r
             sc.E[w, i] = E
             wj = wp.vec3()
-            if m.jtype[i] == JOINT_BALL:
+            if m.jtype[i] == JointType.BALL:
                 wj = wp.vec3(qd[w, d], qd[w, d + 1], qd[w, d + 2])
             else:
                 wj = m.axis[i] * qd[w, d]
@@ -338,7 +337,7 @@ def push_forces(m: Model, sc: Scratch, pu: Pushes, w: int, t: float):
         if i >= 0:
             if t >= pu.t0[w, k] and t < pu.t1[w, k]:
                 f = pu.force[w, k]
-                if pu.frame[w, k] == PUSH_HEADING:
+                if pu.frame[w, k] == PushFrame.HEADING:
                     ax = sc.R[w, i] @ wp.vec3(1.0, 0.0, 0.0)
                     h = wp.vec3(ax[0], ax[1], 0.0)
                     n = wp.length(h)
@@ -371,10 +370,10 @@ def joint_forces(
         d = m.dstart[i]
         s = m.qstart[i]
         jt = m.jtype[i]
-        if jt == JOINT_FREE:
+        if jt == JointType.FREE:
             for k in range(6):
                 sc.tau[w, d + k] = tau_in[w, d + k]
-        elif jt == JOINT_BALL:
+        elif jt == JointType.BALL:
             qj = wp.normalize(quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3]))
             om = wp.vec3(qd[w, d], qd[w, d + 1], qd[w, d + 2])
             act = wp.vec3(tau_in[w, d], tau_in[w, d + 1], tau_in[w, d + 2])
@@ -459,7 +458,7 @@ def articulated_dynamics(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: 
         Ca = wp.mat33()
         paw = wp.vec3()
         pav = wp.vec3()
-        if m.jtype[i] == JOINT_BALL:
+        if m.jtype[i] == JointType.BALL:
             arm = m.dof_armature[d]
             Dinv = wp.inverse(A + wp.diag(wp.vec3(arm)))
             G = Dinv @ B
@@ -522,7 +521,7 @@ def articulated_dynamics(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: 
         xw, xv = motion_to_child(sc.E[w, i], m.jpos[i], sc.aw[w, par], sc.av[w, par])
         aw = xw + sc.cw[w, i]
         av = xv + sc.cv[w, i]
-        if m.jtype[i] == JOINT_BALL:
+        if m.jtype[i] == JointType.BALL:
             # qdd = D^-1 (u - U^T a), U^T a = A aw + B av
             qdd3 = sc.Dinv[w, i] @ sc.u[w, i] - sc.Dinv[w, i] @ (sc.IA[w, i] @ aw) - sc.G[w, i] @ av
             aw = aw + qdd3
@@ -548,19 +547,6 @@ def velocities_ok(m: Model, sc: Scratch, qd: wp.array2d(dtype=float), w: int, nv
 
 
 @wp.func
-def euler_update(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int,
-                 nv: int, dt: float):
-    """Semi-implicit Euler (MuJoCo's "Euler") from sc.qacc: velocities first, then positions
-    with the new velocities. Returns 0, writing nothing, if the step would diverge."""
-    if velocities_ok(m, sc, qd, w, nv, dt) == 0:
-        return 0
-    for d in range(nv):
-        qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
-    advance_positions(m, q, q, qd, w, dt)
-    return 1
-
-
-@wp.func
 def advance_positions(
     m: Model, q0: wp.array2d(dtype=float), q1: wp.array2d(dtype=float), v: wp.array2d(dtype=float), w: int, h: float
 ):
@@ -570,12 +556,12 @@ def advance_positions(
         d = m.dstart[i]
         s = m.qstart[i]
         jt = m.jtype[i]
-        if jt == JOINT_HINGE:
+        if jt == JointType.HINGE:
             q1[w, s] = q0[w, s] + h * v[w, d]
         else:
             o = int(0)
             od = int(0)
-            if jt == JOINT_FREE:
+            if jt == JointType.FREE:
                 for k in range(3):
                     q1[w, s + k] = q0[w, s + k] + h * v[w, d + k]
                 o = 3
@@ -592,6 +578,26 @@ def advance_positions(
 
 
 @wp.func
+def forces_and_dynamics(
+    m: Model,
+    sc: Scratch,
+    pu: Pushes,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    tau_in: wp.array2d(dtype=float),
+    pd_on: int,
+    pd_target: wp.array2d(dtype=float),
+    w: int,
+    t: float,
+):
+    """sc.qacc from the state's kinematics and contact forces (already in sc): pushes at
+    time t [s], joint forces (tau_in + PD + damping + limits), ABA."""
+    push_forces(m, sc, pu, w, t)
+    joint_forces(m, sc, q, qd, tau_in, pd_on, pd_target, w)
+    articulated_dynamics(m, sc, q, qd, w)
+
+
+@wp.func
 def evaluate(
     m: Model,
     sc: Scratch,
@@ -604,23 +610,89 @@ def evaluate(
     pd_target: wp.array2d(dtype=float),
     w: int,
     t: float,
-    update_contact: int,
 ):
-    """sc.qacc at state (q, qd), time t [s]: kinematics, contact, pushes, joint forces, ABA."""
+    """sc.qacc at an intermediate state (q, qd) of a step (an RK4 stage): kinematics,
+    contact forces without moving the contact state, and forces_and_dynamics()."""
     kinematics(m, sc, q, qd, w)
     if m.use_contact != 0:
-        contact_forces(m, sc, ct, w, update_contact)
-    push_forces(m, sc, pu, w, t)
-    joint_forces(m, sc, q, qd, tau_in, pd_on, pd_target, w)
-    articulated_dynamics(m, sc, q, qd, w)
+        contact_forces(m, sc, ct, w, 0)
+    forces_and_dynamics(m, sc, pu, q, qd, tau_in, pd_on, pd_target, w, t)
+
+
+# Classic RK4 as a tableau: stage s (1..3) is evaluated at q (+) c_s dt v_{s-1}, with
+# velocity v_s = qd + c_s dt a_{s-1}; the step uses sum_s b_s (a_s, v_s) / 6 (b x 6 here,
+# so the sums stay the textbook 1, 2, 2, 1).
+RK4_C = wp.constant(wp.vec4(0.0, 0.5, 0.5, 1.0))
+RK4_B6 = wp.constant(wp.vec4(1.0, 2.0, 2.0, 1.0))
+
+
+@wp.func
+def step_begin(m: Model, sc: Scratch, ct: Contact, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int):
+    """First stage of a physics step of world w: kinematics at (q, qd) and the ground
+    contact (forces into sc, contact state advanced). A controller reads sc and ct now."""
+    kinematics(m, sc, q, qd, w)
+    if m.use_contact != 0:
+        contact_forces(m, sc, ct, w, 1)
+
+
+@wp.func
+def step_end(
+    m: Model,
+    sc: Scratch,
+    ct: Contact,
+    pu: Pushes,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    tau_in: wp.array2d(dtype=float),
+    pd_on: int,
+    pd_target: wp.array2d(dtype=float),
+    w: int,
+    t: float,
+    dt: float,
+    integrator: int,
+):
+    """Second stage of a physics step of world w at time t [s]: forces, ABA and the update
+    of (q, qd) over dt [s] with the given Integrator. tau_in (generalized forces) is held
+    over the step (RK4: over its stages). Returns 1, or 0 with nothing written when the
+    step would diverge."""
+    nv = qd.shape[1]
+    forces_and_dynamics(m, sc, pu, q, qd, tau_in, pd_on, pd_target, w, t)
+    if integrator == Integrator.EULER:
+        # semi-implicit Euler: velocities first, then positions with the new velocities
+        if velocities_ok(m, sc, qd, w, nv, dt) == 0:
+            return 0
+        for d in range(nv):
+            qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
+        advance_positions(m, q, q, qd, w, dt)
+        return 1
+    # RK4: stage 0 is the evaluation above (a_0 at (q, qd), v_0 = qd)
+    for d in range(nv):
+        sc.asum[w, d] = RK4_B6[0] * sc.qacc[w, d]
+        sc.vsum[w, d] = qd[w, d]
+        sc.qds[w, d] = qd[w, d]
+    for st in range(1, 4):
+        h = RK4_C[st] * dt
+        advance_positions(m, q, sc.qs, sc.qds, w, h)  # with the previous stage's velocity
+        for d in range(nv):
+            sc.qds[w, d] = qd[w, d] + h * sc.qacc[w, d]
+        evaluate(m, sc, ct, pu, sc.qs, sc.qds, tau_in, pd_on, pd_target, w, t + h)
+        for d in range(nv):
+            sc.asum[w, d] = sc.asum[w, d] + RK4_B6[st] * sc.qacc[w, d]
+            sc.vsum[w, d] = sc.vsum[w, d] + RK4_B6[st] * sc.qds[w, d]
+    for d in range(nv):
+        sc.qacc[w, d] = sc.asum[w, d] / 6.0  # mean acceleration of the step
+    if velocities_ok(m, sc, qd, w, nv, dt) == 0:
+        return 0
+    for d in range(nv):
+        sc.vsum[w, d] = sc.vsum[w, d] / 6.0
+    advance_positions(m, q, q, sc.vsum, w, dt)
+    for d in range(nv):
+        qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
+    return 1
 
 
 # ---------------------------------------------------------------------------------------
 # Kernels
-
-
-INTEGRATOR_EULER = wp.constant(0)
-INTEGRATOR_RK4 = wp.constant(1)
 
 
 @wp.kernel
@@ -640,58 +712,17 @@ def step_kernel(
     dt: float,
     integrator: int,
     world_offset: int,
+    world_stride: int,
 ):
-    """Advance each world by nsteps steps of dt [s]; a diverged world stays frozen.
-
-    integrator: INTEGRATOR_EULER (semi-implicit Euler, MuJoCo's "Euler": velocities
-    first, then positions with the new velocities) or INTEGRATOR_RK4 (classic 4-stage
-    Runge-Kutta, 4 dynamics evaluations per step; contact state advances once per step).
-    """
-    w = wp.tid() + world_offset
-    nv = qd.shape[1]
+    """Advance each world by nsteps steps of dt [s] with the given Integrator, generalized
+    forces tau_in and (pd_on) joint PD toward pd_target; a diverged world stays frozen."""
+    w = world_offset + wp.tid() * world_stride
     for _s in range(nsteps):
         if diverged[w] != 0:
             return
         t = float(step_count[w]) * dt
-        evaluate(m, sc, ct, pu, q, qd, tau_in, pd_on, pd_target, w, t, 1)
-        if integrator == INTEGRATOR_RK4:
-            h = 0.5 * dt
-            # stage 1 -> 2: v2 = qd + h a1 at q (+) h qd
-            for d in range(nv):
-                sc.asum[w, d] = sc.qacc[w, d]
-                sc.vsum[w, d] = qd[w, d]
-                sc.qds[w, d] = qd[w, d] + h * sc.qacc[w, d]
-            advance_positions(m, q, sc.qs, qd, w, h)
-            evaluate(m, sc, ct, pu, sc.qs, sc.qds, tau_in, pd_on, pd_target, w, t + h, 0)
-            # stage 2 -> 3: v3 = qd + h a2 at q (+) h v2
-            for d in range(nv):
-                sc.asum[w, d] = sc.asum[w, d] + 2.0 * sc.qacc[w, d]
-                sc.vsum[w, d] = sc.vsum[w, d] + 2.0 * sc.qds[w, d]
-            advance_positions(m, q, sc.qs, sc.qds, w, h)
-            for d in range(nv):
-                sc.qds[w, d] = qd[w, d] + h * sc.qacc[w, d]
-            evaluate(m, sc, ct, pu, sc.qs, sc.qds, tau_in, pd_on, pd_target, w, t + h, 0)
-            # stage 3 -> 4: v4 = qd + dt a3 at q (+) dt v3
-            for d in range(nv):
-                sc.asum[w, d] = sc.asum[w, d] + 2.0 * sc.qacc[w, d]
-                sc.vsum[w, d] = sc.vsum[w, d] + 2.0 * sc.qds[w, d]
-            advance_positions(m, q, sc.qs, sc.qds, w, dt)
-            for d in range(nv):
-                sc.qds[w, d] = qd[w, d] + dt * sc.qacc[w, d]
-            evaluate(m, sc, ct, pu, sc.qs, sc.qds, tau_in, pd_on, pd_target, w, t + dt, 0)
-            for d in range(nv):
-                sc.asum[w, d] = sc.asum[w, d] + sc.qacc[w, d]
-                sc.vsum[w, d] = sc.vsum[w, d] + sc.qds[w, d]
-                sc.qacc[w, d] = sc.asum[w, d] / 6.0  # mean acceleration of the step
-            if velocities_ok(m, sc, qd, w, nv, dt) == 0:
-                diverged[w] = 1
-                return
-            for d in range(nv):
-                sc.vsum[w, d] = sc.vsum[w, d] / 6.0
-            advance_positions(m, q, q, sc.vsum, w, dt)
-            for d in range(nv):
-                qd[w, d] = qd[w, d] + dt * sc.qacc[w, d]
-        elif euler_update(m, sc, q, qd, w, nv, dt) == 0:
+        step_begin(m, sc, ct, q, qd, w)
+        if step_end(m, sc, ct, pu, q, qd, tau_in, pd_on, pd_target, w, t, dt, integrator) == 0:
             diverged[w] = 1
             return
         step_count[w] = step_count[w] + 1
@@ -706,9 +737,10 @@ def forward_dynamics_kernel(
     tau_in: wp.array2d(dtype=float),
     qacc: wp.array2d(dtype=float),
     world_offset: int,
+    world_stride: int,
 ):
     """qacc of each world for generalized forces tau_in, without contact or PD."""
-    w = wp.tid() + world_offset
+    w = world_offset + wp.tid() * world_stride
     kinematics(m, sc, q, qd, w)
     joint_forces(m, sc, q, qd, tau_in, 0, q, w)
     articulated_dynamics(m, sc, q, qd, w)
@@ -727,9 +759,10 @@ def link_state_kernel(
     com_vel: wp.array2d(dtype=wp.vec3),
     ang_vel: wp.array2d(dtype=wp.vec3),
     world_offset: int,
+    world_stride: int,
 ):
     """World-frame link origins [m], rotations, COM velocities [m/s], angular velocities [rad/s]."""
-    w = wp.tid() + world_offset
+    w = world_offset + wp.tid() * world_stride
     kinematics(m, sc, q, qd, w)
     for i in range(m.nlinks):
         R = sc.R[w, i]

@@ -4,16 +4,57 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import warp as wp
 
+from ..constants import INTEGRATOR_NAMES, LEGS, PUSH_FRAME_NAMES, JointType
 from ..errors import ShapeError, WarpquadError
-from ..morphology import JOINT_BALL, JOINT_FREE, Morphology
+from ..morphology import Morphology
 from . import kernels as K
 
-_PUSH_SLOTS = 8
-_INTEGRATORS = {"euler": 0, "rk4": 1}
+PUSH_SLOTS = 8  # pushes a world can hold at once
+
+
+@dataclass(frozen=True)
+class DeviceState:
+    """The Simulator's device-side state, for code that launches its own kernels over the
+    same worlds (controlled rollouts, sweeps, Ray actors) instead of reaching into it.
+
+    All arrays are indexed [world, ...] and live on `device`.
+
+    Attributes:
+        model: the dog on the device (kernels.Model), shared by all worlds.
+        scratch: per-world work arrays of one step (kernels.Scratch).
+        contact: per-world contact state (kernels.Contact): friction anchors, active flags,
+            last forces [N] and depths [m].
+        pushes: per-world external pushes (kernels.Pushes).
+        q: (N, nq) qpos, MuJoCo's layout [m, -, rad].
+        qd: (N, nv) qvel [m/s, rad/s].
+        step_count: (N,) steps taken (time = step_count * dt).
+        diverged: (N,) 1 once a world blew up (it stays frozen).
+        dt: time step [s].
+        integrator: constants.Integrator of the step.
+        device: the Warp device.
+        launch: launch(kernel, inputs_of): runs kernel over all worlds, split in contiguous
+            interleaved slices across the CPU threads; inputs are the kernel's inputs
+            without the last two (world_offset, world_stride), which launch adds.
+    """
+
+    model: K.Model
+    scratch: K.Scratch
+    contact: K.Contact
+    pushes: K.Pushes
+    q: wp.array
+    qd: wp.array
+    step_count: wp.array
+    diverged: wp.array
+    dt: float
+    integrator: int
+    device: object
+    launch: Callable
 
 
 def _default_threads(device) -> int:
@@ -64,8 +105,10 @@ class Simulator:
             raise WarpquadError(f"Simulator: worlds must be >= 1, got {worlds}")
         if not dt > 0:
             raise WarpquadError(f"Simulator: dt must be > 0, got {dt}")
-        if integrator not in _INTEGRATORS:
-            raise WarpquadError(f"Simulator: integrator must be one of {', '.join(_INTEGRATORS)}, got {integrator!r}")
+        if integrator not in INTEGRATOR_NAMES:
+            raise WarpquadError(
+                f"Simulator: integrator must be one of {', '.join(INTEGRATOR_NAMES)}, got {integrator!r}"
+            )
         self.integrator = integrator
         wp.init()
         self.dog = dog
@@ -80,6 +123,10 @@ class Simulator:
             self._alloc()
         wp.load_module(K, device=self.device)
         self.reset()
+        self.device_state = DeviceState(
+            model=self.model, scratch=self._scratch, contact=self._contact, pushes=self._pushes, q=self._q,
+            qd=self._qd, step_count=self._steps, diverged=self._diverged, dt=self.dt,
+            integrator=int(INTEGRATOR_NAMES[integrator]), device=self.device, launch=self._launch)
 
     # -- construction -------------------------------------------------------------------
 
@@ -123,7 +170,7 @@ class Simulator:
         self.contact_link = np.array(links, dtype=np.int32)
         # contact point index of each foot's sphere, in the order LF, RF, LH, RH
         starts = np.cumsum([0] + [1 if g.kind == "sphere" else 2 for g in d.geoms])
-        self.foot_contact_index = np.array([starts[d.feet[f]] for f in ("LF", "RF", "LH", "RH")])
+        self.foot_contact_index = np.array([starts[d.feet[f]] for f in LEGS])
         m.ncontact = len(links)
         m.cp_link = wp.array(np.array(links, dtype=np.int32), dtype=int)
         m.cp_pos = wp.array(np.array(pos, dtype=f32), dtype=wp.vec3)
@@ -161,11 +208,11 @@ class Simulator:
         ct.depth = wp.zeros((N, C), dtype=float)
         self._contact = ct
         pu = K.Pushes()
-        pu.link = wp.full((N, _PUSH_SLOTS), -1, dtype=int)
-        pu.force = wp.zeros((N, _PUSH_SLOTS), dtype=wp.vec3)
-        pu.frame = wp.zeros((N, _PUSH_SLOTS), dtype=int)
-        pu.t0 = wp.zeros((N, _PUSH_SLOTS), dtype=float)
-        pu.t1 = wp.zeros((N, _PUSH_SLOTS), dtype=float)
+        pu.link = wp.full((N, PUSH_SLOTS), -1, dtype=int)
+        pu.force = wp.zeros((N, PUSH_SLOTS), dtype=wp.vec3)
+        pu.frame = wp.zeros((N, PUSH_SLOTS), dtype=int)
+        pu.t0 = wp.zeros((N, PUSH_SLOTS), dtype=float)
+        pu.t1 = wp.zeros((N, PUSH_SLOTS), dtype=float)
         self._pushes = pu
         self._q = wp.zeros((N, nq), dtype=float)
         self._qd = wp.zeros((N, nv), dtype=float)
@@ -182,20 +229,20 @@ class Simulator:
 
     # -- launching ----------------------------------------------------------------------
 
-    def _launch(self, kernel, inputs_of):
-        """Launch ``kernel`` over all worlds, split in contiguous slices across threads.
-
-        inputs_of(offset) gives the kernel inputs with the world offset last.
-        """
+    def _launch(self, kernel, inputs):
+        """Launch ``kernel`` over all worlds: on CPU, one launch per thread, thread j of T
+        stepping worlds j, j + T, j + 2T, ... (interleaved, so that worlds that stop early,
+        fallen or diverged, leave every thread about the same work). ``inputs`` are the
+        kernel's inputs without its last two, (world_offset, world_stride), added here."""
         N = self.worlds
         if self._pool is None:
-            wp.launch(kernel, dim=N, inputs=inputs_of(0), device=self.device)
+            wp.launch(kernel, dim=N, inputs=[*inputs, 0, 1], device=self.device)
             return
-        bounds = np.linspace(0, N, self.threads + 1).astype(int)
+        T = self.threads
         futs = [
-            self._pool.submit(wp.launch, kernel, dim=int(b - a), inputs=inputs_of(int(a)), device=self.device)
-            for a, b in zip(bounds[:-1], bounds[1:])
-            if b > a
+            self._pool.submit(wp.launch, kernel, dim=(N - j + T - 1) // T, inputs=[*inputs, j, T], device=self.device)
+            for j in range(T)
+            if j < N
         ]
         for f in futs:
             f.result()
@@ -231,8 +278,8 @@ class Simulator:
         q = self._check("qpos", qpos, self.nq).copy()
         qd = self._check("qvel", qvel, self.nv)
         for i, t in enumerate(self.dog.joint_type):
-            s = self.dog.q_start[i] + (3 if t == JOINT_FREE else 0)
-            if t in (JOINT_FREE, JOINT_BALL):
+            s = self.dog.q_start[i] + (3 if t == JointType.FREE else 0)
+            if t in (JointType.FREE, JointType.BALL):
                 n = np.linalg.norm(q[:, s : s + 4], axis=1, keepdims=True)
                 if np.any(n < 1e-9):
                     raise ShapeError(f"qpos: zero quaternion of joint {self.dog.link_names[i]!r}")
@@ -281,7 +328,7 @@ class Simulator:
         i = self.dog.link_index(link) if isinstance(link, str) else int(link)
         if not 0 <= i < self.nlinks:
             raise WarpquadError(f"add_push: no link index {i}")
-        frames = {"world": 0, "heading": 1}
+        frames = PUSH_FRAME_NAMES
         if frame not in frames:
             raise WarpquadError(f"add_push: frame must be 'world' or 'heading', got {frame!r}")
         sel = np.arange(self.worlds) if worlds is None else np.atleast_1d(np.asarray(worlds, dtype=int))
@@ -301,7 +348,7 @@ class Simulator:
         for j, w in enumerate(sel):
             free = np.flatnonzero(links[w] < 0)
             if free.size == 0:
-                raise WarpquadError(f"add_push: world {w} already has {_PUSH_SLOTS} pushes")
+                raise WarpquadError(f"add_push: world {w} already has {PUSH_SLOTS} pushes")
             k = free[0]
             links[w, k], F[w, k], fr[w, k] = i, f[j], frames[frame]
             T0[w, k], T1[w, k] = t0[j], t0[j] + dur[j]
@@ -341,7 +388,7 @@ class Simulator:
         self._tau.assign(t.astype(np.float32))
         qacc = wp.zeros((self.worlds, self.nv), dtype=float, device=self.device)
         m, sc = self.model, self._scratch
-        self._launch(K.forward_dynamics_kernel, lambda o: [m, sc, self._q, self._qd, self._tau, qacc, o])
+        self._launch(K.forward_dynamics_kernel, [m, sc, self._q, self._qd, self._tau, qacc])
         return qacc.numpy().astype(np.float64)
 
     def step(self, n: int = 1, tau=None):
@@ -358,8 +405,8 @@ class Simulator:
         m, sc, ct, pu = self.model, self._scratch, self._contact, self._pushes
         self._launch(
             K.step_kernel,
-            lambda o: [m, sc, ct, pu, self._q, self._qd, tau_arr, self._pd_on, self._pd_target,
-                       self._steps, self._diverged, n, self.dt, _INTEGRATORS[self.integrator], o],
+            [m, sc, ct, pu, self._q, self._qd, tau_arr, self._pd_on, self._pd_target, self._steps, self._diverged, n,
+             self.dt, int(INTEGRATOR_NAMES[self.integrator])],
         )
 
     # -- derived quantities -------------------------------------------------------------
@@ -368,8 +415,7 @@ class Simulator:
         """World-frame link state: pos (N, L, 3) origins [m], rot (N, L, 3, 3), com (N, L, 3)
         [m], com_vel (N, L, 3) [m/s], ang_vel (N, L, 3) [rad/s], quat (N, L, 4) w-x-y-z."""
         m, sc = self.model, self._scratch
-        self._launch(K.link_state_kernel,
-                     lambda o: [m, sc, self._q, self._qd, self._pos, self._rot, self._comvel, self._angvel, o])
+        self._launch(K.link_state_kernel, [m, sc, self._q, self._qd, self._pos, self._rot, self._comvel, self._angvel])
         pos = self._pos.numpy().astype(np.float64)
         rot = self._rot.numpy().astype(np.float64)
         com = pos + np.einsum("nlij,lj->nli", rot, self.dog.com)

@@ -1,0 +1,51 @@
+"""Names and enumerations shared by the host code and the Warp kernels (one home each).
+
+The enums are `IntEnum`s: Warp reads their members as integer constants inside kernels,
+so `m.jtype[i] == JointType.BALL` means the same thing on the host and on the device.
+"""
+
+from __future__ import annotations
+
+import enum
+
+# The legs, in the order every per-leg array uses (feet, gait-graph parameters, contacts,
+# the controller's leg tables, recorded foot contacts): left fore, right fore, left hind,
+# right hind. The dog's link names use the lower-case prefix ("lf_upper", ...).
+LEGS = ("LF", "RF", "LH", "RH")
+LEG_PREFIXES = tuple(leg.lower() for leg in LEGS)
+FRONT_LEGS = ("LF", "RF")
+
+
+class JointType(enum.IntEnum):
+    """Joint of a link to its parent (MuJoCo's qpos/qvel layout)."""
+
+    FREE = 0  # the root: position (3) + quaternion w-x-y-z (4); 6 velocity DOFs
+    BALL = 1  # quaternion w-x-y-z of the child in the parent (4); 3 DOFs (child-frame angular velocity)
+    HINGE = 2  # angle about an axis (1); 1 DOF
+
+
+JOINT_NAMES = {"free": JointType.FREE, "ball": JointType.BALL, "hinge": JointType.HINGE}
+JOINT_NQ = {JointType.FREE: 7, JointType.BALL: 4, JointType.HINGE: 1}
+JOINT_NV = {JointType.FREE: 6, JointType.BALL: 3, JointType.HINGE: 1}
+
+
+class Integrator(enum.IntEnum):
+    """Time integrator of a physics step."""
+
+    EULER = 0  # semi-implicit Euler (MuJoCo's "Euler"): velocities first, then positions with them
+    RK4 = 1  # classic 4-stage Runge-Kutta, a loop over its tableau (accuracy studies)
+
+
+INTEGRATOR_NAMES = {"euler": Integrator.EULER, "rk4": Integrator.RK4}
+
+
+class PushFrame(enum.IntEnum):
+    """Axes in which a push's force is given."""
+
+    WORLD = 0  # world x, y, z
+    # the pushed link's heading frame: x = its forward axis projected on the ground plane,
+    # y = left, z = up; so "from the side" stays sideways whatever the dog's yaw
+    HEADING = 1
+
+
+PUSH_FRAME_NAMES = {"world": PushFrame.WORLD, "heading": PushFrame.HEADING}
