@@ -23,7 +23,7 @@ wp.config.log_level = 30
 import warpquad as wq  # noqa: E402
 from warpquad.bench.machine import machine_info  # noqa: E402
 from warpquad.bench.suite import evaluate_controller  # noqa: E402
-from warpquad.cli import load_params_file  # noqa: E402
+from warpquad.control.gait import load_params_file  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,5 +1,5 @@
 """Motion-capture loading and gait features: a synthetic clip the test writes, and the
-real clips in ../shared/mocap where they are present (skipped otherwise)."""
+real clips shipped in data/mocap."""
 
 from pathlib import Path
 
@@ -8,7 +8,7 @@ import pytest
 
 from warpquad.mocap import JOINTS, MocapError, foot_contacts, gait_features, load_clip
 
-MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "mocap"
+MOCAP = Path(__file__).resolve().parents[1] / "data" / "mocap"
 
 
 def _synthetic_trot(path, *, period=0.5, speed=2.0, cycles=3, fps=60):
@@ -61,10 +61,8 @@ def test_bad_clip_one_line(tmp_path):
         load_clip(bad)
 
 
-needs_mocap = pytest.mark.skipif(not MOCAP.is_dir(), reason=f"mocap clips not found at {MOCAP}")
 
 
-@needs_mocap
 @pytest.mark.parametrize("clip,window,period,speed", [
     ("dog_trot_joint_pos.txt", None, 0.55, 1.78),
     ("dog_pace_joint_pos.txt", None, 0.65, 1.08),
@@ -80,7 +78,6 @@ def test_real_clips_match_readme_figures(clip, window, period, speed):
     assert foot_contacts(c).any(axis=0).all()  # every foot lands
 
 
-@needs_mocap
 def test_real_clip_bone_lengths_constant():
     c = load_clip(MOCAP / "dog_walk03_joint_pos.txt")
     upper_arm = np.linalg.norm(c.joint("LeftArm") - c.joint("LeftForeArm"), axis=1)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import warpquad as wq
-from warpquad.morphology import DEFAULT_DOG
+from warpquad.resources import scenes_dir
 
-TEXT = DEFAULT_DOG.read_text()
+TEXT = (scenes_dir() / "dog.toml").read_text()
 
 
 def _edit(old, new, count=1):

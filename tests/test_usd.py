@@ -115,7 +115,8 @@ def test_cli_optimize_writes_the_best_candidate(tmp_path):
     stage = Usd.Stage.Open(str(out))
     dogs = dog_prims(stage)
     assert len(dogs) == 1 and dogs[0].GetCustomDataByKey("warpquad:params").endswith("best.toml")
-    assert stage.GetEndTimeCode() == 100  # 1 s at 100 Hz
+    assert stage.GetEndTimeCode() == 60  # 1 s at the default --usd-fps 60
+    assert stage.GetTimeCodesPerSecond() == 60 and stage.GetFramesPerSecond() == 60
 
 
 def test_cli_run_compare_optimized(tmp_path):

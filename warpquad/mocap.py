@@ -1,10 +1,11 @@
 """Dog motion-capture clips: loading and gait-cycle features.
 
-Format (see ../shared/mocap/README.md): one frame per line at 60 fps, 81 comma-separated
-numbers (27 joints x (x, y, z)), metres, y up. The clips are reference data under
+Format (see data/mocap/README.md): one frame per line at 60 fps, 81 comma-separated
+numbers (27 joints x (x, y, z)), metres, y up. The five clips the project uses are shipped
+unchanged in data/mocap/ (in the wheel: warpquad.data.mocap) under their own licence,
 CC BY-NC 4.0 (Zhang, Starke, Komura, Saito 2018, "Mode-Adaptive Neural Networks for
-Quadruped Motion Control", via Peng et al. 2020, motion_imitation); code takes a path,
-nothing is copied into this repository.
+Quadruped Motion Control", via Peng et al. 2020, motion_imitation); code takes a path or
+a shipped clip's name (clip_path).
 
 Features are the ones the objective compares with a rollout: stride period, speed, duty
 factors and footfall phases (from toe height and speed), each foot's path relative to its
@@ -64,13 +65,29 @@ class Clip:
         return Clip(self.path, self.positions[start:stop], self.fps)
 
 
+SHIPPED_CLIPS = ("dog_pace", "dog_trot", "dog_walk00", "dog_walk03", "dog_run00")
+
+
+def clip_path(name) -> Path:
+    """The path of a clip: a shipped clip's name (SHIPPED_CLIPS, with or without
+    "_joint_pos.txt"), or any other path as given."""
+    s = str(name)
+    stem = s[: -len("_joint_pos.txt")] if s.endswith("_joint_pos.txt") else s
+    if stem in SHIPPED_CLIPS and not Path(s).exists():
+        from .resources import data_dir
+
+        return data_dir() / "mocap" / f"{stem}_joint_pos.txt"
+    return Path(s)
+
+
 def load_clip(path) -> Clip:
-    """Read a *_joint_pos.txt clip and turn it into warpquad's frame.
+    """Read a *_joint_pos.txt clip (a path, or a shipped clip's name: clip_path) and turn
+    it into warpquad's frame.
 
     The clips are y-up and the dog travels mostly along -x (or z); the clip is rotated
     about the vertical so that its mean travel direction is +x, and z is up.
     """
-    path = Path(path)
+    path = clip_path(path)
     try:
         lines = path.read_text().splitlines()
     except OSError as e:

@@ -17,8 +17,8 @@ import numpy as np
 from .constants import JOINT_NAMES, JOINT_NQ, JOINT_NV, LEGS, JointType
 from .errors import SceneError
 from .io import read_toml
+from .resources import scenes_dir
 
-DEFAULT_DOG = Path(__file__).resolve().parent.parent / "scenes" / "dog.toml"
 
 
 _LINK_KEYS_REQUIRED = {"name", "parent", "joint", "pos", "mass", "shape"}
@@ -212,7 +212,7 @@ def load_dog(path=None) -> Morphology:
     Raises:
         SceneError: one line naming the file, the key and what is wrong.
     """
-    path = Path(path) if path is not None else DEFAULT_DOG
+    path = Path(path) if path is not None else scenes_dir() / "dog.toml"
     file = str(path)
     data = read_toml(path)
     for k in data:

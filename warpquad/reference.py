@@ -19,9 +19,9 @@ import numpy as np
 
 from .errors import SceneError
 from .io import atomic_write_text, read_toml
+from .resources import scenes_dir
 from .mocap import MOCAP_HIP_HEIGHT, Clip, gait_features
 
-REFERENCE_DIR = Path(__file__).resolve().parents[1] / "scenes" / "reference"
 MOCAP_CREDIT = ("Derived from motion capture by Zhang, Starke, Komura and Saito 2018 (Mode-Adaptive Neural "
                 "Networks for Quadruped Motion Control), as trimmed in google-research/motion_imitation; "
                 "CC BY-NC 4.0.")
@@ -57,7 +57,7 @@ def _vec(file, key, v, n):
 
 def load_reference(gait: str, path=None) -> Reference:
     """Load scenes/reference/<gait>.toml (or `path`). SceneError names file and key."""
-    path = Path(path) if path is not None else REFERENCE_DIR / f"{gait}.toml"
+    path = Path(path) if path is not None else scenes_dir() / "reference" / f"{gait}.toml"
     file = str(path)
     data = read_toml(path)
     r = data.get("reference")

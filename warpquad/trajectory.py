@@ -8,7 +8,7 @@ stride; duty factors are the fraction of time each foot is down.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -58,6 +58,29 @@ class Trajectory:
         except ValueError:
             raise KeyError(f"no body {name!r}; bodies: {', '.join(self.body_names)}") from None
         return self.body_pos[:, :, i], self.body_quat[:, :, i]
+
+    def resample(self, fps: float) -> "Trajectory":
+        """The trajectory at `fps` samples per second [Hz] over the same time span: link
+        positions interpolated linearly, orientations by normalized linear interpolation
+        of the quaternions (sign-aligned; at 1/fps much shorter than a stride this is
+        slerp to float precision), foot contacts from the latest sample at or before each
+        time. Features and the verdicts (fallen, fall_time) are kept."""
+        if len(self.time) < 2:
+            raise ValueError("resample: the trajectory has fewer than 2 samples")
+        n = int(np.floor((self.time[-1] - self.time[0]) * fps + 1e-9)) + 1
+        t = self.time[0] + np.arange(n) / fps
+        k = np.clip(np.searchsorted(self.time, t, side="right") - 1, 0, len(self.time) - 2)
+        a = np.clip((t - self.time[k]) / (self.time[k + 1] - self.time[k]), 0.0, 1.0)
+        a4 = a[:, None, None, None]
+        pos = self.body_pos[k] * (1 - a4) + self.body_pos[k + 1] * a4
+        q0, q1 = self.body_quat[k], self.body_quat[k + 1]
+        q1 = np.where((q0 * q1).sum(-1, keepdims=True) < 0, -q1, q1)
+        quat = q0 * (1 - a4) + q1 * a4
+        quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+        # exact sample times keep their own contact state
+        exact = np.abs(self.time[k + 1] - t) < 1e-9
+        kc = np.where(exact, k + 1, k)
+        return replace(self, time=t, body_pos=pos, body_quat=quat, foot_contact=self.foot_contact[kc])
 
     def _window(self, after: float):
         sel = self.time >= after

@@ -90,8 +90,17 @@ def local_poses(traj: Trajectory, dog: Morphology, world: int):
     return lp, lq
 
 
+def check_path(path) -> Path:
+    """The output path if its extension is a USD format; WarpquadError naming it otherwise
+    (call before a long run, so that nothing is simulated for a file that cannot be written)."""
+    path = Path(path)
+    if path.suffix not in FORMATS:
+        raise WarpquadError(f"{path}: USD file must end in {', '.join(FORMATS)}")
+    return path
+
+
 def export(traj: Trajectory, dog: Morphology, path, worlds=(0,), *, labels=None, spacing: float = 1.0,
-           params_source: str | None = None) -> Path:
+           params_source: str | None = None, fps: float | None = None) -> Path:
     """Write the trajectory's worlds as a USD stage (usda or usdc by the extension).
 
     Args:
@@ -103,15 +112,21 @@ def export(traj: Trajectory, dog: Morphology, path, worlds=(0,), *, labels=None,
             One world without labels is /World/Dog.
         spacing: sideways distance between dogs side by side [m].
         params_source: recorded in the dog's customData (e.g. the params file).
+        fps: frame rate of the stage's time samples [Hz]; the trajectory is resampled to
+            it (Trajectory.resample) so that the stage plays at real speed in applications
+            that play one time code per frame at their own rate (Blender: 24, 30 or 60).
+            None: one time code per recorded sample.
 
     Returns:
         The path written.
     """
     from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
-    path = Path(path)
-    if path.suffix not in FORMATS:
-        raise WarpquadError(f"{path}: USD file must end in {', '.join(FORMATS)}")
+    path = check_path(path)
+    if fps is not None:
+        if not (np.isfinite(fps) and fps > 0):
+            raise WarpquadError(f"usd export: fps must be > 0, got {fps}")
+        traj = traj.resample(fps)
     worlds = [int(w) for w in np.atleast_1d(worlds)]
     for w in worlds:
         if not 0 <= w < traj.worlds:

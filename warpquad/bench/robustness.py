@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.gait import GAITS, load_gait, load_params_file, optimized_params_path
+from ..control.gait import GAITS, controllers, load_gait
 from ..io import atomic_write_text
 from ..morphology import load_dog
 from ..robustness import PUSHES, SweepConfig, step_sweep, sweep
@@ -22,19 +22,6 @@ from .machine import machine_info
 
 GOAL_N = 150.0  # the issue's goal: 150 N for 0.2 s in all 8 directions ...
 GOAL_GAITS = ("walk", "trot", "pace")  # ... for these gaits
-
-
-def controllers(gait, params_file=None, compare: bool = True) -> list[tuple[str, str, np.ndarray | None]]:
-    """[(label, source, params)]: the given file, or the hand-set defaults and, where the
-    optimizer has written one (and compare), scenes/gaits/optimized/<gait>.toml."""
-    g = load_gait(gait)
-    if params_file is not None:
-        return [("params", str(params_file), load_params_file(params_file, g))]
-    out = [("hand_set", str(g.path), None)]
-    opt = optimized_params_path(g) if compare else None
-    if opt is not None:
-        out.append(("optimized", str(opt), load_params_file(opt, g)))
-    return out
 
 
 def run_gait(dog, gait, cfg: SweepConfig, *, params_file=None, compare=True, threads=None, device="cpu",
@@ -70,6 +57,24 @@ def run(*, gaits=GAITS, cfg: SweepConfig | None = None, threads=None, device="cp
     rows = [run_gait(dog, g, cfg, threads=threads, device=device, progress=progress, steps=steps) for g in gaits]
     return {"benchmark": "robustness", "machine": machine_info(device), "config": cfg.__dict__,
             "gaits": rows, "wall_s": time.perf_counter() - t0}
+
+
+PUSH_ROW_KEYS = ("leg_frame", "direction", "max_force", "impulse", "delta_v", "at_search_limit")
+
+
+def summary(res: dict) -> dict:
+    """The JSON of `warpquad push`: the first controller's 8 rows (with weakest phase and
+    per-phase forces), the others' rows under their labels."""
+    main = res["controllers"][0]
+    out = {"gait": res["gait"], "target_speed": res["target_speed"], "duration": main["config"]["duration"],
+           "params": main["source"],
+           "pushes": [{k: p[k] for k in PUSH_ROW_KEYS + ("weakest_phase", "max_force_by_phase")} for p in main["pushes"]],
+           "min_force": main["min_force"], "config": main["config"], "push_start_s": main["push_start_s"],
+           "rollouts": main["rollouts"], "wall_s": main["wall_s"]}
+    for c in res["controllers"][1:]:
+        out[c["label"]] = {"params": c["source"], "min_force": c["min_force"],
+                           "pushes": [{k: p[k] for k in PUSH_ROW_KEYS} for p in c["pushes"]]}
+    return out
 
 
 def unpushed_ok(c: dict) -> bool:

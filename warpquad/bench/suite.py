@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.gait import GAITS, load_gait
+from ..control.gait import GAITS, controllers, load_gait
 from ..io import atomic_write_text
 from ..morphology import load_dog
 from ..objective import objective_terms
@@ -36,7 +36,7 @@ from ..rollout import rollout
 from . import throughput as TP
 from .gaits import graph_errors
 from .machine import machine_info
-from .robustness import controllers, unpushed_ok
+from .robustness import unpushed_ok
 
 
 @dataclass

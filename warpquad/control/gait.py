@@ -9,13 +9,17 @@ import numpy as np
 
 from ..errors import SceneError
 from ..io import read_toml
+from ..resources import scenes_dir
 from ..constants import LEGS
 from .params import PARAM_NAMES, ParamSpace
 
-GAITS_DIR = Path(__file__).resolve().parents[2] / "scenes" / "gaits"
-# the optimizer's best parameters per gait (benchmarks/optimization.py writes them)
-OPTIMIZED_DIR = GAITS_DIR / "optimized"
 GAITS = ("walk", "trot", "pace", "canter", "transverse_gallop", "rotary_gallop")
+
+
+def gaits_dir() -> Path:
+    """The bundled gait files (scenes/gaits); optimized/ holds the optimizer's best
+    parameters per gait (benchmarks/optimization.py writes them)."""
+    return scenes_dir() / "gaits"
 
 
 @dataclass
@@ -49,7 +53,7 @@ def load_gait(gait) -> Gait:
     if path.suffix != ".toml":
         if str(gait) not in GAITS:
             raise SceneError(str(gait), "gait", f"unknown gait (known: {', '.join(GAITS)}; or a .toml path)")
-        path = GAITS_DIR / f"{gait}.toml"
+        path = gaits_dir() / f"{gait}.toml"
     file = str(path)
     data = read_toml(path)
     for k in data:
@@ -100,5 +104,20 @@ def load_params_file(path, gait) -> np.ndarray:
 
 def optimized_params_path(gait) -> Path | None:
     """scenes/gaits/optimized/<gait>.toml if the optimizer has written one, else None."""
-    p = OPTIMIZED_DIR / f"{load_gait(gait).name}.toml"
+    p = gaits_dir() / "optimized" / f"{load_gait(gait).name}.toml"
     return p if p.exists() else None
+
+
+def controllers(gait, params_file=None, compare: bool = True) -> list[tuple[str, str, np.ndarray | None]]:
+    """[(label, source, params)] to evaluate for a gait: the given parameter file
+    ("params"), or the hand-set defaults ("hand_set", params None) and, where the
+    optimizer has written one and compare is set, scenes/gaits/optimized/<gait>.toml
+    ("optimized")."""
+    g = load_gait(gait)
+    if params_file is not None:
+        return [("params", str(params_file), load_params_file(params_file, g))]
+    out = [("hand_set", str(g.path), None)]
+    opt = optimized_params_path(g) if compare else None
+    if opt is not None:
+        out.append(("optimized", str(opt), load_params_file(opt, g)))
+    return out

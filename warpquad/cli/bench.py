@@ -1,0 +1,138 @@
+"""Subcommand bench: the six-gait benchmark, and its parts (throughput, gaits, search, push)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .common import common, positive_float, positive_int, quiet_warp, say
+from .robustness import push_options, sweep_config
+
+
+def cmd_bench(args) -> int:
+    """The six-gait benchmark with the MuJoCo baseline (results/BENCH.md)."""
+    quiet_warp()
+    from ..bench import suite
+
+    res = suite.run(quick=args.quick, gaits=args.bench_gaits, threads=args.bench_threads, device=args.bench_device,
+                    progress=say(args.bench_json))
+    bad = suite.finite_figures(res)
+    if args.bench_out:
+        paths = suite.write_results(res, Path(args.bench_out))
+        if not args.bench_json:
+            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    print(json.dumps(res, indent=2) if args.bench_json else suite.format_report(res))
+    if bad:
+        print(f"warpquad: bench: figures not finite: {', '.join(bad[:5])}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_bench_throughput(args) -> int:
+    """Throughput of the standing dog, warpquad vs MuJoCo."""
+    quiet_warp()
+    from ..bench import throughput
+
+    res = throughput.run(worlds=args.worlds, seconds=args.seconds, device=args.device,
+                         with_mujoco=not args.no_mujoco, cold=not args.no_cold, progress=say(args.json))
+    if args.out:
+        out = Path(args.out)
+        if not args.device.startswith("cpu"):
+            out = out / "cuda"
+        paths = throughput.write_results(res, out)
+        if not args.json:
+            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    print(json.dumps(res, indent=2) if args.json else throughput.format_report(res))
+    return 0
+
+
+def cmd_bench_search(args) -> int:
+    """Rollouts/s of the search's batched evaluations."""
+    quiet_warp()
+    from ..bench import search_speed as S
+
+    r = S.run(gait=args.gait, population=args.population, seconds=args.seconds, threads=args.threads,
+              device=args.device)
+    if args.out:
+        S.write_results(r, Path(args.out))
+    print(json.dumps(r, indent=2) if args.json else S.format_report(r))
+    return 0
+
+
+def cmd_bench_gaits(args) -> int:
+    """The six gaits on their own: fall, speed, drift, footfalls, duty factors."""
+    quiet_warp()
+    from ..bench import gaits as G
+
+    res = G.run(gaits=args.gaits, seconds=args.seconds, worlds=args.worlds, seed=args.seed, threads=args.threads,
+                device=args.device, progress=say(args.json))
+    if args.out:
+        G.write_results(res, Path(args.out))
+    print(json.dumps(res, indent=2) if args.json else G.format_report(res))
+    return 0
+
+
+def cmd_bench_push(args) -> int:
+    """Push sweeps of several gaits, hand-set vs optimized: results/robustness.*"""
+    quiet_warp()
+    from ..bench import robustness as R
+
+    cfg = sweep_config(args)
+    res = R.run(gaits=args.gaits, cfg=cfg, threads=args.threads, device=args.device, progress=say(args.json))
+    if args.out:
+        paths = R.write_results(res, Path(args.out))
+        if not args.json:
+            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    print(json.dumps(res, indent=2) if args.json else R.format_report(res))
+    return 0
+
+
+def add_parsers(sub):
+    """bench and its subcommands."""
+    from ..control.gait import GAITS
+
+    # The suite's own options keep dest names of their own (bench_*): argparse lets a
+    # subcommand's defaults overwrite its parent's parsed values of the same name.
+    b = sub.add_parser("bench", help="the six-gait benchmark (or one part: throughput, gaits, search, push)",
+                       description="Without a subcommand: each gait, hand-set and optimized (fell, speed, footfalls, "
+                                   "f_obj and its terms, max push, throughput) and the throughput against MuJoCo.")
+    b.add_argument("--quick", action="store_true", help="the smoke-test size (under 3 minutes on 2 cores)")
+    b.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS), dest="bench_gaits")
+    b.add_argument("--threads", type=positive_int, default=None, dest="bench_threads")
+    b.add_argument("--device", default="cpu", dest="bench_device")
+    b.add_argument("--out", default=None, dest="bench_out", help="folder for BENCH.md and bench.json")
+    b.add_argument("--json", action="store_true", dest="bench_json")
+    b.set_defaults(func=cmd_bench)
+    bsub = b.add_subparsers(dest="bench", required=False)
+
+    t = bsub.add_parser("throughput", parents=[common(threads=False, dog=False)],
+                        help="standing dog under PD: warpquad vs MuJoCo env-steps/s")
+    t.add_argument("--worlds", type=positive_int, default=256)
+    t.add_argument("--seconds", type=positive_float, default=2.0)
+    t.add_argument("--no-mujoco", action="store_true")
+    t.add_argument("--no-cold", action="store_true", help="skip the cold-start compile timing")
+    t.add_argument("--out", default=None, help="folder for throughput.json and throughput.md")
+    t.set_defaults(func=cmd_bench_throughput)
+
+    gt = bsub.add_parser("gaits", parents=[common(dog=False)],
+                         help="the six gaits on their own: falls, speed, footfalls, duty factors")
+    gt.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
+    gt.add_argument("--seconds", type=positive_float, default=20.0)
+    gt.add_argument("--worlds", type=positive_int, default=4)
+    gt.add_argument("--seed", type=int, default=0)
+    gt.add_argument("--out", default=None, help="folder for gaits.json and gaits.md")
+    gt.set_defaults(func=cmd_bench_gaits)
+
+    bp = bsub.add_parser("push", parents=[common(dog=False)], help="push sweeps of several gaits, hand-set vs optimized")
+    bp.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
+    bp.add_argument("--out", default=None, help="folder for robustness.json, .md and .png")
+    push_options(bp)
+    bp.set_defaults(func=cmd_bench_push)
+
+    sb = bsub.add_parser("search", parents=[common(dog=False)], help="rollouts/s of the optimizer's batched evaluations")
+    sb.add_argument("--gait", default="trot", choices=GAITS)
+    sb.add_argument("--population", type=positive_int, default=256)
+    sb.add_argument("--seconds", type=positive_float, default=5.0)
+    sb.add_argument("--out", default=None)
+    sb.set_defaults(func=cmd_bench_search)

@@ -1,0 +1,107 @@
+"""Subcommands that test robustness: push, steps."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .common import common, positive_float, positive_int, quiet_warp, say
+
+
+def sweep_config(args):
+    """The SweepConfig of the push options (checked)."""
+    from ..robustness import SweepConfig
+
+    cfg = SweepConfig(duration=args.duration, phases=args.phases, max_force=args.max_force, tol=args.tol,
+                      forces_per_round=args.forces_per_round)
+    cfg.check()
+    return cfg
+
+
+def push_options(p):
+    """The options of a push sweep (push and bench push)."""
+    p.add_argument("--duration", type=positive_float, default=0.2, help="how long the force is held [s]")
+    p.add_argument("--phases", type=positive_int, default=4, help="push start phases over the gait cycle")
+    p.add_argument("--max-force", type=positive_float, default=2000.0, help="top of the search [N]")
+    p.add_argument("--tol", type=positive_float, default=5.0, help="search resolution [N]")
+    p.add_argument("--forces-per-round", type=positive_int, default=8,
+                   help="forces tried per bracket in each batched rollout")
+
+
+def cmd_push(args) -> int:
+    """Push sweep of one gait: the largest force survived from each of the 8 directions."""
+    quiet_warp()
+    from ..bench import robustness as R
+    from ..control.gait import load_gait
+    from ..morphology import load_dog
+
+    cfg = sweep_config(args)
+    dog = load_dog(args.dog)
+    gait = load_gait(args.gait)
+    res = R.run_gait(dog, gait, cfg, params_file=args.params, compare=not args.no_compare, threads=args.threads,
+                     device=args.device, progress=say(args.json))
+    if args.out:
+        from ..io import atomic_write_text
+
+        path = Path(args.out) / f"robustness_{res['gait']}.json"
+        atomic_write_text(path, json.dumps(res, indent=2) + "\n")
+        if not args.json:
+            print(f"wrote {path}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(R.summary(res), indent=2))
+        return 0
+    main_ctl = res["controllers"][0]
+    print(f"{res['gait']}: largest push survived (target {res['target_speed']:g} m/s)")
+    print(R.describe(main_ctl["config"], res["target_speed"]))
+    print()
+    print(R.format_gait(res, main_ctl["config"]))
+    print(f"\n{sum(c['rollouts'] for c in res['controllers'])} rollouts in "
+          f"{sum(c['wall_s'] for c in res['controllers']):.0f} s wall")
+    return 0
+
+
+def cmd_steps(args) -> int:
+    """Step sweep of one gait: which steps up and down it runs over."""
+    quiet_warp()
+    from ..bench import robustness as R
+    from ..control.gait import controllers, load_gait
+    from ..morphology import load_dog
+    from ..robustness import SweepConfig, step_sweep
+
+    dog = load_dog(args.dog)
+    gait = load_gait(args.gait)
+    rows = []
+    for label, source, params in controllers(gait, args.params, compare=not args.no_compare):
+        r = step_sweep(dog, gait, params, heights=args.heights, offsets=args.offsets, config=SweepConfig(),
+                       threads=args.threads, device=args.device)
+        rows.append(dict(r, label=label, params=source))
+    if args.json:
+        print(json.dumps({"gait": gait.name, "controllers": rows}, indent=2))
+        return 0
+    print(f"{gait.name}: steps across the path, {args.offsets} edge positions over a stride; survived = no fall, "
+          "speed within 20% over the last 2 s")
+    print(R.format_steps(rows))
+    return 0
+
+
+def add_parsers(sub):
+    """push, steps."""
+    pu = sub.add_parser("push", parents=[common()],
+                        help="push sweep: the largest force survived on each leg frame from 4 directions")
+    pu.add_argument("--gait", required=True)
+    pu.add_argument("--params", default=None, help="parameter file (default: hand-set, and optimized where present)")
+    pu.add_argument("--no-compare", action="store_true", help="hand-set only, even where optimized params exist")
+    pu.add_argument("--out", default=None, help="folder for robustness_<gait>.json")
+    push_options(pu)
+    pu.set_defaults(func=cmd_push)
+
+    st = sub.add_parser("steps", parents=[common()],
+                        help="step sweep: which steps up and down (2-10 cm) a gait runs over")
+    st.add_argument("--gait", required=True)
+    st.add_argument("--params", default=None, help="parameter file (default: hand-set, and optimized where present)")
+    st.add_argument("--no-compare", action="store_true")
+    st.add_argument("--heights", type=positive_float, nargs="+", default=[0.02, 0.04, 0.06, 0.08, 0.10],
+                    help="step heights [m]")
+    st.add_argument("--offsets", type=positive_int, default=4, help="edge positions over a stride length")
+    st.set_defaults(func=cmd_steps)
