@@ -30,8 +30,22 @@ def test_quick_bench_table_shape_and_finite(quick, capsys):
     want += [(g, "optimized") for g in GAITS if optimized_params_path(g) is not None]
     assert sorted((r["gait"], r["params"]) for r in res["gaits"]) == sorted(want)
     for r in res["gaits"]:
-        for k in ("gait", "fallen", "mean_speed", "target_speed", "f_obj", "f_d", "f_v", "f_h", "f_r", "max_push_n",
-                  "footfall_phase_error", "duty_factor_error", "env_steps_per_s", "sim_s_per_wall_s"):
+        for k in (
+            "gait",
+            "fallen",
+            "mean_speed",
+            "target_speed",
+            "f_obj",
+            "f_d",
+            "f_v",
+            "f_h",
+            "f_r",
+            "max_push_n",
+            "footfall_phase_error",
+            "duty_factor_error",
+            "env_steps_per_s",
+            "sim_s_per_wall_s",
+        ):
             assert k in r, k
         assert isinstance(r["fallen"], bool)
         assert r["f_obj"] >= 0 and r["max_push_n"] >= 0 and len(r["max_push_by_direction"]) == 8
@@ -42,6 +56,8 @@ def test_quick_bench_table_shape_and_finite(quick, capsys):
 
 
 def test_finite_figures_flags_nan():
-    res = {"throughput": {"ratio_vs_mujoco": float("nan")}, "gaits": [{"gait": "trot", "params": "x",
-                                                                      "f_obj": float("inf")}]}
+    res = {
+        "throughput": {"ratio_vs_mujoco": float("nan")},
+        "gaits": [{"gait": "trot", "params": "x", "f_obj": float("inf")}],
+    }
     assert finite_figures(res) == ["throughput.ratio_vs_mujoco", "gaits[trot/x].f_obj"]

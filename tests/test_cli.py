@@ -26,8 +26,9 @@ def test_demo_json():
 
 def test_bench_throughput_smoke(tmp_path):
     pytest.importorskip("mujoco")
-    out = json.loads(_cli("bench", "throughput", "--worlds", "4", "--seconds", "0.05", "--no-cold", "--json",
-                          "--out", str(tmp_path)))
+    out = json.loads(
+        _cli("bench", "throughput", "--worlds", "4", "--seconds", "0.05", "--no-cold", "--json", "--out", str(tmp_path))
+    )
     for eng in ("warpquad", "mujoco"):
         for r in out[eng].values():
             assert r["standing_ok"] and r["env_steps_per_s"] > 0
@@ -54,11 +55,14 @@ def test_link_quaternions_match_rotations(dog):
     qs /= np.linalg.norm(qs, axis=1, keepdims=True)
     qs *= np.where(qs[:, :1] < 0, -1, 1)
     w, x, y, z = qs.T
-    R = np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    R = np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
     assert np.allclose(_mat_to_quat(R), qs, atol=1e-9)
     sim = wq.Simulator(dog, worlds=1, threads=1)
     s = sim.link_states()

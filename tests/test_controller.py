@@ -5,11 +5,11 @@ import pytest
 import warp as wp
 
 import warpquad as wq
+from warpquad.constants import LEG_PREFIXES
 from warpquad.control import kernels as CK
 from warpquad.control.gait import GAITS
 from warpquad.control.model import leg_geometry
 from warpquad.sim import kernels as K
-from warpquad.constants import LEG_PREFIXES
 
 wp.set_module_options({"enable_backward": False})
 
@@ -71,8 +71,14 @@ def test_param_space_errors(tmp_path):
 
 
 @wp.kernel
-def _ik_kernel(cm: CK.ControlModel, legs: wp.array(dtype=int), d: wp.array(dtype=wp.vec3),
-               am: wp.array(dtype=float), at: wp.array(dtype=float), out: wp.array2d(dtype=float)):
+def _ik_kernel(
+    cm: CK.ControlModel,
+    legs: wp.array(dtype=int),
+    d: wp.array(dtype=wp.vec3),
+    am: wp.array(dtype=float),
+    at: wp.array(dtype=float),
+    out: wp.array2d(dtype=float),
+):
     i = wp.tid()
     roll, th = CK.leg_ik(cm, legs[i], d[i], am[i], at[i])
     out[i, 0] = roll
@@ -82,7 +88,7 @@ def _ik_kernel(cm: CK.ControlModel, legs: wp.array(dtype=int), d: wp.array(dtype
 
 def _leg_fk(dog, leg, roll, th):
     """Foot-sphere centre relative to the hip (leg-frame coordinates) for IK angles."""
-    links, seg_len, seg_beta, _ = leg_geometry(dog)
+    _, seg_len, seg_beta, _ = leg_geometry(dog)
     alpha = np.cumsum(-np.asarray(th))  # segment forward angle = beta - sum(theta)
     x = z = 0.0
     for s in range(4):
@@ -106,10 +112,18 @@ def test_leg_ik_reaches_targets(dog):
     am = seg_beta[legs, 2] + rng.uniform(-0.4, 0.4, n)
     at = seg_beta[legs, 3] + rng.uniform(-0.2, 0.2, n)
     out = wp.zeros((n, 5), dtype=float)
-    wp.launch(_ik_kernel, dim=n, inputs=[cm, wp.array(legs.astype(np.int32), dtype=int),
-                                         wp.array(d.astype(np.float32), dtype=wp.vec3),
-                                         wp.array(am.astype(np.float32), dtype=float),
-                                         wp.array(at.astype(np.float32), dtype=float), out])
+    wp.launch(
+        _ik_kernel,
+        dim=n,
+        inputs=[
+            cm,
+            wp.array(legs.astype(np.int32), dtype=int),
+            wp.array(d.astype(np.float32), dtype=wp.vec3),
+            wp.array(am.astype(np.float32), dtype=float),
+            wp.array(at.astype(np.float32), dtype=float),
+            out,
+        ],
+    )
     res = out.numpy()
     # targets within reach of hip-knee-ankle (else the IK clamps, by design)
     X = d[:, 0]
@@ -130,9 +144,18 @@ def test_leg_ik_reaches_targets(dog):
     origin, _ = dog.zero_pose_kinematics()
     for leg, pre in enumerate(LEG_PREFIXES):
         foot = origin[links[leg, 3]] + dog.geoms[dog.feet[pre.upper()]].p0 - origin[links[leg, 0]]
-        wp.launch(_ik_kernel, dim=1, inputs=[cm, wp.array([leg], dtype=int), wp.array([foot], dtype=wp.vec3),
-                                             wp.array([seg_beta[leg, 2]], dtype=float),
-                                             wp.array([seg_beta[leg, 3]], dtype=float), out])
+        wp.launch(
+            _ik_kernel,
+            dim=1,
+            inputs=[
+                cm,
+                wp.array([leg], dtype=int),
+                wp.array([foot], dtype=wp.vec3),
+                wp.array([seg_beta[leg, 2]], dtype=float),
+                wp.array([seg_beta[leg, 3]], dtype=float),
+                out,
+            ],
+        )
         assert np.allclose(out.numpy()[0], 0.0, atol=1e-5)
 
 
@@ -140,9 +163,18 @@ def test_leg_ik_reaches_targets(dog):
 
 
 @wp.kernel
-def _jt_kernel(m: K.Model, sc: K.Scratch, st: CK.ControlState, q: wp.array2d(dtype=float),
-               qd: wp.array2d(dtype=float), chain: wp.array(dtype=int), base: int, point_link: int,
-               point_local: wp.vec3, force: wp.vec3):
+def _jt_kernel(
+    m: K.Model,
+    sc: K.Scratch,
+    st: CK.ControlState,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    chain: wp.array(dtype=int),
+    base: int,
+    point_link: int,
+    point_local: wp.vec3,
+    force: wp.vec3,
+):
     K.kinematics(m, sc, q, qd, 0)
     point = sc.p[0, point_link] + sc.R[0, point_link] @ point_local
     for k in range(chain.shape[0]):
@@ -163,9 +195,22 @@ def test_virtual_force_torques_match_mujoco_jacobian(dog):
     F = np.array([12.0, -7.0, 150.0])
     r.state.tau.zero_()
     ds = r.sim.device_state
-    wp.launch(_jt_kernel, dim=1, inputs=[ds.model, ds.scratch, r.state, ds.q, ds.qd,
-                                         wp.array(np.array(leg[::-1], dtype=np.int32), dtype=int),
-                                         dog.link_index("pelvis"), leg[3], wp.vec3(*g.p0), wp.vec3(*F)])
+    wp.launch(
+        _jt_kernel,
+        dim=1,
+        inputs=[
+            ds.model,
+            ds.scratch,
+            r.state,
+            ds.q,
+            ds.qd,
+            wp.array(np.array(leg[::-1], dtype=np.int32), dtype=int),
+            dog.link_index("pelvis"),
+            leg[3],
+            wp.vec3(*g.p0),
+            wp.vec3(*F),
+        ],
+    )
     tau = r.state.tau.numpy()[0]
     m = mujoco.MjModel.from_xml_string(wq.export_mjcf(dog, actuators=False))
     d = mujoco.MjData(m)
@@ -210,7 +255,14 @@ def test_rollout_with_push_and_per_world_params(dog):
     g = wq.load_gait("trot")
     p = np.tile(g.params.default, (2, 1))
     p[1, g.params.index("swing_height_front")] = 0.1
-    tr = wq.rollout(dog, g, 0.5, params=p, worlds=2, seed=None,
-                    pushes=[{"link": "chest", "force": [0.0, 200.0, 0.0], "start": 0.1, "duration": 0.2, "worlds": [0]}])
+    tr = wq.rollout(
+        dog,
+        g,
+        0.5,
+        params=p,
+        worlds=2,
+        seed=None,
+        pushes=[{"link": "chest", "force": [0.0, 200.0, 0.0], "start": 0.1, "duration": 0.2, "worlds": [0]}],
+    )
     y = tr.body("chest")[0][-1, :, 1]
     assert y[0] > y[1] + 0.01  # only world 0 was pushed (+y)

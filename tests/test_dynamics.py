@@ -43,8 +43,9 @@ def test_forward_dynamics_gravity_only_free_fall(dog):
 
 
 def _energy_drift(dog, q, qd, *, dt, integrator, seconds=2.0):
-    sim = wq.Simulator(dog, worlds=len(q), dt=dt, contact=False, joint_limits=False, joint_damping=False,
-                       integrator=integrator)
+    sim = wq.Simulator(
+        dog, worlds=len(q), dt=dt, contact=False, joint_limits=False, joint_damping=False, integrator=integrator
+    )
     sim.set_state(q, qd)
     ke, pe = sim.energy()
     e0 = ke + pe

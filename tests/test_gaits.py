@@ -27,22 +27,49 @@ def test_gait_short_run(dog, name):
 
 
 def test_bench_gaits_cli_smoke(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "warpquad", "bench", "gaits", "--gaits", "pace", "--seconds", "1",
-                        "--worlds", "1", "--json", "--out", str(tmp_path)], capture_output=True, text=True,
-                       timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "warpquad",
+            "bench",
+            "gaits",
+            "--gaits",
+            "pace",
+            "--seconds",
+            "1",
+            "--worlds",
+            "1",
+            "--json",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     row = out["gaits"][0]
-    assert row["gait"] == "pace" and set(row["checks"]) == {"no_fall", "speed", "drift", "footfall_phase",
-                                                            "duty_factor"}
+    assert row["gait"] == "pace" and set(row["checks"]) == {
+        "no_fall",
+        "speed",
+        "drift",
+        "footfall_phase",
+        "duty_factor",
+    }
     saved = json.loads((tmp_path / "gaits.json").read_text())
     assert saved["command"].startswith("warpquad bench gaits")
     assert (tmp_path / "gaits.md").read_text().startswith("# The six gaits")
 
 
 def test_run_cli_json():
-    r = subprocess.run([sys.executable, "-m", "warpquad", "run", "--gait", "walk", "--seconds", "1", "--worlds", "2",
-                        "--json"], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-m", "warpquad", "run", "--gait", "walk", "--seconds", "1", "--worlds", "2", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert len(out["worlds"]) == 2
@@ -54,7 +81,11 @@ def test_run_cli_json():
 def test_run_cli_bad_params_file(tmp_path):
     f = tmp_path / "p.toml"
     f.write_text("[params]\nsfp = 99.0\n")
-    r = subprocess.run([sys.executable, "-m", "warpquad", "run", "--gait", "trot", "--seconds", "1", "--params",
-                        str(f)], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-m", "warpquad", "run", "--gait", "trot", "--seconds", "1", "--params", str(f)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert f"{f}: params.sfp: 99.0 outside bounds" in r.stderr

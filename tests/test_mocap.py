@@ -61,13 +61,14 @@ def test_bad_clip_one_line(tmp_path):
         load_clip(bad)
 
 
-
-
-@pytest.mark.parametrize("clip,window,period,speed", [
-    ("dog_trot_joint_pos.txt", None, 0.55, 1.78),
-    ("dog_pace_joint_pos.txt", None, 0.65, 1.08),
-    ("dog_run00_joint_pos.txt", (430, 459), 0.48, 3.22),
-])
+@pytest.mark.parametrize(
+    "clip,window,period,speed",
+    [
+        ("dog_trot_joint_pos.txt", None, 0.55, 1.78),
+        ("dog_pace_joint_pos.txt", None, 0.65, 1.08),
+        ("dog_run00_joint_pos.txt", (430, 459), 0.48, 3.22),
+    ],
+)
 def test_real_clips_match_readme_figures(clip, window, period, speed):
     c = load_clip(MOCAP / clip)
     if window:

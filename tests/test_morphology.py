@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 import warpquad as wq
-from warpquad.constants import JointType
-from warpquad.constants import LEG_PREFIXES
+from warpquad.constants import LEG_PREFIXES, JointType
 
 
 def test_link_counts_and_order(dog):

@@ -18,4 +18,4 @@ def test_layout_matches_params():
     )
     for i, n in enumerate(PARAM_NAMES):
         assert getattr(layout, "P_" + n.upper()) == i
-    assert layout.P_COUNT == len(PARAM_NAMES)
+    assert len(PARAM_NAMES) == layout.P_COUNT

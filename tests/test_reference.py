@@ -34,7 +34,9 @@ def test_build_write_load_roundtrip(dog, tmp_path):
 
 def test_bad_reference_file(tmp_path):
     f = tmp_path / "r.toml"
-    f.write_text('[reference]\ngait = "trot"\nsource = "x"\nspeed = 1.0\nstride_period = 0.5\n'
-                 "duty_factor = [0.5, 0.5]\nfootfall_phase = [0, 0.5, 0, 0.5]\n")
+    f.write_text(
+        '[reference]\ngait = "trot"\nsource = "x"\nspeed = 1.0\nstride_period = 0.5\n'
+        "duty_factor = [0.5, 0.5]\nfootfall_phase = [0, 0.5, 0, 0.5]\n"
+    )
     with pytest.raises(wq.SceneError, match=r"r\.toml: reference\.duty_factor: must be 4 finite numbers"):
         load_reference("trot", f)

@@ -72,8 +72,23 @@ def test_sweep_config_errors():
 
 
 def test_cli_push_json(capsys):
-    rc = main(["push", "--gait", "trot", "--phases", "1", "--max-force", "300", "--tol", "150",
-               "--forces-per-round", "1", "--no-compare", "--json"])
+    rc = main(
+        [
+            "push",
+            "--gait",
+            "trot",
+            "--phases",
+            "1",
+            "--max-force",
+            "300",
+            "--tol",
+            "150",
+            "--forces-per-round",
+            "1",
+            "--no-compare",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert [(p["leg_frame"], p["direction"]) for p in out["pushes"]] == list(PUSHES)

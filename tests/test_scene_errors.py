@@ -3,7 +3,6 @@
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -59,8 +58,9 @@ def test_missing_file(tmp_path):
 def test_cli_prints_one_line_and_exits_2(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text(CASES["negative_mass"][0])
-    r = subprocess.run([sys.executable, "-m", "warpquad", "export-mjcf", "--dog", str(f)],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "warpquad", "export-mjcf", "--dog", str(f)], capture_output=True, text=True
+    )
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]

@@ -21,8 +21,9 @@ CFG = dict(gait="trot", iterations=3, population=4, seconds=1.0, seed=5, feature
 def test_objective_terms_and_fall_penalty(dog):
     tr = wq.rollout(dog, "trot", 2.0, worlds=2, record_hz=0, features_from=1.0)
     ref = load_reference("trot")
-    t = objective_terms(tr.features, ref, target_speed=2.0, fallen=np.array([False, True]),
-                        fall_time=np.array([-1.0, 0.5]), seconds=2.0)
+    t = objective_terms(
+        tr.features, ref, target_speed=2.0, fallen=np.array([False, True]), fall_time=np.array([-1.0, 0.5]), seconds=2.0
+    )
     assert all(np.all(np.isfinite(v)) for v in t.values())
     assert t["f_obj"][1] == pytest.approx(FALL_PENALTY * 1.75)
     w = ref.weights
@@ -30,8 +31,9 @@ def test_objective_terms_and_fall_penalty(dog):
     assert t["f_obj"][0] == pytest.approx(expect)
     assert t["f_obj"][0] < t["f_obj"][1]
     # a later fall scores better than an earlier one
-    t2 = objective_terms(tr.features, ref, target_speed=2.0, fallen=np.array([True, True]),
-                         fall_time=np.array([1.5, 0.5]), seconds=2.0)
+    t2 = objective_terms(
+        tr.features, ref, target_speed=2.0, fallen=np.array([True, True]), fall_time=np.array([1.5, 0.5]), seconds=2.0
+    )
     assert t2["f_obj"][0] < t2["f_obj"][1]
 
 
@@ -57,8 +59,24 @@ def test_resume_ends_where_an_uninterrupted_run_would(dog, tmp_path):
     assert [h["iteration"] for h in hist] == [0, 1, 2]
     assert set(hist[0]) >= {"iteration", "best_f_obj", "f_d", "f_v", "f_h", "f_r", "evaluations", "seconds"}
     # best.toml is a parameter file `warpquad run --params` takes
-    r = subprocess.run([sys.executable, "-m", "warpquad", "run", "--gait", "trot", "--seconds", "0.5", "--params",
-                        str(tmp_path / "b" / "best.toml"), "--json"], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "warpquad",
+            "run",
+            "--gait",
+            "trot",
+            "--seconds",
+            "0.5",
+            "--params",
+            str(tmp_path / "b" / "best.toml"),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     # resuming with other settings is refused
     with pytest.raises(wq.WarpquadError, match="other settings"):
@@ -68,8 +86,24 @@ def test_resume_ends_where_an_uninterrupted_run_would(dog, tmp_path):
 def test_kill_9_then_resume(tmp_path):
     """A real kill -9 mid-run loses at most the iteration in flight."""
     out = tmp_path / "k"
-    cmd = [sys.executable, "-m", "warpquad", "optimize", "--gait", "pace", "--iterations", "6", "--population", "4",
-           "--seconds", "0.6", "--seed", "2", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "warpquad",
+        "optimize",
+        "--gait",
+        "pace",
+        "--iterations",
+        "6",
+        "--population",
+        "4",
+        "--seconds",
+        "0.6",
+        "--seed",
+        "2",
+        "--out",
+        str(out),
+    ]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     ck = out / "checkpoint.json"
     t0 = time.time()

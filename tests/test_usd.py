@@ -26,9 +26,13 @@ def _validate(stage):
 
 def _quat_to_matrix(q):
     w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 @pytest.mark.parametrize("ext", [".usda", ".usdc"])
@@ -54,8 +58,9 @@ def test_stage_is_valid_and_matches_the_trajectory(dog, traj, tmp_path, ext):
         j = dog.parent[i]
         want_parent = "Dog" if j < 0 else dog.link_names[j]
         assert link_prim[name].GetParent().GetName() == want_parent
-    shapes = [p for p in Usd.PrimRange(stage.GetPrimAtPath("/World/Dog"))
-              if p.IsA(UsdGeom.Capsule) or p.IsA(UsdGeom.Sphere)]
+    shapes = [
+        p for p in Usd.PrimRange(stage.GetPrimAtPath("/World/Dog")) if p.IsA(UsdGeom.Capsule) or p.IsA(UsdGeom.Sphere)
+    ]
     assert len(shapes) == len(dog.geoms)
     assert all(UsdGeom.Gprim(p).GetDisplayColorAttr().Get() for p in shapes)
     # world-space link transforms at sampled times: the trajectory's, to 1e-5 m
@@ -100,8 +105,26 @@ def test_bad_inputs(dog, traj, tmp_path):
 
 def test_cli_run_writes_usd(tmp_path, capsys):
     out = tmp_path / "run.usdc"
-    assert main(["run", "--gait", "walk", "--seconds", "1", "--worlds", "2", "--usd", str(out),
-                 "--usd-worlds", "all", "--record-hz", "30"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--gait",
+                "walk",
+                "--seconds",
+                "1",
+                "--worlds",
+                "2",
+                "--usd",
+                str(out),
+                "--usd-worlds",
+                "all",
+                "--record-hz",
+                "30",
+            ]
+        )
+        == 0
+    )
     stage = Usd.Stage.Open(str(out))
     assert [p.GetName() for p in dog_prims(stage)] == ["Dog_w0", "Dog_w1"]
     assert main(["run", "--gait", "walk", "--seconds", "1", "--usd", str(out), "--usd-worlds", "3"]) == 2
@@ -110,8 +133,26 @@ def test_cli_run_writes_usd(tmp_path, capsys):
 
 def test_cli_optimize_writes_the_best_candidate(tmp_path):
     out = tmp_path / "best.usda"
-    assert main(["optimize", "--gait", "trot", "--iterations", "1", "--population", "2", "--seconds", "1",
-                 "--out", str(tmp_path / "opt"), "--usd", str(out)]) == 0
+    assert (
+        main(
+            [
+                "optimize",
+                "--gait",
+                "trot",
+                "--iterations",
+                "1",
+                "--population",
+                "2",
+                "--seconds",
+                "1",
+                "--out",
+                str(tmp_path / "opt"),
+                "--usd",
+                str(out),
+            ]
+        )
+        == 0
+    )
     stage = Usd.Stage.Open(str(out))
     dogs = dog_prims(stage)
     assert len(dogs) == 1 and dogs[0].GetCustomDataByKey("warpquad:params").endswith("best.toml")

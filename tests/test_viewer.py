@@ -24,7 +24,9 @@ def _coat_pixels(img):
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     want = np.array(BODY_COLOUR)
     ratio_rg, ratio_rb = want[1] / want[0], want[2] / want[0]
-    return (r > 40) & (np.abs(g / np.maximum(r, 1) - ratio_rg) < 0.12) & (np.abs(b / np.maximum(r, 1) - ratio_rb) < 0.12)
+    return (
+        (r > 40) & (np.abs(g / np.maximum(r, 1) - ratio_rg) < 0.12) & (np.abs(b / np.maximum(r, 1) - ratio_rb) < 0.12)
+    )
 
 
 def test_png_shows_the_dog_in_frame(stage, tmp_path):
@@ -35,7 +37,7 @@ def test_png_shows_the_dog_in_frame(stage, tmp_path):
     assert img[..., :3].std() > 10, "blank image"
     coat = _coat_pixels(img)
     h, w = coat.shape
-    centre = coat[h // 4: 3 * h // 4, w // 4: 3 * w // 4]
+    centre = coat[h // 4 : 3 * h // 4, w // 4 : 3 * w // 4]
     assert centre.sum() > 500, f"only {centre.sum()} dog-coloured pixels near the centre"
     assert coat.sum() - centre.sum() < centre.sum()
 
@@ -43,8 +45,26 @@ def test_png_shows_the_dog_in_frame(stage, tmp_path):
 @pytest.mark.parametrize("camera", ["side", "top"])
 def test_gif_and_compare(stage, tmp_path, camera):
     out = tmp_path / "anim.gif"
-    assert main(["view", str(stage), "--out", str(out), "--fps", "5", "--camera", camera, "--compare", str(stage),
-                 "--size", "240x180", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "view",
+                str(stage),
+                "--out",
+                str(out),
+                "--fps",
+                "5",
+                "--camera",
+                camera,
+                "--compare",
+                str(stage),
+                "--size",
+                "240x180",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     gif = Image.open(out)
     assert gif.size == (480, 180) and gif.n_frames >= 4
     # a frame every 200 ms of stage time (pillow merges identical neighbours, adding up their time)

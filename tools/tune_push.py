@@ -63,8 +63,11 @@ def score(dog, gait, cands, forces, phases, cfg, speed_tol):
     (gait_ok) and, unpushed in the push batch (each candidate's first world), it keeps
     its target speed within speed_tol (relative)."""
     n = len(cands)
-    rows = [(c, k, ph, f) for c in range(n) for k, ph, f in
-            [(0, 0.0, 0.0)] + [(k, ph, f) for k in range(len(PUSHES)) for ph in phases for f in forces]]
+    rows = [
+        (c, k, ph, f)
+        for c in range(n)
+        for k, ph, f in [(0, 0.0, 0.0)] + [(k, ph, f) for k in range(len(PUSHES)) for ph in phases for f in forces]
+    ]
     c, k, ph, f = (np.array(x) for x in zip(*rows))
     out = run_cases(dog, gait, cands[c], k, ph, f, cfg)
     ok = out["survived"].reshape(n, -1)
@@ -79,8 +82,7 @@ def write_defaults(gait, vec):
     path = gait.path
     text = path.read_text()
     for name, v in zip(gait.params.names, vec):
-        text, n = re.subn(rf"^({re.escape(name)} = \{{ default = )([-+0-9.eE]+)", rf"\g<1>{v:.4f}", text,
-                          flags=re.M)
+        text, n = re.subn(rf"^({re.escape(name)} = \{{ default = )([-+0-9.eE]+)", rf"\g<1>{v:.4f}", text, flags=re.M)
         if n != 1:
             raise SystemExit(f"{path}: could not find the default of {name}")
     path.write_text(text)
@@ -95,8 +97,12 @@ def main():
     ap.add_argument("--forces", type=float, nargs="+", default=[60.0, 110.0, 160.0])
     ap.add_argument("--phases", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--speed-tol", type=float, default=0.05,
-                    help="unpushed, the candidate must keep its target speed within this (relative)")
+    ap.add_argument(
+        "--speed-tol",
+        type=float,
+        default=0.05,
+        help="unpushed, the candidate must keep its target speed within this (relative)",
+    )
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args()
     wp.config.log_level = 30
@@ -111,8 +117,11 @@ def main():
     ok, s, e = score(dog, gait, best[None], a.forces, phases, cfg, a.speed_tol)
     best_key = (bool(ok[0]), int(s[0]), -float(e[0]))
     total = len(PUSHES) * len(phases) * len(a.forces)
-    print(f"{gait.name}: start {best_key[1]}/{total} survived, speed error {-best_key[2]:.3f}, "
-          f"unpushed speed within {a.speed_tol:.0%}: {best_key[0]}", flush=True)
+    print(
+        f"{gait.name}: start {best_key[1]}/{total} survived, speed error {-best_key[2]:.3f}, "
+        f"unpushed speed within {a.speed_tol:.0%}: {best_key[0]}",
+        flush=True,
+    )
     for it in range(a.iterations):
         t0 = time.perf_counter()
         cands = np.tile(best, (a.population, 1))
@@ -126,12 +135,25 @@ def main():
         improved = keys[j] > best_key
         if improved:
             best, best_key = cands[j].copy(), keys[j]
-        print(f"[{it + 1}/{a.iterations}]{'*' if improved else ' '} best {best_key[1]}/{total} survived, "
-              f"speed error {-best_key[2]:.3f}, unpushed speed ok {best_key[0]} "
-              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+        print(
+            f"[{it + 1}/{a.iterations}]{'*' if improved else ' '} best {best_key[1]}/{total} survived, "
+            f"speed error {-best_key[2]:.3f}, unpushed speed ok {best_key[0]} "
+            f"({time.perf_counter() - t0:.0f} s)",
+            flush=True,
+        )
     changed = {n: (float(d), float(b)) for n, d, b in zip(ps.names, ps.default, best) if abs(d - b) > 1e-12}
-    print(json.dumps({"gait": gait.name, "survived": best_key[1], "of": total, "unpushed_speed_ok": best_key[0],
-                      "changed": changed}, indent=1))
+    print(
+        json.dumps(
+            {
+                "gait": gait.name,
+                "survived": best_key[1],
+                "of": total,
+                "unpushed_speed_ok": best_key[0],
+                "changed": changed,
+            },
+            indent=1,
+        )
+    )
     if a.write:
         write_defaults(gait, best)
         print(f"wrote the new defaults into {gait.path}")

@@ -9,12 +9,12 @@ Public API:
     load_gait(name) -> Gait (target speed, ParamSpace)
 """
 
-from .errors import SceneError, ShapeError, WarpquadError
-from .morphology import Morphology, export_mjcf, load_dog
-from .sim.simulator import Simulator
 from .control.gait import GAITS, Gait, load_gait
 from .control.params import ParamSpace
+from .errors import SceneError, ShapeError, WarpquadError
+from .morphology import Morphology, export_mjcf, load_dog
 from .rollout import Rollout, rollout
+from .sim.simulator import Simulator
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"
@@ -22,16 +22,16 @@ __version__ = "0.1.0"
 __all__ = [
     "GAITS",
     "Gait",
+    "Morphology",
     "ParamSpace",
     "Rollout",
-    "Trajectory",
-    "load_gait",
-    "rollout",
-    "Morphology",
     "SceneError",
     "ShapeError",
     "Simulator",
+    "Trajectory",
     "WarpquadError",
     "export_mjcf",
     "load_dog",
+    "load_gait",
+    "rollout",
 ]

@@ -13,8 +13,17 @@ from .morphology import Morphology
 from .sim.simulator import Simulator
 
 
-def drop_test(dog: Morphology, *, worlds: int = 64, seconds: float = 3.0, drop: float = 0.10, seed: int = 0,
-              threads: int | None = None, device: str = "cpu", progress=None) -> dict:
+def drop_test(
+    dog: Morphology,
+    *,
+    worlds: int = 64,
+    seconds: float = 3.0,
+    drop: float = 0.10,
+    seed: int = 0,
+    threads: int | None = None,
+    device: str = "cpu",
+    progress=None,
+) -> dict:
     """Drop `worlds` dogs from `drop` [m] above their standing height, side by side 1 m
     apart with a small random tilt each, and hold the standing pose by PD for `seconds`.
 
@@ -58,7 +67,9 @@ def drop_test(dog: Morphology, *, worlds: int = 64, seconds: float = 3.0, drop: 
         q, qd = sim.get_state()
         c = sim.contact_state()
         pos = sim.link_states()["pos"][:, feet]
-        slip = float(np.linalg.norm((pos - last_feet)[..., :2], axis=-1).max()) if last_feet is not None else float("nan")
+        slip = (
+            float(np.linalg.norm((pos - last_feet)[..., :2], axis=-1).max()) if last_feet is not None else float("nan")
+        )
         touching = c["depth"] > 0
         body_contacts = int(np.delete(touching, c["feet"], axis=1).any(axis=1).sum())
         diverged = int(sim.diverged.sum())

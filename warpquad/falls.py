@@ -44,8 +44,9 @@ class FallState:
 
 
 @wp.func
-def judge_fall(m: K.Model, sc: K.Scratch, fm: FallModel, fs: FallState, contact_active: wp.array2d(dtype=int),
-               w: int, t: float):
+def judge_fall(
+    m: K.Model, sc: K.Scratch, fm: FallModel, fs: FallState, contact_active: wp.array2d(dtype=int), w: int, t: float
+):
     """Mark world w fallen at time t [s] if a non-paw contact touches or the pelvis sank."""
     if fs.fallen[w] != 0:
         return
@@ -72,8 +73,9 @@ def build_fall_model(dog: Morphology, contact_link: np.ndarray, device) -> FallM
     paws = paw_links(dog)
     fm = FallModel()
     with wp.ScopedDevice(device):
-        fm.is_paw_cp = wp.array(np.array([1 if int(lk) in paws else 0 for lk in contact_link], dtype=np.int32),
-                                dtype=int)
+        fm.is_paw_cp = wp.array(
+            np.array([1 if int(lk) in paws else 0 for lk in contact_link], dtype=np.int32), dtype=int
+        )
     fm.pelvis = dog.link_index("pelvis")
     fm.min_pelvis_height = float(FALL_PELVIS_FRACTION * dog.stand_height)
     return fm

@@ -53,9 +53,19 @@ class Features:
 
 
 @wp.func
-def accumulate(m: K.Model, sc: K.Scratch, cm: CK.ControlModel, st: CK.ControlState, fe: Features,
-               contact_active: wp.array2d(dtype=int), params: wp.array2d(dtype=float), w: int, t: float,
-               step: int, dt: float):
+def accumulate(
+    m: K.Model,
+    sc: K.Scratch,
+    cm: CK.ControlModel,
+    st: CK.ControlState,
+    fe: Features,
+    contact_active: wp.array2d(dtype=int),
+    params: wp.array2d(dtype=float),
+    w: int,
+    t: float,
+    step: int,
+    dt: float,
+):
     """Add this step's state of world w to its feature sums (from fe.t_start on)."""
     if t < fe.t_start:
         return
@@ -159,6 +169,15 @@ def summarize(fe: Features) -> dict:
         pel = fe.pelvis_h.numpy() / bn
         che = fe.chest_h.numpy() / bn
         hed = fe.head_h.numpy() / bn
-    return {"time": time, "velocity": vel, "head_accel_rms": head_rms, "rotation_deg": rot, "duty_factor": duty,
-            "footfall_phase": footfall, "foot_path": foot_path, "pelvis_height": pel, "chest_height": che,
-            "head_height": hed}
+    return {
+        "time": time,
+        "velocity": vel,
+        "head_accel_rms": head_rms,
+        "rotation_deg": rot,
+        "duty_factor": duty,
+        "footfall_phase": footfall,
+        "foot_path": foot_path,
+        "pelvis_height": pel,
+        "chest_height": che,
+        "head_height": hed,
+    }

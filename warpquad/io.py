@@ -1,8 +1,9 @@
-"""Small file helpers: TOML reading with one-line errors, atomic writes (nothing
-half-written if a job is killed)."""
+"""Small file helpers: reading text, TOML and JSON with one-line errors that name the
+file and the problem, and atomic writes (nothing half-written if a job is killed)."""
 
 from __future__ import annotations
 
+import json
 import os
 import tomllib
 from pathlib import Path
@@ -10,15 +11,70 @@ from pathlib import Path
 from .errors import SceneError
 
 
-def read_toml(path) -> dict:
-    """Parse a TOML file; SceneError "file: -: cannot read / not valid TOML" otherwise."""
+def read_text(path) -> str:
+    """A text file's contents; SceneError "file: -: <problem>" when it is missing, not a
+    file, unreadable, not text, or empty."""
     file = str(path)
+    p = Path(path)
     try:
-        return tomllib.loads(Path(path).read_text())
+        if p.is_dir():
+            raise SceneError(file, "-", "is a folder, not a file")
+        data = p.read_bytes()
     except OSError as e:
         raise SceneError(file, "-", f"cannot read: {e.strerror or e}") from None
+    if not data.strip():
+        raise SceneError(file, "-", "empty file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SceneError(file, "-", f"not a text file (byte {e.start} is not UTF-8)") from None
+
+
+def read_toml(path) -> dict:
+    """Parse a TOML file; SceneError "file: -: cannot read / empty / not valid TOML" otherwise."""
+    text = read_text(path)
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise SceneError(file, "-", f"not valid TOML: {e}") from None
+        raise SceneError(str(path), "-", f"not valid TOML: {str(e).splitlines()[0]}") from None
+
+
+def read_json(path, what: str = "JSON file") -> dict:
+    """Parse a JSON object from a file; SceneError naming the file otherwise (missing,
+    empty, truncated, not JSON, not an object)."""
+    text = read_text(path)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise SceneError(
+            str(path), "-", f"not a valid {what} (truncated or corrupt: {e.msg} at line {e.lineno})"
+        ) from None
+    if not isinstance(data, dict):
+        raise SceneError(str(path), "-", f"not a {what} (expected a JSON object, got {type(data).__name__})")
+    return data
+
+
+def number(file, key, value, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """A finite float from a parsed file's value; SceneError naming file and key otherwise."""
+    import math
+
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SceneError(file, key, f"must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise SceneError(file, key, f"must be finite, got {value!r}")
+    if positive and v <= 0:
+        raise SceneError(file, key, f"must be > 0, got {value!r}")
+    if nonnegative and v < 0:
+        raise SceneError(file, key, f"must be >= 0, got {value!r}")
+    return v
+
+
+def table(file, key, value) -> dict:
+    """value if it is a TOML table; SceneError naming file and key otherwise."""
+    if not isinstance(value, dict):
+        raise SceneError(file, key, f"must be a table, got {value!r}")
+    return value
 
 
 def atomic_write_text(path, text: str) -> Path:

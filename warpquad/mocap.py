@@ -24,16 +24,41 @@ from .errors import WarpquadError
 
 FPS = 60.0
 JOINTS = (
-    "Hips", "Spine", "Spine1", "Neck", "Head", "HeadSite",
-    "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand", "LeftHandSite",
-    "RightShoulder", "RightArm", "RightForeArm", "RightHand", "RightHandSite",
-    "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftFootSite",
-    "RightUpLeg", "RightLeg", "RightFoot", "RightFootSite",
-    "Tail", "Tail1", "Tail1Site",
+    "Hips",
+    "Spine",
+    "Spine1",
+    "Neck",
+    "Head",
+    "HeadSite",
+    "LeftShoulder",
+    "LeftArm",
+    "LeftForeArm",
+    "LeftHand",
+    "LeftHandSite",
+    "RightShoulder",
+    "RightArm",
+    "RightForeArm",
+    "RightHand",
+    "RightHandSite",
+    "LeftUpLeg",
+    "LeftLeg",
+    "LeftFoot",
+    "LeftFootSite",
+    "RightUpLeg",
+    "RightLeg",
+    "RightFoot",
+    "RightFootSite",
+    "Tail",
+    "Tail1",
+    "Tail1Site",
 )
 # feet in warpquad's order LF, RF, LH, RH: (toe joint, hip/shoulder joint)
-FOOT_JOINTS = (("LeftHandSite", "LeftArm"), ("RightHandSite", "RightArm"),
-               ("LeftFootSite", "LeftUpLeg"), ("RightFootSite", "RightUpLeg"))
+FOOT_JOINTS = (
+    ("LeftHandSite", "LeftArm"),
+    ("RightHandSite", "RightArm"),
+    ("LeftFootSite", "LeftUpLeg"),
+    ("RightFootSite", "RightUpLeg"),
+)
 MOCAP_HIP_HEIGHT = 0.45  # m, the clips' pelvis (Hips) height standing (README)
 
 
@@ -58,7 +83,7 @@ class Clip:
         """(F, 3) trajectory of one joint."""
         return self.positions[:, JOINTS.index(name)]
 
-    def window(self, start: int, stop: int) -> "Clip":
+    def window(self, start: int, stop: int) -> Clip:
         """Frames [start, stop)."""
         if not 0 <= start < stop <= self.frames:
             raise MocapError(f"{self.path}: window {start}:{stop} outside 0:{self.frames}")
@@ -87,11 +112,10 @@ def load_clip(path) -> Clip:
     The clips are y-up and the dog travels mostly along -x (or z); the clip is rotated
     about the vertical so that its mean travel direction is +x, and z is up.
     """
+    from .io import read_text
+
     path = clip_path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as e:
-        raise MocapError(f"{path}: cannot read: {e.strerror or e}") from None
+    lines = read_text(path).splitlines()
     rows = []
     for n, line in enumerate(lines, 1):
         line = line.replace("\t", "").strip().rstrip(",")
@@ -120,8 +144,9 @@ def load_clip(path) -> Clip:
     return Clip(path, p)
 
 
-def foot_contacts(clip: Clip, *, height: float = 0.05, speed: float = 0.6, gap: int = 2,
-                  looped: bool = False) -> np.ndarray:
+def foot_contacts(
+    clip: Clip, *, height: float = 0.05, speed: float = 0.6, gap: int = 2, looped: bool = False
+) -> np.ndarray:
     """(F, 4) bool: a toe is down when it is within `height` [m] of its lowest level in
     the clip and slower than `speed` [m/s] (the README's rule); dropouts of up to `gap`
     frames inside a contact are closed (marker noise). looped: the clip is one whole
@@ -180,7 +205,7 @@ def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20, loo
     else:  # a single-cycle clip: the clip is one period
         period = T
         ref0 = lh[0] if len(lh) else 0
-    phase_of = lambda f: ((f - ref0) * dt / period) % 1.0  # noqa: E731
+    phase_of = lambda f: ((f - ref0) * dt / period) % 1.0
     ff = np.full(4, np.nan)
     for k in range(4):
         td = _touchdowns(contacts[:, k], looped)
@@ -196,6 +221,7 @@ def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20, loo
         for b in range(bins):
             sel = idx == b
             path[k, b] = rel[sel].mean(axis=0) if sel.any() else np.nan
+
     def binned(z):
         return np.array([z[idx == b].mean() if (idx == b).any() else np.nan for b in range(bins)]) * scale
 

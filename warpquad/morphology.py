@@ -16,10 +16,9 @@ import numpy as np
 
 from .constants import JOINT_NAMES, JOINT_NQ, JOINT_NV, LEGS, JointType
 from .errors import SceneError
+from .io import number as _number
 from .io import read_toml
 from .resources import scenes_dir
-
-
 
 _LINK_KEYS_REQUIRED = {"name", "parent", "joint", "pos", "mass", "shape"}
 _LINK_KEYS_JOINT = {"damping", "armature", "torque_limit", "kp", "kd"}
@@ -144,19 +143,6 @@ class Morphology:
 # Loading and validation
 
 
-def _number(file, key, value, *, positive=False, nonnegative=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SceneError(file, key, f"must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise SceneError(file, key, f"must be finite, got {value!r}")
-    if positive and v <= 0:
-        raise SceneError(file, key, f"must be > 0, got {value!r}")
-    if nonnegative and v < 0:
-        raise SceneError(file, key, f"must be >= 0, got {value!r}")
-    return v
-
-
 def _vec(file, key, value, n=3):
     if not isinstance(value, list) or len(value) != n:
         raise SceneError(file, key, f"must be a list of {n} numbers, got {value!r}")
@@ -223,8 +209,13 @@ def load_dog(path=None) -> Morphology:
             raise SceneError(file, k, "missing")
     dog = _table(file, "dog", data["dog"], {"name"}, ("name",))
     contact = _table(file, "contact", data["contact"], _CONTACT_KEYS, tuple(sorted(_CONTACT_KEYS)))
-    jl = _table(file, "joint_limit", data.get("joint_limit", {"stiffness": 500.0, "damping": 5.0}),
-                _LIMIT_KEYS, tuple(sorted(_LIMIT_KEYS)))
+    jl = _table(
+        file,
+        "joint_limit",
+        data.get("joint_limit", {"stiffness": 500.0, "damping": 5.0}),
+        _LIMIT_KEYS,
+        tuple(sorted(_LIMIT_KEYS)),
+    )
     raw_links = data["link"]
     if not isinstance(raw_links, list) or not raw_links:
         raise SceneError(file, "link", "must be a non-empty array of tables ([[link]])")
@@ -250,9 +241,9 @@ def load_dog(path=None) -> Morphology:
         jt = JOINT_NAMES[jname]
         parent = raw["parent"]
         if not isinstance(parent, str):
-            raise SceneError(file, f"{key}.parent", f"must be a link name or \"\" for the root, got {parent!r}")
+            raise SceneError(file, f"{key}.parent", f'must be a link name or "" for the root, got {parent!r}')
         if (parent == "") != (jt == JointType.FREE):
-            raise SceneError(file, f"{key}.joint", "the root (parent \"\") and only the root has joint \"free\"")
+            raise SceneError(file, f"{key}.joint", 'the root (parent "") and only the root has joint "free"')
         mass = _number(file, f"{key}.mass", raw["mass"], positive=True)
         pos = _vec(file, f"{key}.pos", raw["pos"])
         axis = np.zeros(3)
@@ -294,7 +285,9 @@ def load_dog(path=None) -> Morphology:
                 jp[k] = _number(file, f"{key}.{k}", raw[k], nonnegative=True)
             if jp["torque_limit"] <= 0:
                 raise SceneError(file, f"{key}.torque_limit", f"must be > 0, got {raw['torque_limit']!r}")
-        shape = _table(file, f"{key}.shape", raw["shape"], {"type", "from", "to", "center", "radius"}, ("type", "radius"))
+        shape = _table(
+            file, f"{key}.shape", raw["shape"], {"type", "from", "to", "center", "radius"}, ("type", "radius")
+        )
         radius = _number(file, f"{key}.shape.radius", shape["radius"], positive=True)
         if shape["type"] == "sphere":
             if "center" not in shape or "from" in shape or "to" in shape:
@@ -317,14 +310,27 @@ def load_dog(path=None) -> Morphology:
                 raise SceneError(file, f"{key}.foot", f"must be one of {', '.join(LEGS)}, got {foot!r}")
             if geom.kind != "sphere":
                 raise SceneError(file, f"{key}.foot", "a foot's shape must be a sphere")
-        parsed.append(dict(name=name, parent=parent, jt=jt, pos=pos, axis=axis, limit=limit, mass=mass,
-                           geom=geom, foot=foot, jp=jp, key=key))
+        parsed.append(
+            dict(
+                name=name,
+                parent=parent,
+                jt=jt,
+                pos=pos,
+                axis=axis,
+                limit=limit,
+                mass=mass,
+                geom=geom,
+                foot=foot,
+                jp=jp,
+                key=key,
+            )
+        )
 
     # Tree: exactly one root, known parents, no cycles; order links depth-first preorder
     # (children in file order), which is the body order MuJoCo gives the nested MJCF.
     roots = [p for p in parsed if p["parent"] == ""]
     if len(roots) != 1:
-        raise SceneError(file, "link", f"needs exactly one root link (parent \"\"), found {len(roots)}")
+        raise SceneError(file, "link", f'needs exactly one root link (parent ""), found {len(roots)}')
     children = {p["name"]: [] for p in parsed}
     for p in parsed:
         if p["parent"] == "":
@@ -411,8 +417,12 @@ def load_dog(path=None) -> Morphology:
         friction=_number(file, "contact.friction", contact["friction"], nonnegative=True),
         contact_stiffness=_number(file, "contact.stiffness", contact["stiffness"], positive=True),
         contact_damping=_number(file, "contact.damping", contact["damping"], nonnegative=True),
-        contact_tangential_stiffness=_number(file, "contact.tangential_stiffness", contact["tangential_stiffness"], positive=True),
-        contact_tangential_damping=_number(file, "contact.tangential_damping", contact["tangential_damping"], nonnegative=True),
+        contact_tangential_stiffness=_number(
+            file, "contact.tangential_stiffness", contact["tangential_stiffness"], positive=True
+        ),
+        contact_tangential_damping=_number(
+            file, "contact.tangential_damping", contact["tangential_damping"], nonnegative=True
+        ),
     )
     # Standing height: the pelvis height at which the lowest contact sphere just touches
     # the ground in the zero (standing) pose.
@@ -450,7 +460,7 @@ def export_mjcf(dog: Morphology, *, actuators: bool = True, timestep: float = 1e
         f'  <option timestep="{timestep:.9g}" gravity="0 0 -9.81" integrator="Euler"/>',
         "  <default>",
         # Body geoms collide with the ground only: contype 0 never starts a body-body pair.
-        '    <geom contype="0" conaffinity="1" condim="3" friction="%s 0.005 0.0001"/>' % _f(dog.friction),
+        f'    <geom contype="0" conaffinity="1" condim="3" friction="{_f(dog.friction)} 0.005 0.0001"/>',
         "  </default>",
         "  <worldbody>",
         '    <geom name="ground" type="plane" size="0 0 1" contype="1" conaffinity="1"/>',
@@ -464,19 +474,17 @@ def export_mjcf(dog: Morphology, *, actuators: bool = True, timestep: float = 1e
         name = dog.link_names[i]
         pos = dog.joint_pos[i] if i else np.array([0.0, 0.0, dog.stand_height])
         out = [f'{ind}<body name="{name}" pos="{_f(pos)}">']
-        I = dog.inertia[i]
+        J = dog.inertia[i]
         out.append(
             f'{ind}  <inertial pos="{_f(dog.com[i])}" mass="{dog.mass[i]:.9g}" '
-            f'fullinertia="{_f([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>'
+            f'fullinertia="{_f([J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]])}"/>'
         )
         t = dog.joint_type[i]
         d0 = dog.dof_start[i]
         if t == JointType.FREE:
             out.append(f'{ind}  <freejoint name="{name}"/>')
         else:
-            common = (
-                f'damping="{dog.dof_damping[d0]:.9g}" armature="{dog.dof_armature[d0]:.9g}"'
-            )
+            common = f'damping="{dog.dof_damping[d0]:.9g}" armature="{dog.dof_armature[d0]:.9g}"'
             if t == JointType.BALL:
                 out.append(f'{ind}  <joint name="{name}" type="ball" range="0 {dog.joint_limit[i][1]:.9g}" {common}/>')
             else:
@@ -484,13 +492,14 @@ def export_mjcf(dog: Morphology, *, actuators: bool = True, timestep: float = 1e
                     f'{ind}  <joint name="{name}" type="hinge" axis="{_f(dog.joint_axis[i])}" '
                     f'range="{_f(dog.joint_limit[i])}" {common}/>'
                 )
-        for k, g in enumerate(dog.geoms):
+        for g in dog.geoms:
             if g.link != i:
                 continue
             if g.kind == "sphere":
                 out.append(f'{ind}  <geom name="{name}_geom" type="sphere" pos="{_f(g.p0)}" size="{g.radius:.9g}"/>')
             else:
-                out.append(f'{ind}  <geom name="{name}_geom" type="capsule" fromto="{_f(g.p0)} {_f(g.p1)}" size="{g.radius:.9g}"/>')
+                fromto = f"{_f(g.p0)} {_f(g.p1)}"
+                out.append(f'{ind}  <geom name="{name}_geom" type="capsule" fromto="{fromto}" size="{g.radius:.9g}"/>')
         for c in children[i]:
             out += body(c, depth + 1)
         out.append(f"{ind}</body>")

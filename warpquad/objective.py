@@ -23,8 +23,9 @@ from .trajectory import phase_distance
 FALL_PENALTY = 1.0e4
 
 
-def objective_terms(features: dict, ref: Reference, *, target_speed: float, fallen: np.ndarray,
-                    fall_time: np.ndarray, seconds: float) -> dict:
+def objective_terms(
+    features: dict, ref: Reference, *, target_speed: float, fallen: np.ndarray, fall_time: np.ndarray, seconds: float
+) -> dict:
     """Per-world terms and f_obj from in-kernel features (warpquad.features.summarize).
 
     Returns {"f_obj", "f_d", "f_v", "f_h", "f_r"} arrays of shape (W,), all finite.
@@ -35,9 +36,11 @@ def objective_terms(features: dict, ref: Reference, *, target_speed: float, fall
     f_h = features["head_accel_rms"]
     f_r = features["rotation_deg"]
     stride_len = max(ref.speed, 1e-3) * ref.stride_period
-    parts = [np.abs(np.nan_to_num(phase_distance(features["footfall_phase"], ref.footfall_phase), nan=0.5)).mean(axis=1)
-             * stride_len,
-             np.abs(features["duty_factor"] - ref.duty_factor).mean(axis=1) * stride_len]
+    parts = [
+        np.abs(np.nan_to_num(phase_distance(features["footfall_phase"], ref.footfall_phase), nan=0.5)).mean(axis=1)
+        * stride_len,
+        np.abs(features["duty_factor"] - ref.duty_factor).mean(axis=1) * stride_len,
+    ]
     if ref.foot_path is not None:
         fp = features["foot_path"]
         nb = fp.shape[2]
@@ -54,5 +57,5 @@ def objective_terms(features: dict, ref: Reference, *, target_speed: float, fall
     bad = fallen | ~np.isfinite(f_obj)
     early = np.clip(1.0 - np.where(fall_time >= 0, fall_time, 0.0) / seconds, 0.0, 1.0)
     f_obj = np.where(bad, FALL_PENALTY * (1.0 + early), f_obj)
-    clean = lambda x: np.where(np.isfinite(x), x, FALL_PENALTY)  # noqa: E731
+    clean = lambda x: np.where(np.isfinite(x), x, FALL_PENALTY)
     return {"f_obj": f_obj, "f_d": clean(f_d), "f_v": clean(f_v), "f_h": clean(f_h), "f_r": clean(f_r)}

@@ -18,13 +18,15 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SceneError
-from .io import atomic_write_text, read_toml
-from .resources import scenes_dir
+from .io import atomic_write_text, number, read_toml, table
 from .mocap import MOCAP_HIP_HEIGHT, Clip, gait_features
+from .resources import scenes_dir
 
-MOCAP_CREDIT = ("Derived from motion capture by Zhang, Starke, Komura and Saito 2018 (Mode-Adaptive Neural "
-                "Networks for Quadruped Motion Control), as trimmed in google-research/motion_imitation; "
-                "CC BY-NC 4.0.")
+MOCAP_CREDIT = (
+    "Derived from motion capture by Zhang, Starke, Komura and Saito 2018 (Mode-Adaptive Neural "
+    "Networks for Quadruped Motion Control), as trimmed in google-research/motion_imitation; "
+    "CC BY-NC 4.0."
+)
 # the mocap dog's leg lengths (README bone lengths): fore 0.152+0.178+0.072, hind 0.160+0.180+0.108 [m]
 MOCAP_LEG = {"front": 0.402, "rear": 0.448}
 
@@ -49,7 +51,10 @@ DEFAULT_WEIGHTS = {"w_d": 100.0, "w_v": 5.0, "w_h": 0.5, "w_r": 5.0}  # Coros et
 
 
 def _vec(file, key, v, n):
-    a = np.asarray(v, dtype=float)
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
     if a.shape != (n,) or not np.all(np.isfinite(a)):
         raise SceneError(file, key, f"must be {n} finite numbers")
     return a
@@ -67,24 +72,35 @@ def load_reference(gait: str, path=None) -> Reference:
         if k not in r:
             raise SceneError(file, f"reference.{k}", "missing")
     weights = dict(DEFAULT_WEIGHTS)
-    for k, v in data.get("weights", {}).items():
+    for k, v in table(file, "weights", data.get("weights", {})).items():
         if k not in DEFAULT_WEIGHTS:
             raise SceneError(file, f"weights.{k}", f"unknown (allowed: {', '.join(DEFAULT_WEIGHTS)})")
-        weights[k] = float(v)
-    ref = Reference(gait=str(r["gait"]), source=str(r["source"]), speed=float(r["speed"]),
-                    stride_period=float(r["stride_period"]),
-                    duty_factor=_vec(file, "reference.duty_factor", r["duty_factor"], 4),
-                    footfall_phase=_vec(file, "reference.footfall_phase", r["footfall_phase"], 4),
-                    weights=weights)
+        weights[k] = number(file, f"weights.{k}", v, nonnegative=True)
+    ref = Reference(
+        gait=str(r["gait"]),
+        source=str(r["source"]),
+        speed=number(file, "reference.speed", r["speed"], nonnegative=True),
+        stride_period=number(file, "reference.stride_period", r["stride_period"], positive=True),
+        duty_factor=_vec(file, "reference.duty_factor", r["duty_factor"], 4),
+        footfall_phase=_vec(file, "reference.footfall_phase", r["footfall_phase"], 4),
+        weights=weights,
+    )
     cyc = data.get("cycle")
     if cyc is not None:
-        nb = len(cyc.get("pelvis_height", []))
+        table(file, "cycle", cyc)
+        for k in ("pelvis_height", "head_height", "foot_path"):
+            if k not in cyc:
+                raise SceneError(file, f"cycle.{k}", "missing")
+        nb = len(cyc["pelvis_height"]) if isinstance(cyc["pelvis_height"], list) else 0
         if nb < 4:
             raise SceneError(file, "cycle.pelvis_height", "needs at least 4 bins")
         ref.pelvis_height = _vec(file, "cycle.pelvis_height", cyc["pelvis_height"], nb)
         ref.head_height = _vec(file, "cycle.head_height", cyc["head_height"], nb)
-        fp = np.asarray(cyc.get("foot_path"), dtype=float)
-        if fp.shape != (4, nb, 3):
+        try:
+            fp = np.asarray(cyc["foot_path"], dtype=float)
+        except (TypeError, ValueError):
+            fp = np.zeros(0)
+        if fp.shape != (4, nb, 3) or not np.all(np.isfinite(fp)):
             raise SceneError(file, "cycle.foot_path", f"must be 4 x {nb} x 3 numbers")
         ref.foot_path = fp
     return ref
@@ -100,11 +116,18 @@ def build_from_clip(clip: Clip, gait: str, dog, *, bins: int = 20, source: str =
     _, seg_len, _, _ = leg_geometry(dog)
     leg_scale = np.array([seg_len[k].sum() / MOCAP_LEG["front" if k < 2 else "rear"] for k in range(4)])
     foot_path = f["foot_path"] * leg_scale[:, None, None]
-    return Reference(gait=gait, source=source or MOCAP_CREDIT, speed=f["speed"] * height_scale,
-                     stride_period=f["stride_period"], duty_factor=f["duty_factor"],
-                     footfall_phase=f["footfall_phase"], foot_path=foot_path,
-                     pelvis_height=f["pelvis_height"] * height_scale, head_height=f["head_height"] * height_scale,
-                     weights=dict(DEFAULT_WEIGHTS))
+    return Reference(
+        gait=gait,
+        source=source or MOCAP_CREDIT,
+        speed=f["speed"] * height_scale,
+        stride_period=f["stride_period"],
+        duty_factor=f["duty_factor"],
+        footfall_phase=f["footfall_phase"],
+        foot_path=foot_path,
+        pelvis_height=f["pelvis_height"] * height_scale,
+        head_height=f["head_height"] * height_scale,
+        weights=dict(DEFAULT_WEIGHTS),
+    )
 
 
 def _fmt(a):
@@ -113,19 +136,32 @@ def _fmt(a):
 
 def write_reference(ref: Reference, path, *, note: str = "") -> Path:
     """Write a Reference as TOML (atomically)."""
-    lines = [f"# Reference features of the {ref.gait} for warpquad's objective (f_d).",
-             *(f"# {ln}" for ln in note.splitlines() if ln), "", "[reference]", f'gait = "{ref.gait}"',
-             f"source = {ref.source!r}".replace("'", '"'), f"speed = {ref.speed:.4f}  # m/s",
-             f"stride_period = {ref.stride_period:.4f}  # s",
-             f"duty_factor = {_fmt(ref.duty_factor)}  # LF, RF, LH, RH",
-             f"footfall_phase = {_fmt(ref.footfall_phase)}  # relative to LH", "", "[weights]"]
+    lines = [
+        f"# Reference features of the {ref.gait} for warpquad's objective (f_d).",
+        *(f"# {ln}" for ln in note.splitlines() if ln),
+        "",
+        "[reference]",
+        f'gait = "{ref.gait}"',
+        f"source = {ref.source!r}".replace("'", '"'),
+        f"speed = {ref.speed:.4f}  # m/s",
+        f"stride_period = {ref.stride_period:.4f}  # s",
+        f"duty_factor = {_fmt(ref.duty_factor)}  # LF, RF, LH, RH",
+        f"footfall_phase = {_fmt(ref.footfall_phase)}  # relative to LH",
+        "",
+        "[weights]",
+    ]
     for k, v in (ref.weights or DEFAULT_WEIGHTS).items():
         lines.append(f"{k} = {v}")
     if ref.foot_path is not None:
-        lines += ["", "# over the normalized cycle (bin 0 = the LH footfall)", "[cycle]",
-                  f"pelvis_height = {_fmt(ref.pelvis_height)}  # m", f"head_height = {_fmt(ref.head_height)}  # m",
-                  "# each foot relative to its hip/shoulder (x forward, y left, z up) [m], LF, RF, LH, RH",
-                  "foot_path = ["]
+        lines += [
+            "",
+            "# over the normalized cycle (bin 0 = the LH footfall)",
+            "[cycle]",
+            f"pelvis_height = {_fmt(ref.pelvis_height)}  # m",
+            f"head_height = {_fmt(ref.head_height)}  # m",
+            "# each foot relative to its hip/shoulder (x forward, y left, z up) [m], LF, RF, LH, RH",
+            "foot_path = [",
+        ]
         for k in range(4):
             lines.append("  [" + ", ".join(_fmt(p) for p in ref.foot_path[k]) + "],")
         lines.append("]")

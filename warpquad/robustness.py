@@ -87,15 +87,20 @@ def _judge(traj, t_end, target: float, cfg: SweepConfig):
     fell before t_end, mean forward speed [m/s] over [t_end - speed_window, t_end])."""
     t_end = np.broadcast_to(np.asarray(t_end, dtype=float), (traj.worlds,))
     x = traj.body("pelvis")[0][:, :, 0]  # (T, W) forward position [m]
-    speed = np.array([(np.interp(t_end[w], traj.time, x[:, w]) -
-                       np.interp(t_end[w] - cfg.speed_window, traj.time, x[:, w])) / cfg.speed_window
-                      for w in range(traj.worlds)])
+    speed = np.array(
+        [
+            (np.interp(t_end[w], traj.time, x[:, w]) - np.interp(t_end[w] - cfg.speed_window, traj.time, x[:, w]))
+            / cfg.speed_window
+            for w in range(traj.worlds)
+        ]
+    )
     fell = traj.fallen & ((traj.fall_time < t_end) | traj.diverged)
     return ~fell & (np.abs(speed - target) <= cfg.speed_tol * target), fell, speed
 
 
-def run_cases(dog: Morphology, gait, params, push, phase, force, cfg: SweepConfig, *, threads=None,
-              device: str = "cpu") -> dict:
+def run_cases(
+    dog: Morphology, gait, params, push, phase, force, cfg: SweepConfig, *, threads=None, device: str = "cpu"
+) -> dict:
     """One batched rollout of push cases; which were survived.
 
     Case i: controller params[i] ((n, P), or (P,) for all), push index push[i] (into
@@ -123,8 +128,14 @@ def run_cases(dog: Morphology, gait, params, push, phase, force, cfg: SweepConfi
     finally:
         r.close()
     ok, fell, speed = _judge(traj, t_push + cfg.duration + cfg.recover, gait.target_speed, cfg)
-    return {"survived": ok, "fallen": fell, "speed": speed, "push_start": t_push,
-            "fall_time": np.where(traj.fallen, traj.fall_time, -1.0), "seconds": seconds}
+    return {
+        "survived": ok,
+        "fallen": fell,
+        "speed": speed,
+        "push_start": t_push,
+        "fall_time": np.where(traj.fallen, traj.fall_time, -1.0),
+        "seconds": seconds,
+    }
 
 
 class _Batch:
@@ -142,38 +153,62 @@ class _Batch:
 
     def run(self, push: np.ndarray, phase: np.ndarray, force: np.ndarray) -> dict:
         """Cases: push index, phase index (into self.phases), force [N]."""
-        out = run_cases(self.dog, self.gait, self.params, push, self.phases[phase], force, self.cfg,
-                        threads=self.threads, device=self.device)
+        out = run_cases(
+            self.dog,
+            self.gait,
+            self.params,
+            push,
+            self.phases[phase],
+            force,
+            self.cfg,
+            threads=self.threads,
+            device=self.device,
+        )
         self.rollouts += len(force)
         self.sim_seconds += len(force) * out["seconds"]
         return out
 
 
-def _result_rows(best: np.ndarray, failed: np.ndarray, censored: np.ndarray, cfg: SweepConfig, mass: float,
-                 baseline_ok: np.ndarray) -> list[dict]:
+def _result_rows(
+    best: np.ndarray, failed: np.ndarray, censored: np.ndarray, cfg: SweepConfig, mass: float, baseline_ok: np.ndarray
+) -> list[dict]:
     rows = []
     for k, (lf, d) in enumerate(PUSHES):
         weakest = int(np.argmin(best[k]))
         f = float(best[k, weakest])
-        rows.append({
-            "leg_frame": lf,
-            "direction": d,
-            "link": LEG_FRAMES[lf],
-            "max_force": f,  # [N], weakest phase
-            "impulse": f * cfg.duration,  # [N s]
-            "delta_v": f * cfg.duration / mass,  # [m/s] of the whole body
-            "at_search_limit": bool(censored[k, weakest]),  # survived max_force: a lower bound
-            "failed_force": None if censored[k, weakest] else float(failed[k, weakest]),  # [N] the bracket's top
-            "weakest_phase": weakest / cfg.phases,
-            "max_force_by_phase": [float(x) for x in best[k]],
-            "survives_unpushed": bool(baseline_ok[weakest]),
-        })
+        rows.append(
+            {
+                "leg_frame": lf,
+                "direction": d,
+                "link": LEG_FRAMES[lf],
+                "max_force": f,  # [N], weakest phase
+                "impulse": f * cfg.duration,  # [N s]
+                "delta_v": f * cfg.duration / mass,  # [m/s] of the whole body
+                "at_search_limit": bool(censored[k, weakest]),  # survived max_force: a lower bound
+                "failed_force": None if censored[k, weakest] else float(failed[k, weakest]),  # [N] the bracket's top
+                "weakest_phase": weakest / cfg.phases,
+                "max_force_by_phase": [float(x) for x in best[k]],
+                "survives_unpushed": bool(baseline_ok[weakest]),
+            }
+        )
     return rows
 
 
-def sweep(dog: Morphology, gait, params=None, duration: float = 0.2, *, phases: int = 4,
-          max_force: float = 2000.0, tol: float = 5.0, forces_per_round: int = 8, config: SweepConfig | None = None,
-          threads=None, device: str = "cpu", progress=None) -> dict:
+def sweep(
+    dog: Morphology,
+    gait,
+    params=None,
+    duration: float = 0.2,
+    *,
+    phases: int = 4,
+    max_force: float = 2000.0,
+    tol: float = 5.0,
+    forces_per_round: int = 8,
+    config: SweepConfig | None = None,
+    threads=None,
+    device: str = "cpu",
+    progress=None,
+) -> dict:
     """Largest push force [N] held for `duration` [s] that the dog survives, for each of
     the 8 pushes (front/rear leg frame x front/back/left/right), weakest start phase.
 
@@ -192,8 +227,9 @@ def sweep(dog: Morphology, gait, params=None, duration: float = 0.2, *, phases: 
         max_force_by_phase, survives_unpushed}], "rounds", "rollouts",
         "simulated_s"}.
     """
-    cfg = config or SweepConfig(duration=duration, phases=phases, max_force=max_force, tol=tol,
-                                forces_per_round=forces_per_round)
+    cfg = config or SweepConfig(
+        duration=duration, phases=phases, max_force=max_force, tol=tol, forces_per_round=forces_per_round
+    )
     cfg.check()
     b = _Batch(dog, gait, params, cfg, threads=threads, device=device)
     npush, nph, K = len(PUSHES), cfg.phases, cfg.forces_per_round
@@ -211,8 +247,7 @@ def sweep(dog: Morphology, gait, params=None, duration: float = 0.2, *, phases: 
             active = np.argwhere((hi - lo > cfg.tol) & np.isfinite(hi))
             if len(active) == 0:
                 break
-            cases = [(k, p, lo[k, p] + (hi[k, p] - lo[k, p]) * j / (K + 1))
-                     for k, p in active for j in range(1, K + 1)]
+            cases = [(k, p, lo[k, p] + (hi[k, p] - lo[k, p]) * j / (K + 1)) for k, p in active for j in range(1, K + 1)]
         push, phase, force = (np.array(c) for c in zip(*cases))
         push, phase = push.astype(int), phase.astype(int)
         out = b.run(push, phase, force)
@@ -257,8 +292,18 @@ def sweep(dog: Morphology, gait, params=None, duration: float = 0.2, *, phases: 
     }
 
 
-def grid(dog: Morphology, gait, forces, params=None, duration: float = 0.2, *, phases: int = 4,
-         config: SweepConfig | None = None, threads=None, device: str = "cpu") -> dict:
+def grid(
+    dog: Morphology,
+    gait,
+    forces,
+    params=None,
+    duration: float = 0.2,
+    *,
+    phases: int = 4,
+    config: SweepConfig | None = None,
+    threads=None,
+    device: str = "cpu",
+) -> dict:
     """Survival of every (push, force, phase) in one batched rollout, for plots.
 
     Returns {"gait", "forces" [N], "phases" (fractions of the cycle), "push_start_s",
@@ -286,8 +331,17 @@ def grid(dog: Morphology, gait, forces, params=None, duration: float = 0.2, *, p
     }
 
 
-def step_sweep(dog: Morphology, gait, params=None, heights=(0.02, 0.04, 0.06, 0.08, 0.10), *, offsets: int = 4,
-               config: SweepConfig | None = None, threads=None, device: str = "cpu") -> dict:
+def step_sweep(
+    dog: Morphology,
+    gait,
+    params=None,
+    heights=(0.02, 0.04, 0.06, 0.08, 0.10),
+    *,
+    offsets: int = 4,
+    config: SweepConfig | None = None,
+    threads=None,
+    device: str = "cpu",
+) -> dict:
     """Which steps up and down [m] the gait runs over, in one batched rollout.
 
     The edge lies across the path, 0.9 m (plus k / offsets of a stride length, k = 0 ..
@@ -324,8 +378,9 @@ def step_sweep(dog: Morphology, gait, params=None, heights=(0.02, 0.04, 0.06, 0.
     edge = x_settle + offs
     seconds = float(cfg.settle + (offs.max() + 0.3) / speed + cfg.recover)
     signs = np.array([1.0, -1.0])
-    s_i, h_i, o_i = (a.ravel() for a in np.meshgrid(np.arange(2), np.arange(heights.size), np.arange(offsets),
-                                                     indexing="ij"))
+    s_i, h_i, o_i = (
+        a.ravel() for a in np.meshgrid(np.arange(2), np.arange(heights.size), np.arange(offsets), indexing="ij")
+    )
     n = s_i.size
     r = Rollout(dog, g, worlds=n, threads=threads, device=device)
     try:
@@ -336,11 +391,20 @@ def step_sweep(dog: Morphology, gait, params=None, heights=(0.02, 0.04, 0.06, 0.
         r.close()
     # judged just past the end, so that a fall in the last step still counts
     ok = _judge(out, out.time[-1] + 1e-9, speed, cfg)[0].reshape(2, heights.size, offsets)
-    res = {"gait": g.name, "heights": heights.tolist(), "offsets_m": offs.tolist(), "step_x": edge.tolist(),
-           "seconds": seconds, "rollouts": n + 1}
+    res = {
+        "gait": g.name,
+        "heights": heights.tolist(),
+        "offsets_m": offs.tolist(),
+        "step_x": edge.tolist(),
+        "seconds": seconds,
+        "rollouts": n + 1,
+    }
     for k, name in enumerate(("up", "down")):
         every = ok[k].all(axis=1)
         upto = np.cumprod(every).astype(bool)
-        res[name] = {"survived": ok[k].sum(axis=1).tolist(), "of": offsets,
-                     "max_height": float(heights[upto].max()) if upto.any() else 0.0}
+        res[name] = {
+            "survived": ok[k].sum(axis=1).tolist(),
+            "of": offsets,
+            "max_height": float(heights[upto].max()) if upto.any() else 0.0,
+        }
     return res

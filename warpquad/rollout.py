@@ -92,8 +92,17 @@ class Rollout:
     benchmarks) without rebuilding the arrays.
     """
 
-    def __init__(self, dog: Morphology, gait, *, worlds: int = 1, device: str = "cpu",
-                 threads: int | None = None, dt: float = 1e-3, integrator: str = "euler"):
+    def __init__(
+        self,
+        dog: Morphology,
+        gait,
+        *,
+        worlds: int = 1,
+        device: str = "cpu",
+        threads: int | None = None,
+        dt: float = 1e-3,
+        integrator: str = "euler",
+    ):
         self.dog = dog
         self.gait: Gait = load_gait(gait)
         self.sim = Simulator(dog, worlds=worlds, device=device, threads=threads, dt=dt, integrator=integrator)
@@ -135,8 +144,15 @@ class Rollout:
         st.swing.zero_()
         falls.reset(self.falls)
 
-    def run(self, seconds: float, *, record_hz: float = 100.0, features_from: float | None = None,
-            progress=None, stop_fallen: bool = False) -> Trajectory:
+    def run(
+        self,
+        seconds: float,
+        *,
+        record_hz: float = 100.0,
+        features_from: float | None = None,
+        progress=None,
+        stop_fallen: bool = False,
+    ) -> Trajectory:
         """Simulate `seconds` from the current state; return the recorded Trajectory.
 
         Args:
@@ -156,8 +172,12 @@ class Rollout:
             nrec = steps // every + 1
         else:
             every, nrec = 1 << 30, 0
-        fe = FE.allocate(self.worlds, t_start=1e30 if features_from is None else features_from,
-                         head=self.dog.link_index("head"), device=sim.device)
+        fe = FE.allocate(
+            self.worlds,
+            t_start=1e30 if features_from is None else features_from,
+            head=self.dog.link_index("head"),
+            device=sim.device,
+        )
         L = self.dog.nlinks
         start_step = int(sim.device_state.step_count.numpy().min())
         if start_step != 0:
@@ -200,9 +220,33 @@ class Rollout:
 
     def _launch(self, n, every, rec_pos, rec_rot, rec_contact, fe, stop_fallen):
         ds = self.sim.device_state
-        ds.launch(rollout_kernel, [ds.model, ds.scratch, ds.contact, ds.pushes, self.cm, self.state, self.fall_model,
-                                   self.falls, ds.q, ds.qd, self._params, ds.step_count, ds.diverged, n, ds.dt,
-                                   ds.integrator, int(stop_fallen), every, rec_pos, rec_rot, rec_contact, fe])
+        ds.launch(
+            rollout_kernel,
+            [
+                ds.model,
+                ds.scratch,
+                ds.contact,
+                ds.pushes,
+                self.cm,
+                self.state,
+                self.fall_model,
+                self.falls,
+                ds.q,
+                ds.qd,
+                self._params,
+                ds.step_count,
+                ds.diverged,
+                n,
+                ds.dt,
+                ds.integrator,
+                int(stop_fallen),
+                every,
+                rec_pos,
+                rec_rot,
+                rec_contact,
+                fe,
+            ],
+        )
 
     def _final_record(self, steps, every, nrec, rec_pos, rec_rot, rec_contact):
         """The last sample (t = seconds) when it falls on the end: from the final state."""
@@ -226,9 +270,22 @@ class Rollout:
         self.sim.close()
 
 
-def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1, seed: int | None = 0,
-            pushes=None, record_hz: float = 100.0, *, device: str = "cpu", threads: int | None = None,
-            features_from: float | None = None, progress=None, terrain=None) -> Trajectory:
+def rollout(
+    dog: Morphology,
+    gait,
+    seconds: float,
+    params=None,
+    worlds: int = 1,
+    seed: int | None = 0,
+    pushes=None,
+    record_hz: float = 100.0,
+    *,
+    device: str = "cpu",
+    threads: int | None = None,
+    features_from: float | None = None,
+    progress=None,
+    terrain=None,
+) -> Trajectory:
     """Simulate `worlds` dogs running `gait` for `seconds` from a standing start.
 
     Args:
@@ -257,8 +314,14 @@ def rollout(dog: Morphology, gait, seconds: float, params=None, worlds: int = 1,
         if terrain is not None:
             r.sim.set_terrain(terrain.get("step_x", 0.0), terrain.get("step_height", 0.0), worlds=terrain.get("worlds"))
         for pu in pushes or ():
-            r.sim.add_push(pu["link"], pu["force"], pu["start"], pu["duration"], worlds=pu.get("worlds"),
-                           frame=pu.get("frame", "world"))
+            r.sim.add_push(
+                pu["link"],
+                pu["force"],
+                pu["start"],
+                pu["duration"],
+                worlds=pu.get("worlds"),
+                frame=pu.get("frame", "world"),
+            )
         return r.run(seconds, record_hz=record_hz, features_from=features_from, progress=progress)
     finally:
         r.close()

@@ -23,7 +23,7 @@ import numpy as np
 
 from .control.gait import Gait, load_gait
 from .errors import WarpquadError
-from .io import atomic_write_text
+from .io import atomic_write_text, read_json
 from .objective import objective_terms
 from .reference import Reference, load_reference
 from .rollout import Rollout
@@ -56,8 +56,20 @@ class SearchConfig:
 class Evaluator:
     """f_obj and its terms for a batch of parameter vectors: one batched rollout."""
 
-    def __init__(self, dog, gait, *, reference: Reference, worlds: int, seconds: float, features_from: float,
-                 seeds: int = 1, seed: int = 0, threads=None, device="cpu"):
+    def __init__(
+        self,
+        dog,
+        gait,
+        *,
+        reference: Reference,
+        worlds: int,
+        seconds: float,
+        features_from: float,
+        seeds: int = 1,
+        seed: int = 0,
+        threads=None,
+        device="cpu",
+    ):
         self.gait = load_gait(gait)
         self.ref = reference
         self.seconds = seconds
@@ -76,8 +88,14 @@ class Evaluator:
         full[: n * self.seeds] = np.repeat(cands, self.seeds, axis=0)
         self.rollout.reset(full, seed=self.seed)
         traj = self.rollout.run(self.seconds, record_hz=0, features_from=self.features_from)
-        terms = objective_terms(traj.features, self.ref, target_speed=self.gait.target_speed,
-                                fallen=traj.fallen, fall_time=traj.fall_time, seconds=self.seconds)
+        terms = objective_terms(
+            traj.features,
+            self.ref,
+            target_speed=self.gait.target_speed,
+            fallen=traj.fallen,
+            fall_time=traj.fall_time,
+            seconds=self.seconds,
+        )
         out = {k: v[: n * self.seeds].reshape(n, self.seeds).mean(axis=1) for k, v in terms.items()}
         out["fallen"] = traj.fallen[: n * self.seeds].reshape(n, self.seeds).any(axis=1)
         out["wall_s"] = traj.wall_s
@@ -105,8 +123,17 @@ def params_toml(gait: Gait, vec: np.ndarray, *, header: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def greedy_search(dog, config: SearchConfig, *, out_dir=None, resume: bool = False, threads=None,
-                  device: str = "cpu", start=None, progress=None) -> dict:
+def greedy_search(
+    dog,
+    config: SearchConfig,
+    *,
+    out_dir=None,
+    resume: bool = False,
+    threads=None,
+    device: str = "cpu",
+    start=None,
+    progress=None,
+) -> dict:
     """Run (or resume) the search. Returns {"best": (P,), "best_terms": {...}, "history": [...]}.
 
     Files in out_dir (if given): checkpoint.json (every iteration), best.toml and
@@ -125,7 +152,10 @@ def greedy_search(dog, config: SearchConfig, *, out_dir=None, resume: bool = Fal
     if resume:
         if ckpt_path is None or not ckpt_path.exists():
             raise WarpquadError(f"--resume: no checkpoint at {ckpt_path}")
-        ck = json.loads(ckpt_path.read_text())
+        ck = read_json(ckpt_path, "checkpoint")
+        missing = [k for k in ("config", "iteration", "best", "best_terms", "history", "rng_state") if k not in ck]
+        if missing:
+            raise WarpquadError(f"{ckpt_path}: {missing[0]}: missing (not a warpquad optimize checkpoint)")
         if ck["config"] != asdict(config):
             diff = {k: (ck["config"].get(k), v) for k, v in asdict(config).items() if ck["config"].get(k) != v}
             raise WarpquadError(f"--resume: {ckpt_path} was made with other settings: {diff}")
@@ -134,9 +164,18 @@ def greedy_search(dog, config: SearchConfig, *, out_dir=None, resume: bool = Fal
         history = ck["history"]
         rng.bit_generator.state = ck["rng_state"]
         it0 = ck["iteration"] + 1
-    ev = Evaluator(dog, gait, reference=ref, worlds=config.population, seconds=config.seconds,
-                   features_from=config.measured_from(gait), seeds=config.seeds, seed=config.seed,
-                   threads=threads, device=device)
+    ev = Evaluator(
+        dog,
+        gait,
+        reference=ref,
+        worlds=config.population,
+        seconds=config.seconds,
+        features_from=config.measured_from(gait),
+        seeds=config.seeds,
+        seed=config.seed,
+        threads=threads,
+        device=device,
+    )
     try:
         if best_terms is None:  # evaluate the start point
             r = ev(best[None])
@@ -152,10 +191,17 @@ def greedy_search(dog, config: SearchConfig, *, out_dir=None, resume: bool = Fal
                 best = cands[i].copy()
                 best_terms = {k: float(r[k][i]) for k in TERMS}
             wall = time.perf_counter() - t0
-            history.append({"iteration": it, "best_f_obj": best_terms["f_obj"], **{k: best_terms[k] for k in TERMS[1:]},
-                            "evaluations": (it + 1) * config.population * config.seeds,
-                            "seconds": time.perf_counter() - t_start, "improved": improved,
-                            "alive": int((~r["fallen"]).sum())})
+            history.append(
+                {
+                    "iteration": it,
+                    "best_f_obj": best_terms["f_obj"],
+                    **{k: best_terms[k] for k in TERMS[1:]},
+                    "evaluations": (it + 1) * config.population * config.seeds,
+                    "seconds": time.perf_counter() - t_start,
+                    "improved": improved,
+                    "alive": int((~r["fallen"]).sum()),
+                }
+            )
             if out is not None:
                 _save(out, gait, config, it, best, best_terms, history, rng)
             if progress is not None:
@@ -168,11 +214,24 @@ def greedy_search(dog, config: SearchConfig, *, out_dir=None, resume: bool = Fal
 def _save(out: Path, gait, config, it, best, best_terms, history, rng):
     """checkpoint.json (atomically, last), best.toml and history.json."""
     out.mkdir(parents=True, exist_ok=True)
-    header = (f"Best parameters of `warpquad optimize --gait {gait.name}` after iteration {it}: "
-              f"f_obj {best_terms['f_obj']:.4f} (f_d {best_terms['f_d']:.4f}, f_v {best_terms['f_v']:.4f}, "
-              f"f_h {best_terms['f_h']:.3f}, f_r {best_terms['f_r']:.3f})")
+    header = (
+        f"Best parameters of `warpquad optimize --gait {gait.name}` after iteration {it}: "
+        f"f_obj {best_terms['f_obj']:.4f} (f_d {best_terms['f_d']:.4f}, f_v {best_terms['f_v']:.4f}, "
+        f"f_h {best_terms['f_h']:.3f}, f_r {best_terms['f_r']:.3f})"
+    )
     atomic_write_text(out / "best.toml", params_toml(gait, best, header=header))
     atomic_write_text(out / "history.json", json.dumps({"gait": gait.name, "iterations": history}, indent=1) + "\n")
-    atomic_write_text(out / "checkpoint.json", json.dumps({
-        "config": asdict(config), "iteration": it, "best": best.tolist(), "best_terms": best_terms,
-        "history": history, "rng_state": rng.bit_generator.state}) + "\n")
+    atomic_write_text(
+        out / "checkpoint.json",
+        json.dumps(
+            {
+                "config": asdict(config),
+                "iteration": it,
+                "best": best.tolist(),
+                "best_terms": best_terms,
+                "history": history,
+                "rng_state": rng.bit_generator.state,
+            }
+        )
+        + "\n",
+    )

@@ -23,9 +23,22 @@ from .reference import load_reference
 from .search import Evaluator, SearchConfig
 
 
-def run_sensitivity(dog, gait, params, *, walkers: int | None = None, steps: int = 40, seconds: float = 4.0,
-                    tau: float | None = None, seed: int = 0, out_dir=None, resume: bool = False, threads=None,
-                    device: str = "cpu", progress=None) -> dict:
+def run_sensitivity(
+    dog,
+    gait,
+    params,
+    *,
+    walkers: int | None = None,
+    steps: int = 40,
+    seconds: float = 4.0,
+    tau: float | None = None,
+    seed: int = 0,
+    out_dir=None,
+    resume: bool = False,
+    threads=None,
+    device: str = "cpu",
+    progress=None,
+) -> dict:
     """Sample around `params` (P,) and report per-parameter spread and correlations.
 
     Args:
@@ -48,8 +61,17 @@ def run_sensitivity(dog, gait, params, *, walkers: int | None = None, steps: int
     if walkers < 2 * ndim:
         raise WarpquadError(f"sensitivity: walkers must be >= 2 x {ndim} free parameters, got {walkers}")
     cfg = SearchConfig(gait=gait.name, seconds=seconds)
-    ev = Evaluator(dog, gait, reference=load_reference(gait.name), worlds=walkers, seconds=seconds,
-                   features_from=cfg.measured_from(gait), seed=seed, threads=threads, device=device)
+    ev = Evaluator(
+        dog,
+        gait,
+        reference=load_reference(gait.name),
+        worlds=walkers,
+        seconds=seconds,
+        features_from=cfg.measured_from(gait),
+        seed=seed,
+        threads=threads,
+        device=device,
+    )
     lo, hi = space.lower[free], space.upper[free]
     f0 = float(ev(p0[None])["f_obj"][0])
     tau = tau or max(0.05 * f0, 1e-6)
@@ -71,6 +93,16 @@ def run_sensitivity(dog, gait, params, *, walkers: int | None = None, steps: int
         backend = emcee.backends.HDFBackend(str(out / "chain.h5"))
         if not resume:
             backend.reset(walkers, ndim)
+        else:
+            chain_file = out / "chain.h5"
+            try:
+                shape = (backend.shape, backend.iteration)
+            except Exception:  # h5py's OSError / KeyError for a missing, truncated or foreign file
+                raise WarpquadError(f"{chain_file}: cannot resume: not a readable emcee chain") from None
+            if shape[0] != (walkers, ndim):
+                raise WarpquadError(
+                    f"{chain_file}: made with {shape[0][0]} walkers x {shape[0][1]} parameters, not {walkers} x {ndim}"
+                )
     elif resume:
         raise WarpquadError("sensitivity: --resume needs --out")
     sampler = emcee.EnsembleSampler(walkers, ndim, log_prob, vectorize=True, backend=backend)
@@ -103,10 +135,23 @@ def run_sensitivity(dog, gait, params, *, walkers: int | None = None, steps: int
     pairs = [(names[i], names[j], float(corr[i, j])) for i in range(ndim) for j in range(i + 1, ndim)]
     pairs.sort(key=lambda t: -abs(t[2]))
     res = {
-        "gait": gait.name, "walkers": walkers, "steps": int(chain.shape[0]), "seconds": seconds, "tau": tau,
-        "f_obj_start": f0, "acceptance": float(np.mean(sampler.acceptance_fraction)),
-        "parameters": [{"name": names[i], "value": float(p0[free[i]]), "mean": float(samples[:, i].mean()),
-                        "std": float(samples[:, i].std()), "spread": float(spread[i])} for i in order],
+        "gait": gait.name,
+        "walkers": walkers,
+        "steps": int(chain.shape[0]),
+        "seconds": seconds,
+        "tau": tau,
+        "f_obj_start": f0,
+        "acceptance": float(np.mean(sampler.acceptance_fraction)),
+        "parameters": [
+            {
+                "name": names[i],
+                "value": float(p0[free[i]]),
+                "mean": float(samples[:, i].mean()),
+                "std": float(samples[:, i].std()),
+                "spread": float(spread[i]),
+            }
+            for i in order
+        ],
         "matters_most": [names[i] for i in order[:5]],
         "matters_least": [names[i] for i in order[::-1][:5]],
         "correlations": [{"a": a, "b": b, "r": r} for a, b, r in pairs[:10]],
@@ -120,12 +165,17 @@ def run_sensitivity(dog, gait, params, *, walkers: int | None = None, steps: int
 
 def format_report(res: dict) -> str:
     """Markdown: the parameters from most to least sensitive, and the strongest correlations."""
-    lines = [f"# Sensitivity of the {res['gait']} controller", "",
-             f"emcee, {res['walkers']} walkers x {res['steps']} steps of {res['seconds']:g}-s rollouts, "
-             f"log p = -f_obj / {res['tau']:.4g}; acceptance {res['acceptance']:.2f}; f_obj at the start "
-             f"{res['f_obj_start']:.4f}. Spread = std of the second half of the chain / parameter range: small "
-             "means f_obj holds the parameter tightly (it matters).", "",
-             "| parameter | value | mean | std | spread |", "| --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# Sensitivity of the {res['gait']} controller",
+        "",
+        f"emcee, {res['walkers']} walkers x {res['steps']} steps of {res['seconds']:g}-s rollouts, "
+        f"log p = -f_obj / {res['tau']:.4g}; acceptance {res['acceptance']:.2f}; f_obj at the start "
+        f"{res['f_obj_start']:.4f}. Spread = std of the second half of the chain / parameter range: small "
+        "means f_obj holds the parameter tightly (it matters).",
+        "",
+        "| parameter | value | mean | std | spread |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for p in res["parameters"]:
         lines.append(f"| {p['name']} | {p['value']:.4g} | {p['mean']:.4g} | {p['std']:.3g} | {p['spread']:.3f} |")
     lines += ["", "Strongest correlations:", "", "| a | b | r |", "| --- | --- | --- |"]

@@ -9,11 +9,11 @@ stride; duty factors are the fraction of time each foot is down.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from itertools import pairwise
 
 import numpy as np
 
 from .constants import LEGS  # noqa: F401  (the order of foot_contact's last axis)
-
 
 
 def phase_distance(a, b):
@@ -59,7 +59,7 @@ class Trajectory:
             raise KeyError(f"no body {name!r}; bodies: {', '.join(self.body_names)}") from None
         return self.body_pos[:, :, i], self.body_quat[:, :, i]
 
-    def resample(self, fps: float) -> "Trajectory":
+    def resample(self, fps: float) -> Trajectory:
         """The trajectory at `fps` samples per second [Hz] over the same time span: link
         positions interpolated linearly, orientations by normalized linear interpolation
         of the quaternions (sign-aligned; at 1/fps much shorter than a stride this is
@@ -136,7 +136,7 @@ class Trajectory:
             for f in range(4):
                 tf = self.touchdowns(w, f, after)
                 ph = []
-                for a, b in zip(lh[:-1], lh[1:]):
+                for a, b in pairwise(lh):
                     inside = tf[(tf >= a) & (tf < b)]
                     if len(inside):
                         ph.append((inside[0] - a) / (b - a))

@@ -58,10 +58,15 @@ def _quat_mul(a, b):
     """Hamilton product of (..., 4) w-x-y-z quaternions."""
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
 
 
 def _quat_conj(q):
@@ -99,8 +104,17 @@ def check_path(path) -> Path:
     return path
 
 
-def export(traj: Trajectory, dog: Morphology, path, worlds=(0,), *, labels=None, spacing: float = 1.0,
-           params_source: str | None = None, fps: float | None = None) -> Path:
+def export(
+    traj: Trajectory,
+    dog: Morphology,
+    path,
+    worlds=(0,),
+    *,
+    labels=None,
+    spacing: float = 1.0,
+    params_source: str | None = None,
+    fps: float | None = None,
+) -> Path:
     """Write the trajectory's worlds as a USD stage (usda or usdc by the extension).
 
     Args:
@@ -150,8 +164,9 @@ def export(traj: Trajectory, dog: Morphology, path, worlds=(0,), *, labels=None,
     stage.SetEndTimeCode(T - 1)
     world_prim = UsdGeom.Xform.Define(stage, "/World")
     stage.SetDefaultPrim(world_prim.GetPrim())
-    stage.GetRootLayer().documentation = (f"warpquad rollout: {traj.gait or 'dog'}, {traj.time[-1]:.2f} s at "
-                                          f"{fps:g} Hz, worlds {worlds}")
+    stage.GetRootLayer().documentation = (
+        f"warpquad rollout: {traj.gait or 'dog'}, {traj.time[-1]:.2f} s at {fps:g} Hz, worlds {worlds}"
+    )
 
     # ground: a quad under every exported dog's path, with a margin
     offsets = [np.array([0.0, k * spacing, 0.0]) for k in range(len(worlds))]
@@ -164,8 +179,9 @@ def export(traj: Trajectory, dog: Morphology, path, worlds=(0,), *, labels=None,
     ground.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
     ground.CreateNormalsAttr(Vt.Vec3fArray([Gf.Vec3f(0, 0, 1)] * 4))
     ground.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-    ground.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(float(lo[0]), float(lo[1]), 0.0),
-                                           Gf.Vec3f(float(hi[0]), float(hi[1]), 0.0)]))
+    ground.CreateExtentAttr(
+        Vt.Vec3fArray([Gf.Vec3f(float(lo[0]), float(lo[1]), 0.0), Gf.Vec3f(float(hi[0]), float(hi[1]), 0.0)])
+    )
     ground.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     ground.CreateDisplayColorAttr([Gf.Vec3f(*GROUND_COLOUR)])
 
@@ -206,7 +222,7 @@ def export(traj: Trajectory, dog: Morphology, path, worlds=(0,), *, labels=None,
 
         link_path = {}
 
-        def define(i, parent_path):
+        def define(i, parent_path, lp=lp, lq=lq, link_path=link_path):
             pth = parent_path.AppendChild(dog.link_names[i])
             link_path[i] = pth
             x = UsdGeom.Xform.Define(stage, pth)
@@ -267,4 +283,4 @@ def dog_prims(stage) -> list:
     return [p for p in root.GetChildren() if p.GetCustomDataByKey("warpquad:dog")]
 
 
-__all__ = ["export", "local_poses", "dog_prims"]
+__all__ = ["dog_prims", "export", "local_poses"]

@@ -76,7 +76,13 @@ def load_scene(path, fps: float | None = None, times=None) -> Scene:
     path = Path(path)
     if not path.exists():
         raise WarpquadError(f"{path}: no such file")
-    stage = Usd.Stage.Open(str(path))
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as e:  # pxr raises Tf.ErrorException with a multi-line message
+        first = str(e).strip().splitlines()
+        raise WarpquadError(
+            f"{path}: not a readable USD stage ({first[-1].strip() if first else 'unknown error'})"
+        ) from None
     if stage is None:
         raise WarpquadError(f"{path}: not a USD stage")
     from .usd import dog_prims
@@ -114,11 +120,20 @@ def load_scene(path, fps: float | None = None, times=None) -> Scene:
                     c = UsdGeom.Capsule(p)
                     if c.GetAxisAttr().Get() != UsdGeom.Tokens.z:
                         raise WarpquadError(f"{path}: {p.GetPath()}: only z-axis capsules are read")
-                    shapes.append(Shape(str(p.GetPath()), "capsule", c.GetRadiusAttr().Get(),
-                                        c.GetHeightAttr().Get(), colour))
+                    shapes.append(
+                        Shape(str(p.GetPath()), "capsule", c.GetRadiusAttr().Get(), c.GetHeightAttr().Get(), colour)
+                    )
                 else:
-                    shapes.append(Shape(str(p.GetPath()), "sphere", UsdGeom.Sphere(p).GetRadiusAttr().Get(), 0.0,
-                                        colour, p.GetCustomDataByKey("warpquad:foot")))
+                    shapes.append(
+                        Shape(
+                            str(p.GetPath()),
+                            "sphere",
+                            UsdGeom.Sphere(p).GetRadiusAttr().Get(),
+                            0.0,
+                            colour,
+                            p.GetCustomDataByKey("warpquad:foot"),
+                        )
+                    )
                 prims.append(p)
         if root_prim is None:
             raise WarpquadError(f"{path}: {d.GetPath()}: no root link {root_name!r}")
@@ -141,10 +156,18 @@ def load_scene(path, fps: float | None = None, times=None) -> Scene:
                 v = attr.Get(Usd.TimeCode(float(np.floor(c + 1e-9))))  # held, not interpolated
                 if v is not None and len(v) == 4:
                     contact[f] = np.array(v, dtype=bool)
-        scene.dogs.append(DogTrack(label=d.GetCustomDataByKey("warpquad:label") or d.GetName(),
-                                   gait=d.GetCustomDataByKey("warpquad:gait") or "", shapes=shapes, matrices=mats,
-                                   root=root, feet=feet, contact=contact,
-                                   fallen=bool(d.GetCustomDataByKey("warpquad:fallen"))))
+        scene.dogs.append(
+            DogTrack(
+                label=d.GetCustomDataByKey("warpquad:label") or d.GetName(),
+                gait=d.GetCustomDataByKey("warpquad:gait") or "",
+                shapes=shapes,
+                matrices=mats,
+                root=root,
+                feet=feet,
+                contact=contact,
+                fallen=bool(d.GetCustomDataByKey("warpquad:fallen")),
+            )
+        )
     return scene
 
 
@@ -157,17 +180,29 @@ class _View:
         self.pv, self.p, self.scene, self.camera, self.footprints = pv, plotter, scene, camera, footprints
         (x0, y0), (x1, y1) = scene.ground
         cells = (max(1, int((x1 - x0) / 0.5)), max(1, int((y1 - y0) / 0.5)))
-        plane = pv.Plane(center=((x0 + x1) / 2, (y0 + y1) / 2, 0.0), direction=(0, 0, 1), i_size=x1 - x0,
-                         j_size=y1 - y0, i_resolution=cells[0], j_resolution=cells[1])
-        plotter.add_mesh(plane, color=(0.86, 0.87, 0.88), show_edges=True, edge_color=(0.70, 0.72, 0.74),
-                         line_width=1, ambient=0.3)
+        plane = pv.Plane(
+            center=((x0 + x1) / 2, (y0 + y1) / 2, 0.0),
+            direction=(0, 0, 1),
+            i_size=x1 - x0,
+            j_size=y1 - y0,
+            i_resolution=cells[0],
+            j_resolution=cells[1],
+        )
+        plotter.add_mesh(
+            plane, color=(0.86, 0.87, 0.88), show_edges=True, edge_color=(0.70, 0.72, 0.74), line_width=1, ambient=0.3
+        )
         self.actors = []
         for dg in scene.dogs:
             acts = []
             for sh in dg.shapes:
                 if sh.kind == "capsule":
-                    mesh = pv.Capsule(center=(0, 0, 0), direction=(0, 0, 1), radius=sh.radius,
-                                      cylinder_length=max(sh.height, 1e-6), resolution=16)
+                    mesh = pv.Capsule(
+                        center=(0, 0, 0),
+                        direction=(0, 0, 1),
+                        radius=sh.radius,
+                        cylinder_length=max(sh.height, 1e-6),
+                        resolution=16,
+                    )
                 else:
                     mesh = pv.Sphere(radius=sh.radius, theta_resolution=16, phi_resolution=12)
                 acts.append(plotter.add_mesh(mesh, color=sh.colour, smooth_shading=True, specular=0.2))
@@ -189,8 +224,9 @@ class _View:
             pts = dg.feet[fi + 1, leg].copy()
             pts[:, 2] = 0.004
             cloud = pv.PolyData(pts[:1].copy())
-            plotter.add_mesh(cloud, color=(0.35, 0.22, 0.12), point_size=7, render_points_as_spheres=True,
-                             reset_camera=False)
+            plotter.add_mesh(
+                cloud, color=(0.35, 0.22, 0.12), point_size=7, render_points_as_spheres=True, reset_camera=False
+            )
             self.prints.append((fi + 1, pts, cloud))
 
     def frame(self, f: int):
@@ -246,12 +282,26 @@ class _Progress:
         self.last = now
         w = 30
         done = int(w * k / self.n)
-        print(f"\r  rendering [{'#' * done}{'.' * (w - done)}] {k}/{self.n} frames, {now - self.t0:5.1f} s",
-              end="" if k < self.n else "\n", file=sys.stderr, flush=True)
+        print(
+            f"\r  rendering [{'#' * done}{'.' * (w - done)}] {k}/{self.n} frames, {now - self.t0:5.1f} s",
+            end="" if k < self.n else "\n",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
-def render(path, out=None, *, fps: float = 30.0, camera: str = "follow", compare=None, size=(800, 450),
-           time: float | None = None, footprints: bool = True, progress: bool = True) -> Path | None:
+def render(
+    path,
+    out=None,
+    *,
+    fps: float = 30.0,
+    camera: str = "follow",
+    compare=None,
+    size=(800, 450),
+    time: float | None = None,
+    footprints: bool = True,
+    progress: bool = True,
+) -> Path | None:
     """Show or render a warpquad USD stage.
 
     Args:
@@ -280,11 +330,11 @@ def render(path, out=None, *, fps: float = 30.0, camera: str = "follow", compare
     if out is not None and out.suffix.lower() == ".mp4":
         try:
             import imageio.v2 as imageio
-
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
-            raise WarpquadError("MP4 output needs imageio and imageio-ffmpeg: pip install 'warpquad[video]' "
-                                "(or write a .gif)") from None
+            raise WarpquadError(
+                "MP4 output needs imageio and imageio-ffmpeg: pip install 'warpquad[video]' (or write a .gif)"
+            ) from None
     single = out is not None and out.suffix.lower() == ".png"
     paths = [Path(path)] + ([Path(compare)] if compare else [])
     # a still frame draws the path and footprints so far, so it samples the history too
@@ -341,8 +391,14 @@ def render(path, out=None, *, fps: float = 30.0, camera: str = "follow", compare
                 writer.close()
                 writer = None
             else:
-                frames[0].save(str(tmp), save_all=True, append_images=frames[1:], loop=0,
-                               duration=max(20, int(round(1000 / fps))), disposal=1)
+                frames[0].save(
+                    str(tmp),
+                    save_all=True,
+                    append_images=frames[1:],
+                    loop=0,
+                    duration=max(20, int(round(1000 / fps))),
+                    disposal=1,
+                )
         os.replace(tmp, out)
     finally:
         if writer is not None:

@@ -59,5 +59,10 @@ def flops_per_step(dog: Morphology, *, active_contacts: int = 4) -> dict:
     npoints = sum(1 if g.kind == "sphere" else 2 for g in dog.geoms)
     by["contact"] = npoints * _CONTACT_TEST + active_contacts * _CONTACT_FORCE
     by["per_dof"] = dog.nv * _PER_DOF
-    return {"total": int(sum(by.values())), "by_pass": by, "ball_joints": nball, "hinge_joints": nhinge,
-            "contact_points": npoints}
+    return {
+        "total": int(sum(by.values())),
+        "by_pass": by,
+        "ball_joints": nball,
+        "hinge_joints": nhinge,
+        "contact_points": npoints,
+    }

@@ -42,8 +42,9 @@ def graph_errors(traj, gait, params=None, after: float = 5.0):
     return phase_err, np.abs(duty - exp_duty).max(axis=1)
 
 
-def evaluate_gait(dog, name: str, *, seconds: float, worlds: int, seed: int = 0, threads=None,
-                  device: str = "cpu", params=None) -> dict:
+def evaluate_gait(
+    dog, name: str, *, seconds: float, worlds: int, seed: int = 0, threads=None, device: str = "cpu", params=None
+) -> dict:
     """Run one gait and measure it against its gait graph and target speed."""
     gait = load_gait(name)
     traj = rollout(dog, gait, seconds, params=params, worlds=worlds, seed=seed, threads=threads, device=device)
@@ -84,16 +85,18 @@ def evaluate_gait(dog, name: str, *, seconds: float, worlds: int, seed: int = 0,
         "duty_factor": duty.tolist(),
         "duty_factor_error": float(duty_err.max()),
         "stride_period": [None if not np.isfinite(x) else float(x) for x in period],
-        "expected_stride_period": float(gait.params.to_dict(gait.params.default if params is None else params)[
-            "stride_period"]),
+        "expected_stride_period": float(
+            gait.params.to_dict(gait.params.default if params is None else params)["stride_period"]
+        ),
         "checks": checks,
         "pass": all(checks.values()),
         "wall_s": traj.wall_s,
     }
 
 
-def run(*, gaits=GAITS, seconds: float = 20.0, worlds: int = 4, seed: int = 0, threads=None, device="cpu",
-        progress=None) -> dict:
+def run(
+    *, gaits=GAITS, seconds: float = 20.0, worlds: int = 4, seed: int = 0, threads=None, device="cpu", progress=None
+) -> dict:
     """The table for the given gaits."""
     dog = load_dog()
     rows = []
@@ -101,10 +104,21 @@ def run(*, gaits=GAITS, seconds: float = 20.0, worlds: int = 4, seed: int = 0, t
         if progress:
             progress(f"{g}: {worlds} worlds x {seconds:g} s ...")
         rows.append(evaluate_gait(dog, g, seconds=seconds, worlds=worlds, seed=seed, threads=threads, device=device))
-    return {"benchmark": "gaits", "machine": machine_info(device), "seconds": seconds, "worlds": worlds,
-            "seed": seed, "tolerances": {"speed_relative": SPEED_TOL, "drift_m": DRIFT_TOL,
-                                         "footfall_phase": PHASE_TOL, "duty_factor": DUTY_TOL},
-            "gaits": rows, "all_pass": all(r["pass"] for r in rows)}
+    return {
+        "benchmark": "gaits",
+        "machine": machine_info(device),
+        "seconds": seconds,
+        "worlds": worlds,
+        "seed": seed,
+        "tolerances": {
+            "speed_relative": SPEED_TOL,
+            "drift_m": DRIFT_TOL,
+            "footfall_phase": PHASE_TOL,
+            "duty_factor": DUTY_TOL,
+        },
+        "gaits": rows,
+        "all_pass": all(r["pass"] for r in rows),
+    }
 
 
 def format_report(res: dict, command: str | None = None) -> str:
@@ -113,12 +127,15 @@ def format_report(res: dict, command: str | None = None) -> str:
     out = []
     if command:
         out += [f"Made by: `{command}`", ""]
-    out += [f"Machine: {m['cpu']} ({m['cores']} cores), warp {m['warp']}, commit {m['commit']}. "
-            f"{res['worlds']} worlds per gait, {res['seconds']:g} s from a standing start, seed {res['seed']}; "
-            f"speed, phases and duty measured after {res['gaits'][0]['measured_after_s']:g} s.", "",
-            "| gait | fell | speed [m/s] (target) | drift [m] | footfall phase LF RF LH RH (graph) | phase err "
-            "| duty (graph) | duty err | stride [s] (graph) | pass |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    out += [
+        f"Machine: {m['cpu']} ({m['cores']} cores), warp {m['warp']}, commit {m['commit']}. "
+        f"{res['worlds']} worlds per gait, {res['seconds']:g} s from a standing start, seed {res['seed']}; "
+        f"speed, phases and duty measured after {res['gaits'][0]['measured_after_s']:g} s.",
+        "",
+        "| gait | fell | speed [m/s] (target) | drift [m] | footfall phase LF RF LH RH (graph) | phase err "
+        "| duty (graph) | duty err | stride [s] (graph) | pass |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in res["gaits"]:
         ph = " ".join("-" if x < 0 else f"{x:.2f}" for x in np.mean(r["footfall_phase"], axis=0))
         eph = " ".join(f"{x:.2f}" for x in r["expected_footfall_phase"])
@@ -128,10 +145,12 @@ def format_report(res: dict, command: str | None = None) -> str:
         per_s = f"{np.mean(per):.3f}" if per else "-"
         fell = f"{r['fallen_worlds']}/{r['worlds']}"
         failed = [k for k, v in r["checks"].items() if not v]
-        out.append(f"| {r['gait']} | {fell} | {np.mean(r['mean_speed']):.2f} ({r['target_speed']:g}) | "
-                   f"{r['lateral_drift']:.2f} | {ph} ({eph}) | {r['footfall_phase_error']:.3f} | {du} ({edu}) | "
-                   f"{r['duty_factor_error']:.3f} | {per_s} ({r['expected_stride_period']:.3f}) | "
-                   f"{'yes' if r['pass'] else 'no: ' + ', '.join(failed)} |")
+        out.append(
+            f"| {r['gait']} | {fell} | {np.mean(r['mean_speed']):.2f} ({r['target_speed']:g}) | "
+            f"{r['lateral_drift']:.2f} | {ph} ({eph}) | {r['footfall_phase_error']:.3f} | {du} ({edu}) | "
+            f"{r['duty_factor_error']:.3f} | {per_s} ({r['expected_stride_period']:.3f}) | "
+            f"{'yes' if r['pass'] else 'no: ' + ', '.join(failed)} |"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -139,5 +158,7 @@ def write_results(res: dict, out_dir: Path, argv=None) -> list[Path]:
     """results/gaits.json and gaits.md, with the command that made them at the top."""
     command = "warpquad " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
     res = dict(res, command=command)
-    return [atomic_write_text(out_dir / "gaits.json", json.dumps(res, indent=2) + "\n"),
-            atomic_write_text(out_dir / "gaits.md", "# The six gaits on their own\n\n" + format_report(res, command))]
+    return [
+        atomic_write_text(out_dir / "gaits.json", json.dumps(res, indent=2) + "\n"),
+        atomic_write_text(out_dir / "gaits.md", "# The six gaits on their own\n\n" + format_report(res, command)),
+    ]

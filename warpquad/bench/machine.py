@@ -31,8 +31,9 @@ def git_commit() -> str:
     """The repository's HEAD commit (short), or 'unknown'."""
     try:
         root = Path(__file__).resolve().parents[2]
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
-                             timeout=5)
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5
+        )
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -62,6 +63,6 @@ def machine_info(device: str = "cpu") -> dict:
     if device.startswith("cuda"):
         try:
             info["gpu"] = warp.get_device(device).name
-        except Exception:  # noqa: BLE001 - informational only
+        except Exception:
             info["gpu"] = "unknown"
     return info

@@ -52,18 +52,41 @@ class Settings:
 
 
 FULL = Settings()
-QUICK = Settings(seconds=8.0, worlds=8, measured_after=4.0, throughput_worlds=64, throughput_seconds=0.5,
-                 push=SweepConfig(phases=1, max_force=600.0, tol=50.0, forces_per_round=3))
+QUICK = Settings(
+    seconds=8.0,
+    worlds=8,
+    measured_after=4.0,
+    throughput_worlds=64,
+    throughput_seconds=0.5,
+    push=SweepConfig(phases=1, max_force=600.0, tol=50.0, forces_per_round=3),
+)
 
 
-def evaluate_controller(dog, gait, params, *, seconds: float, worlds: int, after: float, seed: int = 7,
-                        threads=None, device: str = "cpu") -> dict:
+def evaluate_controller(
+    dog, gait, params, *, seconds: float, worlds: int, after: float, seed: int = 7, threads=None, device: str = "cpu"
+) -> dict:
     """Gait figures, f_obj and its terms, and the rollout's throughput, for one controller."""
     gait = load_gait(gait)
-    tr = rollout(dog, gait, seconds, params=params, worlds=worlds, seed=seed, record_hz=100, features_from=after,
-                 threads=threads, device=device)
-    terms = objective_terms(tr.features, load_reference(gait.name), target_speed=gait.target_speed,
-                            fallen=tr.fallen, fall_time=tr.fall_time, seconds=seconds)
+    tr = rollout(
+        dog,
+        gait,
+        seconds,
+        params=params,
+        worlds=worlds,
+        seed=seed,
+        record_hz=100,
+        features_from=after,
+        threads=threads,
+        device=device,
+    )
+    terms = objective_terms(
+        tr.features,
+        load_reference(gait.name),
+        target_speed=gait.target_speed,
+        fallen=tr.fallen,
+        fall_time=tr.fall_time,
+        seconds=seconds,
+    )
     speed = tr.mean_speed(after)
     phase_err, duty_err = graph_errors(tr, gait, params, after)
     steps = int(round(seconds / tr.dt))
@@ -95,8 +118,18 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
             t0 = time.perf_counter()
             say(f"{gait.name} ({label}): {s.worlds} worlds x {s.seconds:g} s ...")
             row = {"gait": gait.name, "params": label, "params_file": source}
-            row.update(evaluate_controller(dog, gait, params, seconds=s.seconds, worlds=s.worlds,
-                                           after=s.measured_after, threads=threads, device=device))
+            row.update(
+                evaluate_controller(
+                    dog,
+                    gait,
+                    params,
+                    seconds=s.seconds,
+                    worlds=s.worlds,
+                    after=s.measured_after,
+                    threads=threads,
+                    device=device,
+                )
+            )
             say(f"{gait.name} ({label}): push sweep ...")
             sw = sweep(dog, gait, params, config=s.push, threads=threads, device=device)
             row["max_push_n"] = min(p["max_force"] for p in sw["pushes"])
@@ -124,9 +157,15 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
         "flops_per_step": tp["flops_per_step"],
         "standing_ok": all(r["standing_ok"] for e in ("warpquad", "mujoco") for r in tp[e].values()),
     }
-    return {"benchmark": "bench", "mode": "quick" if quick else "full", "machine": machine_info(device),
-            "settings": asdict(s), "throughput": throughput, "gaits": rows,
-            "wall_s": time.perf_counter() - t_start}
+    return {
+        "benchmark": "bench",
+        "mode": "quick" if quick else "full",
+        "machine": machine_info(device),
+        "settings": asdict(s),
+        "throughput": throughput,
+        "gaits": rows,
+        "wall_s": time.perf_counter() - t_start,
+    }
 
 
 def finite_figures(res: dict) -> list[str]:
@@ -157,39 +196,52 @@ def format_report(res: dict, command: str | None = None) -> str:
     m = res["machine"]
     s = res["settings"]
     tp = res["throughput"]
-    out = [f"Machine: {m['cpu']} ({m['cores']} cores), {m['platform']}; warp {m['warp']}, "
-           f"mujoco {m.get('mujoco', '-')}; commit {m['commit']}.",
-           f"Mode: {res['mode']}; wall time {res['wall_s']:.0f} s" + (f"; made by `{command}`." if command else "."),
-           "",
-           f"Each row: {s['worlds']} start perturbations x {s['seconds']:g} s from a standing start, measured after "
-           f"{s['measured_after']:g} s; push: the weakest of the 8 (front/rear leg frame x front/back/left/right) "
-           f"held {s['push']['duration']:g} s, {s['push']['phases']} start phase(s), to {s['push']['tol']:g} N "
-           f"(search up to {s['push']['max_force']:g} N); \"fails unpushed\": with no push the controller already "
-           f"falls or runs more than {s['push']['speed_tol'] * 100:.0f}% off its target speed in the sweep's own "
-           f"rollout. Throughput columns are those rollouts' own ({s['worlds']} worlds: a small batch).",
-           "",
-           "| gait | params | fell | speed [m/s] (target) | phase err | duty err | f_obj | f_d [m] | f_v [m/s] "
-           "| f_h [m/s^2] | f_r [deg] | max push [N] | env-steps/s | sim s / wall s |",
-           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    out = [
+        f"Machine: {m['cpu']} ({m['cores']} cores), {m['platform']}; warp {m['warp']}, "
+        f"mujoco {m.get('mujoco', '-')}; commit {m['commit']}.",
+        f"Mode: {res['mode']}; wall time {res['wall_s']:.0f} s" + (f"; made by `{command}`." if command else "."),
+        "",
+        f"Each row: {s['worlds']} start perturbations x {s['seconds']:g} s from a standing start, measured after "
+        f"{s['measured_after']:g} s; push: the weakest of the 8 (front/rear leg frame x front/back/left/right) "
+        f"held {s['push']['duration']:g} s, {s['push']['phases']} start phase(s), to {s['push']['tol']:g} N "
+        f'(search up to {s["push"]["max_force"]:g} N); "fails unpushed": with no push the controller already '
+        f"falls or runs more than {s['push']['speed_tol'] * 100:.0f}% off its target speed in the sweep's own "
+        f"rollout. Throughput columns are those rollouts' own ({s['worlds']} worlds: a small batch).",
+        "",
+        "| gait | params | fell | speed [m/s] (target) | phase err | duty err | f_obj | f_d [m] | f_v [m/s] "
+        "| f_h [m/s^2] | f_r [deg] | max push [N] | env-steps/s | sim s / wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in res["gaits"]:
-        push = (">= " if r["push_at_search_limit"] and r["max_push_n"] >= s["push"]["max_force"] else "") + \
-            f"{r['max_push_n']:.0f}" + ("" if r["unpushed_ok"] else " (fails unpushed)")
-        out.append(f"| {r['gait']} | {r['params'].replace('_', '-')} | {r['fallen_worlds']}/{r['worlds']} | "
-                   f"{r['mean_speed']:.2f} ({r['target_speed']:g}) | {r['footfall_phase_error']:.3f} | "
-                   f"{r['duty_factor_error']:.3f} | {r['f_obj']:.2f} | {r['f_d']:.3f} | {r['f_v']:.3f} | "
-                   f"{r['f_h']:.2f} | {r['f_r']:.2f} | {push} | {r['env_steps_per_s']:,.0f} | "
-                   f"{r['sim_s_per_wall_s']:.0f} |")
-    out += ["",
-            f"Throughput ({tp['scene']}, {tp['worlds']} worlds, {tp['seconds']:g} s, all cores): warpquad "
-            f"{tp['warpquad_env_steps_per_s']:,.0f} env-steps/s, MuJoCo {tp['mujoco_env_steps_per_s']:,.0f}: "
-            f"**{tp['ratio_vs_mujoco']:.2f}x**"
-            + (f" ({tp['ratio_vs_mujoco_per_core']:.2f}x per core: {tp['warpquad_us_per_env_step_1_core']:.2f} vs "
-               f"{tp['mujoco_us_per_env_step_1_core']:.2f} us per env-step)" if tp.get("ratio_vs_mujoco_per_core")
-               else "") + ".",
-            f"With the controller (trot): {tp['controller_env_steps_per_s']:,.0f} env-steps/s, "
-            f"{tp['controller_overhead']:.2f}x the physics-only time per step. "
-            f"{tp['flops_per_step']:,} flops per physics step (counted).",
-            "" if tp["standing_ok"] else "\nWARNING: some standing dogs fell in the throughput run."]
+        push = (
+            (">= " if r["push_at_search_limit"] and r["max_push_n"] >= s["push"]["max_force"] else "")
+            + f"{r['max_push_n']:.0f}"
+            + ("" if r["unpushed_ok"] else " (fails unpushed)")
+        )
+        out.append(
+            f"| {r['gait']} | {r['params'].replace('_', '-')} | {r['fallen_worlds']}/{r['worlds']} | "
+            f"{r['mean_speed']:.2f} ({r['target_speed']:g}) | {r['footfall_phase_error']:.3f} | "
+            f"{r['duty_factor_error']:.3f} | {r['f_obj']:.2f} | {r['f_d']:.3f} | {r['f_v']:.3f} | "
+            f"{r['f_h']:.2f} | {r['f_r']:.2f} | {push} | {r['env_steps_per_s']:,.0f} | "
+            f"{r['sim_s_per_wall_s']:.0f} |"
+        )
+    out += [
+        "",
+        f"Throughput ({tp['scene']}, {tp['worlds']} worlds, {tp['seconds']:g} s, all cores): warpquad "
+        f"{tp['warpquad_env_steps_per_s']:,.0f} env-steps/s, MuJoCo {tp['mujoco_env_steps_per_s']:,.0f}: "
+        f"**{tp['ratio_vs_mujoco']:.2f}x**"
+        + (
+            f" ({tp['ratio_vs_mujoco_per_core']:.2f}x per core: {tp['warpquad_us_per_env_step_1_core']:.2f} vs "
+            f"{tp['mujoco_us_per_env_step_1_core']:.2f} us per env-step)"
+            if tp.get("ratio_vs_mujoco_per_core")
+            else ""
+        )
+        + ".",
+        f"With the controller (trot): {tp['controller_env_steps_per_s']:,.0f} env-steps/s, "
+        f"{tp['controller_overhead']:.2f}x the physics-only time per step. "
+        f"{tp['flops_per_step']:,} flops per physics step (counted).",
+        "" if tp["standing_ok"] else "\nWARNING: some standing dogs fell in the throughput run.",
+    ]
     return "\n".join(out).rstrip() + "\n"
 
 
@@ -199,6 +251,9 @@ def write_results(res: dict, out_dir: Path, argv=None) -> list[Path]:
     command = "warpquad " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
     res = dict(res, command=command)
     stem = "" if res["mode"] == "full" else "_quick"
-    return [atomic_write_text(out_dir / f"bench{stem}.json", json.dumps(res, indent=2) + "\n"),
-            atomic_write_text(out_dir / f"BENCH{stem}.md", "# warpquad bench: the six gaits\n\n"
-                              + format_report(res, command))]
+    return [
+        atomic_write_text(out_dir / f"bench{stem}.json", json.dumps(res, indent=2) + "\n"),
+        atomic_write_text(
+            out_dir / f"BENCH{stem}.md", "# warpquad bench: the six gaits\n\n" + format_report(res, command)
+        ),
+    ]

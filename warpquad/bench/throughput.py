@@ -40,13 +40,20 @@ def warpquad_rate(dog: Morphology, *, worlds: int, steps: int, threads: int | No
     q, _ = sim.get_state()
     ok = bool(not sim.diverged.any() and np.all(np.abs(q[:, 2] - dog.stand_height) < 0.03))
     sim.close()
-    return {"threads": sim.threads, "worlds": worlds, "steps": steps, "wall_s": wall,
-            "env_steps_per_s": worlds * steps / wall, "us_per_env_step": wall / (worlds * steps) * 1e6,
-            "standing_ok": ok}
+    return {
+        "threads": sim.threads,
+        "worlds": worlds,
+        "steps": steps,
+        "wall_s": wall,
+        "env_steps_per_s": worlds * steps / wall,
+        "us_per_env_step": wall / (worlds * steps) * 1e6,
+        "standing_ok": ok,
+    }
 
 
-def controller_rate(dog: Morphology, *, worlds: int, steps: int, threads: int | None, device: str = "cpu",
-                    gait: str = "trot") -> dict:
+def controller_rate(
+    dog: Morphology, *, worlds: int, steps: int, threads: int | None, device: str = "cpu", gait: str = "trot"
+) -> dict:
     """Time the fused controller + dynamics + recorder (rollout kernel) on `gait`."""
     import warp as wp
 
@@ -60,9 +67,16 @@ def controller_rate(dog: Morphology, *, worlds: int, steps: int, threads: int | 
     traj = r.run(steps * r.sim.dt, record_hz=100.0)
     wall = traj.wall_s
     r.close()
-    return {"threads": r.sim.threads, "worlds": worlds, "steps": steps, "wall_s": wall, "gait": gait,
-            "env_steps_per_s": worlds * steps / wall, "us_per_env_step": wall / (worlds * steps) * 1e6,
-            "fallen": int(traj.fallen.sum())}
+    return {
+        "threads": r.sim.threads,
+        "worlds": worlds,
+        "steps": steps,
+        "wall_s": wall,
+        "gait": gait,
+        "env_steps_per_s": worlds * steps / wall,
+        "us_per_env_step": wall / (worlds * steps) * 1e6,
+        "fallen": int(traj.fallen.sum()),
+    }
 
 
 def mujoco_rate(dog: Morphology, *, worlds: int, steps: int, threads: int) -> dict:
@@ -85,9 +99,16 @@ def mujoco_rate(dog: Morphology, *, worlds: int, steps: int, threads: int) -> di
     wall = time.perf_counter() - t0
     z = out[:, -1, 1 + 2]  # state = [time, qpos, ...]: pelvis z
     ok = bool(np.all(np.isfinite(out[:, -1])) and np.all(np.abs(z - dog.stand_height) < 0.03))
-    return {"threads": threads, "worlds": worlds, "steps": steps, "wall_s": wall,
-            "env_steps_per_s": worlds * steps / wall, "us_per_env_step": wall / (worlds * steps) * 1e6,
-            "standing_ok": ok, "solver": str(mujoco.mjtSolver(m.opt.solver)).split(".")[-1]}
+    return {
+        "threads": threads,
+        "worlds": worlds,
+        "steps": steps,
+        "wall_s": wall,
+        "env_steps_per_s": worlds * steps / wall,
+        "us_per_env_step": wall / (worlds * steps) * 1e6,
+        "standing_ok": ok,
+        "solver": str(mujoco.mjtSolver(m.opt.solver)).split(".")[-1],
+    }
 
 
 def cold_compile_seconds(device: str = "cpu") -> float:
@@ -108,15 +129,30 @@ def cold_compile_seconds(device: str = "cpu") -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def run(*, worlds: int = 256, seconds: float = 2.0, dt: float = 1e-3, device: str = "cpu",
-        with_mujoco: bool = True, cold: bool = True, progress=None) -> dict:
+def run(
+    *,
+    worlds: int = 256,
+    seconds: float = 2.0,
+    dt: float = 1e-3,
+    device: str = "cpu",
+    with_mujoco: bool = True,
+    cold: bool = True,
+    progress=None,
+) -> dict:
     """The throughput benchmark. Returns a JSON-ready dict (see results/README.md)."""
     say = progress or (lambda s: None)
     dog = load_dog()
     steps = int(round(seconds / dt))
     cores = usable_cores()
-    res = {"benchmark": "throughput", "scene": "stand under PD", "machine": machine_info(device),
-           "worlds": worlds, "seconds": seconds, "dt": dt, "steps": steps}
+    res = {
+        "benchmark": "throughput",
+        "scene": "stand under PD",
+        "machine": machine_info(device),
+        "worlds": worlds,
+        "seconds": seconds,
+        "dt": dt,
+        "steps": steps,
+    }
     wq = {}
     if device.startswith("cpu"):
         for th in sorted({1, cores}):
@@ -149,11 +185,16 @@ def run(*, worlds: int = 256, seconds: float = 2.0, dt: float = 1e-3, device: st
         one = wq["threads_1"]
         res["warpquad_gflops_per_core"] = fl["total"] / (one["us_per_env_step"] * 1e-6) / 1e9
     if with_mujoco and device.startswith("cpu"):
-        res["ratio_vs_mujoco_per_core"] = wq["threads_1"]["env_steps_per_s"] / res["mujoco"]["threads_1"]["env_steps_per_s"]
-        res["ratio_vs_mujoco_all_cores"] = (wq[f"threads_{cores}"]["env_steps_per_s"]
-                                            / res["mujoco"][f"threads_{cores}"]["env_steps_per_s"])
+        res["ratio_vs_mujoco_per_core"] = (
+            wq["threads_1"]["env_steps_per_s"] / res["mujoco"]["threads_1"]["env_steps_per_s"]
+        )
+        res["ratio_vs_mujoco_all_cores"] = (
+            wq[f"threads_{cores}"]["env_steps_per_s"] / res["mujoco"][f"threads_{cores}"]["env_steps_per_s"]
+        )
     elif with_mujoco:
-        res["ratio_vs_mujoco_all_cores"] = wq[device]["env_steps_per_s"] / res["mujoco"][f"threads_{cores}"]["env_steps_per_s"]
+        res["ratio_vs_mujoco_all_cores"] = (
+            wq[device]["env_steps_per_s"] / res["mujoco"][f"threads_{cores}"]["env_steps_per_s"]
+        )
     if cold:
         say("cold-start compile of the simulation kernels ...")
         res["cold_compile_s"] = cold_compile_seconds("cpu")
@@ -172,18 +213,26 @@ def format_report(res: dict) -> str:
     ]
     for eng in ("warpquad", "mujoco"):
         for key, r in res.get(eng, {}).items():
-            lines.append(f"{eng:<10} {key.replace('threads_', ''):>8} {r['env_steps_per_s']:>13,.0f} "
-                         f"{r['us_per_env_step']:>12.2f} {'ok' if r['standing_ok'] else 'FAILED':>9}")
+            lines.append(
+                f"{eng:<10} {key.replace('threads_', ''):>8} {r['env_steps_per_s']:>13,.0f} "
+                f"{r['us_per_env_step']:>12.2f} {'ok' if r['standing_ok'] else 'FAILED':>9}"
+            )
     for key, r in res.get("warpquad_controller", {}).items():
-        lines.append(f"{'+control':<10} {key.replace('threads_', ''):>8} {r['env_steps_per_s']:>13,.0f} "
-                     f"{r['us_per_env_step']:>12.2f} {'(trot)':>9}")
+        lines.append(
+            f"{'+control':<10} {key.replace('threads_', ''):>8} {r['env_steps_per_s']:>13,.0f} "
+            f"{r['us_per_env_step']:>12.2f} {'(trot)':>9}"
+        )
     lines.append("")
     if "controller_overhead" in res:
-        lines.append(f"dog + controller: {res['controller_overhead']:.2f}x the physics-only time per env-step "
-                     "(target: within 1.5x)")
+        lines.append(
+            f"dog + controller: {res['controller_overhead']:.2f}x the physics-only time per env-step "
+            "(target: within 1.5x)"
+        )
     if "ratio_vs_mujoco_per_core" in res:
-        lines.append(f"ratio vs MuJoCo: {res['ratio_vs_mujoco_per_core']:.2f}x per core, "
-                     f"{res['ratio_vs_mujoco_all_cores']:.2f}x on all cores")
+        lines.append(
+            f"ratio vs MuJoCo: {res['ratio_vs_mujoco_per_core']:.2f}x per core, "
+            f"{res['ratio_vs_mujoco_all_cores']:.2f}x on all cores"
+        )
     elif "ratio_vs_mujoco_all_cores" in res:
         lines.append(f"ratio vs MuJoCo (all CPU cores): {res['ratio_vs_mujoco_all_cores']:.2f}x")
     lines.append(f"floating-point work: {res['flops_per_step']:,} flops per env-step (counted)")
@@ -196,5 +245,7 @@ def format_report(res: dict) -> str:
 
 def write_results(res: dict, out_dir: Path) -> list[Path]:
     """Write throughput.json and throughput.md under out_dir (atomically)."""
-    return [atomic_write_text(out_dir / "throughput.json", json.dumps(res, indent=2) + "\n"),
-            atomic_write_text(out_dir / "throughput.md", "```\n" + format_report(res) + "\n```\n")]
+    return [
+        atomic_write_text(out_dir / "throughput.json", json.dumps(res, indent=2) + "\n"),
+        atomic_write_text(out_dir / "throughput.md", "```\n" + format_report(res) + "\n```\n"),
+    ]

@@ -15,8 +15,13 @@ def cmd_bench(args) -> int:
     quiet_warp()
     from ..bench import suite
 
-    res = suite.run(quick=args.quick, gaits=args.bench_gaits, threads=args.bench_threads, device=args.bench_device,
-                    progress=say(args.bench_json))
+    res = suite.run(
+        quick=args.quick,
+        gaits=args.bench_gaits,
+        threads=args.bench_threads,
+        device=args.bench_device,
+        progress=say(args.bench_json),
+    )
     bad = suite.finite_figures(res)
     if args.bench_out:
         paths = suite.write_results(res, Path(args.bench_out))
@@ -34,8 +39,14 @@ def cmd_bench_throughput(args) -> int:
     quiet_warp()
     from ..bench import throughput
 
-    res = throughput.run(worlds=args.worlds, seconds=args.seconds, device=args.device,
-                         with_mujoco=not args.no_mujoco, cold=not args.no_cold, progress=say(args.json))
+    res = throughput.run(
+        worlds=args.worlds,
+        seconds=args.seconds,
+        device=args.device,
+        with_mujoco=not args.no_mujoco,
+        cold=not args.no_cold,
+        progress=say(args.json),
+    )
     if args.out:
         out = Path(args.out)
         if not args.device.startswith("cpu"):
@@ -52,8 +63,9 @@ def cmd_bench_search(args) -> int:
     quiet_warp()
     from ..bench import search_speed as S
 
-    r = S.run(gait=args.gait, population=args.population, seconds=args.seconds, threads=args.threads,
-              device=args.device)
+    r = S.run(
+        gait=args.gait, population=args.population, seconds=args.seconds, threads=args.threads, device=args.device
+    )
     if args.out:
         S.write_results(r, Path(args.out))
     print(json.dumps(r, indent=2) if args.json else S.format_report(r))
@@ -65,8 +77,15 @@ def cmd_bench_gaits(args) -> int:
     quiet_warp()
     from ..bench import gaits as G
 
-    res = G.run(gaits=args.gaits, seconds=args.seconds, worlds=args.worlds, seed=args.seed, threads=args.threads,
-                device=args.device, progress=say(args.json))
+    res = G.run(
+        gaits=args.gaits,
+        seconds=args.seconds,
+        worlds=args.worlds,
+        seed=args.seed,
+        threads=args.threads,
+        device=args.device,
+        progress=say(args.json),
+    )
     if args.out:
         G.write_results(res, Path(args.out))
     print(json.dumps(res, indent=2) if args.json else G.format_report(res))
@@ -94,9 +113,12 @@ def add_parsers(sub):
 
     # The suite's own options keep dest names of their own (bench_*): argparse lets a
     # subcommand's defaults overwrite its parent's parsed values of the same name.
-    b = sub.add_parser("bench", help="the six-gait benchmark (or one part: throughput, gaits, search, push)",
-                       description="Without a subcommand: each gait, hand-set and optimized (fell, speed, footfalls, "
-                                   "f_obj and its terms, max push, throughput) and the throughput against MuJoCo.")
+    b = sub.add_parser(
+        "bench",
+        help="the six-gait benchmark (or one part: throughput, gaits, search, push)",
+        description="Without a subcommand: each gait, hand-set and optimized (fell, speed, footfalls, "
+        "f_obj and its terms, max push, throughput) and the throughput against MuJoCo.",
+    )
     b.add_argument("--quick", action="store_true", help="the smoke-test size (under 3 minutes on 2 cores)")
     b.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS), dest="bench_gaits")
     b.add_argument("--threads", type=positive_int, default=None, dest="bench_threads")
@@ -106,8 +128,11 @@ def add_parsers(sub):
     b.set_defaults(func=cmd_bench)
     bsub = b.add_subparsers(dest="bench", required=False)
 
-    t = bsub.add_parser("throughput", parents=[common(threads=False, dog=False)],
-                        help="standing dog under PD: warpquad vs MuJoCo env-steps/s")
+    t = bsub.add_parser(
+        "throughput",
+        parents=[common(threads=False, dog=False)],
+        help="standing dog under PD: warpquad vs MuJoCo env-steps/s",
+    )
     t.add_argument("--worlds", type=positive_int, default=256)
     t.add_argument("--seconds", type=positive_float, default=2.0)
     t.add_argument("--no-mujoco", action="store_true")
@@ -115,8 +140,9 @@ def add_parsers(sub):
     t.add_argument("--out", default=None, help="folder for throughput.json and throughput.md")
     t.set_defaults(func=cmd_bench_throughput)
 
-    gt = bsub.add_parser("gaits", parents=[common(dog=False)],
-                         help="the six gaits on their own: falls, speed, footfalls, duty factors")
+    gt = bsub.add_parser(
+        "gaits", parents=[common(dog=False)], help="the six gaits on their own: falls, speed, footfalls, duty factors"
+    )
     gt.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
     gt.add_argument("--seconds", type=positive_float, default=20.0)
     gt.add_argument("--worlds", type=positive_int, default=4)
@@ -124,13 +150,17 @@ def add_parsers(sub):
     gt.add_argument("--out", default=None, help="folder for gaits.json and gaits.md")
     gt.set_defaults(func=cmd_bench_gaits)
 
-    bp = bsub.add_parser("push", parents=[common(dog=False)], help="push sweeps of several gaits, hand-set vs optimized")
+    bp = bsub.add_parser(
+        "push", parents=[common(dog=False)], help="push sweeps of several gaits, hand-set vs optimized"
+    )
     bp.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
     bp.add_argument("--out", default=None, help="folder for robustness.json, .md and .png")
     push_options(bp)
     bp.set_defaults(func=cmd_bench_push)
 
-    sb = bsub.add_parser("search", parents=[common(dog=False)], help="rollouts/s of the optimizer's batched evaluations")
+    sb = bsub.add_parser(
+        "search", parents=[common(dog=False)], help="rollouts/s of the optimizer's batched evaluations"
+    )
     sb.add_argument("--gait", default="trot", choices=GAITS)
     sb.add_argument("--population", type=positive_int, default=256)
     sb.add_argument("--seconds", type=positive_float, default=5.0)

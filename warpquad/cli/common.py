@@ -23,7 +23,9 @@ def positive_float(s):
     return v
 
 
-def common(*, threads: bool = True, device: bool = True, dog: bool = True, json: bool = True) -> argparse.ArgumentParser:
+def common(
+    *, threads: bool = True, device: bool = True, dog: bool = True, json: bool = True
+) -> argparse.ArgumentParser:
     """A parent parser with the options the subcommands share (pass as parents=[...])."""
     p = argparse.ArgumentParser(add_help=False)
     if threads:

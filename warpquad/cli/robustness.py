@@ -13,8 +13,13 @@ def sweep_config(args):
     """The SweepConfig of the push options (checked)."""
     from ..robustness import SweepConfig
 
-    cfg = SweepConfig(duration=args.duration, phases=args.phases, max_force=args.max_force, tol=args.tol,
-                      forces_per_round=args.forces_per_round)
+    cfg = SweepConfig(
+        duration=args.duration,
+        phases=args.phases,
+        max_force=args.max_force,
+        tol=args.tol,
+        forces_per_round=args.forces_per_round,
+    )
     cfg.check()
     return cfg
 
@@ -25,8 +30,9 @@ def push_options(p):
     p.add_argument("--phases", type=positive_int, default=4, help="push start phases over the gait cycle")
     p.add_argument("--max-force", type=positive_float, default=2000.0, help="top of the search [N]")
     p.add_argument("--tol", type=positive_float, default=5.0, help="search resolution [N]")
-    p.add_argument("--forces-per-round", type=positive_int, default=8,
-                   help="forces tried per bracket in each batched rollout")
+    p.add_argument(
+        "--forces-per-round", type=positive_int, default=8, help="forces tried per bracket in each batched rollout"
+    )
 
 
 def cmd_push(args) -> int:
@@ -39,8 +45,16 @@ def cmd_push(args) -> int:
     cfg = sweep_config(args)
     dog = load_dog(args.dog)
     gait = load_gait(args.gait)
-    res = R.run_gait(dog, gait, cfg, params_file=args.params, compare=not args.no_compare, threads=args.threads,
-                     device=args.device, progress=say(args.json))
+    res = R.run_gait(
+        dog,
+        gait,
+        cfg,
+        params_file=args.params,
+        compare=not args.no_compare,
+        threads=args.threads,
+        device=args.device,
+        progress=say(args.json),
+    )
     if args.out:
         from ..io import atomic_write_text
 
@@ -56,8 +70,10 @@ def cmd_push(args) -> int:
     print(R.describe(main_ctl["config"], res["target_speed"]))
     print()
     print(R.format_gait(res, main_ctl["config"]))
-    print(f"\n{sum(c['rollouts'] for c in res['controllers'])} rollouts in "
-          f"{sum(c['wall_s'] for c in res['controllers']):.0f} s wall")
+    print(
+        f"\n{sum(c['rollouts'] for c in res['controllers'])} rollouts in "
+        f"{sum(c['wall_s'] for c in res['controllers']):.0f} s wall"
+    )
     return 0
 
 
@@ -73,22 +89,33 @@ def cmd_steps(args) -> int:
     gait = load_gait(args.gait)
     rows = []
     for label, source, params in controllers(gait, args.params, compare=not args.no_compare):
-        r = step_sweep(dog, gait, params, heights=args.heights, offsets=args.offsets, config=SweepConfig(),
-                       threads=args.threads, device=args.device)
+        r = step_sweep(
+            dog,
+            gait,
+            params,
+            heights=args.heights,
+            offsets=args.offsets,
+            config=SweepConfig(),
+            threads=args.threads,
+            device=args.device,
+        )
         rows.append(dict(r, label=label, params=source))
     if args.json:
         print(json.dumps({"gait": gait.name, "controllers": rows}, indent=2))
         return 0
-    print(f"{gait.name}: steps across the path, {args.offsets} edge positions over a stride; survived = no fall, "
-          "speed within 20% over the last 2 s")
+    print(
+        f"{gait.name}: steps across the path, {args.offsets} edge positions over a stride; survived = no fall, "
+        "speed within 20% over the last 2 s"
+    )
     print(R.format_steps(rows))
     return 0
 
 
 def add_parsers(sub):
     """push, steps."""
-    pu = sub.add_parser("push", parents=[common()],
-                        help="push sweep: the largest force survived on each leg frame from 4 directions")
+    pu = sub.add_parser(
+        "push", parents=[common()], help="push sweep: the largest force survived on each leg frame from 4 directions"
+    )
     pu.add_argument("--gait", required=True)
     pu.add_argument("--params", default=None, help="parameter file (default: hand-set, and optimized where present)")
     pu.add_argument("--no-compare", action="store_true", help="hand-set only, even where optimized params exist")
@@ -96,12 +123,14 @@ def add_parsers(sub):
     push_options(pu)
     pu.set_defaults(func=cmd_push)
 
-    st = sub.add_parser("steps", parents=[common()],
-                        help="step sweep: which steps up and down (2-10 cm) a gait runs over")
+    st = sub.add_parser(
+        "steps", parents=[common()], help="step sweep: which steps up and down (2-10 cm) a gait runs over"
+    )
     st.add_argument("--gait", required=True)
     st.add_argument("--params", default=None, help="parameter file (default: hand-set, and optimized where present)")
     st.add_argument("--no-compare", action="store_true")
-    st.add_argument("--heights", type=positive_float, nargs="+", default=[0.02, 0.04, 0.06, 0.08, 0.10],
-                    help="step heights [m]")
+    st.add_argument(
+        "--heights", type=positive_float, nargs="+", default=[0.02, 0.04, 0.06, 0.08, 0.10], help="step heights [m]"
+    )
     st.add_argument("--offsets", type=positive_int, default=4, help="edge positions over a stride length")
     st.set_defaults(func=cmd_steps)

@@ -17,8 +17,14 @@ def cmd_optimize(args) -> int:
     dog = load_dog(args.dog)
     gait = load_gait(args.gait)
     start = load_params_file(args.params, gait) if args.params else None
-    cfg = SearchConfig(gait=gait.name, iterations=args.iterations, population=args.population, seconds=args.seconds,
-                       seed=args.seed, seeds=args.seeds)
+    cfg = SearchConfig(
+        gait=gait.name,
+        iterations=args.iterations,
+        population=args.population,
+        seconds=args.seconds,
+        seed=args.seed,
+        seeds=args.seeds,
+    )
     out = Path(args.out or f"out/optimize-{gait.name}")
     if args.usd:
         from ..usd import check_path
@@ -27,22 +33,46 @@ def cmd_optimize(args) -> int:
 
     def progress(it, config, t, rate, improved):
         mark = "*" if improved else " "
-        print(f"[{it + 1:4d}/{config.iterations}]{mark} best f_obj {t['f_obj']:10.4f}  (f_d {t['f_d']:.4f} "
-              f"f_v {t['f_v']:.4f} f_h {t['f_h']:.3f} f_r {t['f_r']:.3f})  {rate:7.1f} rollouts/s", flush=True)
+        print(
+            f"[{it + 1:4d}/{config.iterations}]{mark} best f_obj {t['f_obj']:10.4f}  (f_d {t['f_d']:.4f} "
+            f"f_v {t['f_v']:.4f} f_h {t['f_h']:.3f} f_r {t['f_r']:.3f})  {rate:7.1f} rollouts/s",
+            flush=True,
+        )
 
-    print(f"optimize {gait.name}: {cfg.iterations} iterations x {cfg.population} candidates x {cfg.seeds} seed(s), "
-          f"{cfg.seconds:g}-s rollouts; writing {out}/ (checkpoint.json, best.toml, history.json)", flush=True)
-    res = greedy_search(dog, cfg, out_dir=out, resume=args.resume, threads=args.threads, device=args.device,
-                        start=start, progress=progress)
+    print(
+        f"optimize {gait.name}: {cfg.iterations} iterations x {cfg.population} candidates x {cfg.seeds} seed(s), "
+        f"{cfg.seconds:g}-s rollouts; writing {out}/ (checkpoint.json, best.toml, history.json)",
+        flush=True,
+    )
+    res = greedy_search(
+        dog,
+        cfg,
+        out_dir=out,
+        resume=args.resume,
+        threads=args.threads,
+        device=args.device,
+        start=start,
+        progress=progress,
+    )
     t = res["best_terms"]
-    print(f"best f_obj {t['f_obj']:.4f} (f_d {t['f_d']:.4f}, f_v {t['f_v']:.4f}, f_h {t['f_h']:.3f}, "
-          f"f_r {t['f_r']:.3f}) -> {out / 'best.toml'}")
+    print(
+        f"best f_obj {t['f_obj']:.4f} (f_d {t['f_d']:.4f}, f_v {t['f_v']:.4f}, f_h {t['f_h']:.3f}, "
+        f"f_r {t['f_r']:.3f}) -> {out / 'best.toml'}"
+    )
     if args.usd:
         from ..rollout import rollout
         from ..usd import export
 
-        traj = rollout(dog, gait, cfg.seconds, params=res["best"], worlds=1, seed=cfg.seed, threads=args.threads,
-                       device=args.device)
+        traj = rollout(
+            dog,
+            gait,
+            cfg.seconds,
+            params=res["best"],
+            worlds=1,
+            seed=cfg.seed,
+            threads=args.threads,
+            device=args.device,
+        )
         path = export(traj, dog, args.usd, params_source=str(out / "best.toml"), fps=args.usd_fps)
         print(f"wrote {path} (the best candidate, {cfg.seconds:g} s)")
     return 0
@@ -63,9 +93,20 @@ def cmd_sensitivity(args) -> int:
     def progress(k, steps, best):
         print(f"[{k:4d}/{steps}] best f_obj in the ensemble {best:.4f}", flush=True)
 
-    res = run_sensitivity(dog, gait, params, walkers=args.walkers, steps=args.steps, seconds=args.seconds,
-                          seed=args.seed, out_dir=out, resume=args.resume, threads=args.threads, device=args.device,
-                          progress=progress)
+    res = run_sensitivity(
+        dog,
+        gait,
+        params,
+        walkers=args.walkers,
+        steps=args.steps,
+        seconds=args.seconds,
+        seed=args.seed,
+        out_dir=out,
+        resume=args.resume,
+        threads=args.threads,
+        device=args.device,
+        progress=progress,
+    )
     print(f"matters most: {', '.join(res['matters_most'])}")
     print(f"matters least: {', '.join(res['matters_least'])}")
     for c in res["correlations"][:3]:
@@ -76,8 +117,9 @@ def cmd_sensitivity(args) -> int:
 
 def add_parsers(sub):
     """optimize, sensitivity."""
-    o = sub.add_parser("optimize", parents=[common(json=False)],
-                       help="greedy stochastic search of a gait's controller parameters")
+    o = sub.add_parser(
+        "optimize", parents=[common(json=False)], help="greedy stochastic search of a gait's controller parameters"
+    )
     o.add_argument("--gait", required=True)
     o.add_argument("--iterations", type=positive_int, default=100)
     o.add_argument("--population", type=positive_int, default=128)
@@ -91,8 +133,9 @@ def add_parsers(sub):
     o.add_argument("--usd-fps", type=positive_float, default=60.0, help="frame rate of the stage [Hz]")
     o.set_defaults(func=cmd_optimize)
 
-    se = sub.add_parser("sensitivity", parents=[common(json=False)],
-                        help="emcee probe of which controller parameters matter")
+    se = sub.add_parser(
+        "sensitivity", parents=[common(json=False)], help="emcee probe of which controller parameters matter"
+    )
     se.add_argument("--gait", required=True)
     se.add_argument("--params", default=None, help="parameter file (e.g. best.toml); default the gait's")
     se.add_argument("--walkers", type=positive_int, default=None, help="default 2 x free parameters + 2")

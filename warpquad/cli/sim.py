@@ -19,23 +19,37 @@ def cmd_demo(args) -> int:
 
     dog = load_dog(args.dog)
     if not args.json:
-        print(f"warpquad demo: {args.worlds} dogs ({dog.nlinks} links, {dog.nv} DOF, {dog.total_mass:.1f} kg) "
-              f"dropped {args.drop * 100:.0f} cm, held standing by PD for {args.seconds:g} s at dt 1 ms")
+        print(
+            f"warpquad demo: {args.worlds} dogs ({dog.nlinks} links, {dog.nv} DOF, {dog.total_mass:.1f} kg) "
+            f"dropped {args.drop * 100:.0f} cm, held standing by PD for {args.seconds:g} s at dt 1 ms"
+        )
 
     def progress(t, height, diverged):
         if not args.json:
             print(f"  t = {t:5.2f} s   pelvis height {height:.3f} m (mean)   diverged {diverged}", flush=True)
 
-    s = drop_test(dog, worlds=args.worlds, seconds=args.seconds, drop=args.drop, seed=args.seed,
-                  threads=args.threads, device=args.device, progress=progress)
+    s = drop_test(
+        dog,
+        worlds=args.worlds,
+        seconds=args.seconds,
+        drop=args.drop,
+        seed=args.seed,
+        threads=args.threads,
+        device=args.device,
+        progress=progress,
+    )
     if args.json:
         print(json.dumps(s, indent=2))
         return 0
-    print(f"result: all {args.worlds} dogs standing: {s['standing']}; pelvis {s['pelvis_height_mean_m']:.3f} m "
-          f"(standing pose {dog.stand_height:.3f} m); max penetration {s['max_penetration_m'] * 1e3:.2f} mm; "
-          f"foot slip over the last second {s['foot_slip_last_second_m'] * 1e3:.3f} mm")
-    print(f"throughput: {s['env_steps_per_s']:,.0f} env-steps/s on {s['threads']} thread(s) "
-          f"({s['realtime_factor']:.0f} simulated dog-seconds per wall second)")
+    print(
+        f"result: all {args.worlds} dogs standing: {s['standing']}; pelvis {s['pelvis_height_mean_m']:.3f} m "
+        f"(standing pose {dog.stand_height:.3f} m); max penetration {s['max_penetration_m'] * 1e3:.2f} mm; "
+        f"foot slip over the last second {s['foot_slip_last_second_m'] * 1e3:.3f} mm"
+    )
+    print(
+        f"throughput: {s['env_steps_per_s']:,.0f} env-steps/s on {s['threads']} thread(s) "
+        f"({s['realtime_factor']:.0f} simulated dog-seconds per wall second)"
+    )
     return 0
 
 
@@ -74,8 +88,10 @@ def cmd_run(args) -> int:
     if args.compare_optimized:
         opt = optimized_params_path(gait)
         if opt is None:
-            raise WarpquadError(f"--compare-optimized: no optimized parameters for {gait.name} "
-                                f"(scenes/gaits/optimized/{gait.name}.toml)")
+            raise WarpquadError(
+                f"--compare-optimized: no optimized parameters for {gait.name} "
+                f"(scenes/gaits/optimized/{gait.name}.toml)"
+            )
         a = gait.params.batch(params, 1)[0]
         params = np.vstack([np.tile(a, (args.worlds, 1)), np.tile(load_params_file(opt, gait), (args.worlds, 1))])
         labels = ("params" if args.params else "hand_set", "optimized")
@@ -85,8 +101,18 @@ def cmd_run(args) -> int:
         from ..usd import check_path
 
         check_path(args.usd)
-    traj = rollout(dog, gait, args.seconds, params=params, worlds=n, seed=args.seed, threads=args.threads,
-                   device=args.device, progress=progress, record_hz=args.record_hz)
+    traj = rollout(
+        dog,
+        gait,
+        args.seconds,
+        params=params,
+        worlds=n,
+        seed=args.seed,
+        threads=args.threads,
+        device=args.device,
+        progress=progress,
+        record_hz=args.record_hz,
+    )
     if not args.json:
         print(file=sys.stderr)
     p0 = None if params is None else np.atleast_2d(params)[0]  # the gait graph of the first world
@@ -94,23 +120,39 @@ def cmd_run(args) -> int:
         from ..usd import export
 
         w, lab = usd_worlds
-        path = export(traj, dog, args.usd, worlds=w, labels=lab, params_source=args.params or str(gait.path),
-                      fps=args.usd_fps)
-        print(f"wrote {path} (worlds {', '.join(map(str, w))}; view it with: warpquad view {path} --out run.gif)",
-              file=sys.stderr)
+        path = export(
+            traj, dog, args.usd, worlds=w, labels=lab, params_source=args.params or str(gait.path), fps=args.usd_fps
+        )
+        print(
+            f"wrote {path} (worlds {', '.join(map(str, w))}; view it with: warpquad view {path} --out run.gif)",
+            file=sys.stderr,
+        )
     after = min(5.0, args.seconds / 2)
     rows = traj.summary(after=after)
     if args.json:
-        print(json.dumps({"gait": gait.name, "seconds": args.seconds, "measured_after_s": after,
-                          "expected_footfall_phase": gait.footfall_phase(p0).tolist(),
-                          "expected_duty_factor": gait.duty_factor(p0).tolist(), "worlds": rows}, indent=2))
+        print(
+            json.dumps(
+                {
+                    "gait": gait.name,
+                    "seconds": args.seconds,
+                    "measured_after_s": after,
+                    "expected_footfall_phase": gait.footfall_phase(p0).tolist(),
+                    "expected_duty_factor": gait.duty_factor(p0).tolist(),
+                    "worlds": rows,
+                },
+                indent=2,
+            )
+        )
         return 0
-    print(f"{gait.name}: {n} world(s), {args.seconds:g} s, target {gait.target_speed:g} m/s "
-          f"(measured after {after:g} s)")
+    print(
+        f"{gait.name}: {n} world(s), {args.seconds:g} s, target {gait.target_speed:g} m/s (measured after {after:g} s)"
+    )
     exp_ph = gait.footfall_phase(p0)
     exp_df = gait.duty_factor(p0)
-    print(f"  gait graph:  footfall phase LF RF LH RH = {' '.join(f'{x:.2f}' for x in exp_ph)}; "
-          f"duty = {' '.join(f'{x:.2f}' for x in exp_df)}")
+    print(
+        f"  gait graph:  footfall phase LF RF LH RH = {' '.join(f'{x:.2f}' for x in exp_ph)}; "
+        f"duty = {' '.join(f'{x:.2f}' for x in exp_df)}"
+    )
 
     def fmt(xs):
         return " ".join("  -  " if x is None else f"{x:.2f}" for x in xs)
@@ -121,8 +163,10 @@ def cmd_run(args) -> int:
         per = "-" if r["stride_period"] is None else f"{r['stride_period']:.3f}"
         print(f"  world {r['world']}: {state}; speed {sp} m/s; stride {per} s; drift {r['lateral_drift']:.2f} m")
         print(f"           footfall phase {fmt(r['footfall_phase'])}; duty {fmt(r['duty_factor'])}")
-    print(f"  wall {traj.wall_s:.2f} s ({n * args.seconds / max(traj.wall_s, 1e-9):.0f} simulated "
-          "dog-seconds per wall second)")
+    print(
+        f"  wall {traj.wall_s:.2f} s ({n * args.seconds / max(traj.wall_s, 1e-9):.0f} simulated "
+        "dog-seconds per wall second)"
+    )
     return 0
 
 
@@ -142,7 +186,9 @@ def cmd_export_mjcf(args) -> int:
 
 def add_parsers(sub):
     """demo, run, export-mjcf."""
-    d = sub.add_parser("demo", parents=[common()], help="drop a batch of dogs and hold them standing; print what happened")
+    d = sub.add_parser(
+        "demo", parents=[common()], help="drop a batch of dogs and hold them standing; print what happened"
+    )
     d.add_argument("--worlds", type=positive_int, default=64)
     d.add_argument("--seconds", type=positive_float, default=3.0)
     d.add_argument("--drop", type=float, default=0.10, help="drop height [m]")
@@ -150,7 +196,9 @@ def add_parsers(sub):
     d.set_defaults(func=cmd_demo)
 
     r = sub.add_parser("run", parents=[common()], help="run a gait and summarise speed, footfalls, duty factors")
-    r.add_argument("--gait", required=True, help="walk, trot, pace, canter, transverse_gallop, rotary_gallop, or a .toml")
+    r.add_argument(
+        "--gait", required=True, help="walk, trot, pace, canter, transverse_gallop, rotary_gallop, or a .toml"
+    )
     r.add_argument("--seconds", type=positive_float, default=10.0)
     r.add_argument("--worlds", type=positive_int, default=1)
     r.add_argument("--params", default=None, help="parameter file (e.g. an optimizer's best.toml)")
@@ -158,14 +206,24 @@ def add_parsers(sub):
     r.add_argument("--record-hz", type=positive_float, default=100.0, help="trajectory sample rate [Hz]")
     r.add_argument("--usd", default=None, help="write the run as a USD stage (.usda, .usdc or .usd)")
     r.add_argument("--usd-worlds", default="0", help="worlds to put in the stage side by side: 0,1,... or all")
-    r.add_argument("--usd-fps", type=positive_float, default=60.0,
-                   help="frame rate of the stage's time samples [Hz] (default 60, real speed in Blender and usdview)")
-    r.add_argument("--compare-optimized", action="store_true",
-                   help="also run the optimized parameters (scenes/gaits/optimized), side by side in the stage")
+    r.add_argument(
+        "--usd-fps",
+        type=positive_float,
+        default=60.0,
+        help="frame rate of the stage's time samples [Hz] (default 60, real speed in Blender and usdview)",
+    )
+    r.add_argument(
+        "--compare-optimized",
+        action="store_true",
+        help="also run the optimized parameters (scenes/gaits/optimized), side by side in the stage",
+    )
     r.set_defaults(func=cmd_run)
 
-    e = sub.add_parser("export-mjcf", parents=[common(threads=False, device=False, json=False)],
-                       help="write the dog as MJCF for MuJoCo")
+    e = sub.add_parser(
+        "export-mjcf",
+        parents=[common(threads=False, device=False, json=False)],
+        help="write the dog as MJCF for MuJoCo",
+    )
     e.add_argument("--out", default=None)
     e.add_argument("--no-actuators", action="store_true")
     e.set_defaults(func=cmd_export_mjcf)

@@ -16,8 +16,17 @@ def cmd_view(args) -> int:
             raise ValueError
     except ValueError:
         raise WarpquadError(f"--size: expected WIDTHxHEIGHT (>= 16 px), got {args.size!r}") from None
-    out = render(args.file, args.out, fps=args.fps, camera=args.camera, compare=args.compare, size=(w, h),
-                 time=args.time, footprints=not args.no_footprints, progress=not args.quiet)
+    out = render(
+        args.file,
+        args.out,
+        fps=args.fps,
+        camera=args.camera,
+        compare=args.compare,
+        size=(w, h),
+        time=args.time,
+        footprints=not args.no_footprints,
+        progress=not args.quiet,
+    )
     if out is not None:
         print(f"wrote {out}")
     return 0

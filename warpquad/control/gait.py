@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import LEGS
 from ..errors import SceneError
 from ..io import read_toml
 from ..resources import scenes_dir
-from ..constants import LEGS
 from .params import PARAM_NAMES, ParamSpace
 
 GAITS = ("walk", "trot", "pace", "canter", "transverse_gallop", "rotary_gallop")
@@ -81,12 +81,17 @@ def load_gait(gait) -> Gait:
     space = ParamSpace(defaults, lower, upper, source=file)
     for leg in LEGS:
         i = space.index(f"swing_{leg}")
-        if not 0.0 < space.lower[i] and space.upper[i] < 1.0:
+        if not space.lower[i] > 0.0 and space.upper[i] < 1.0:
             raise SceneError(file, f"params.swing_{leg}", "bounds must lie inside (0, 1)")
     if space.lower[space.index("stride_period")] <= 0:
         raise SceneError(file, "params.stride_period.lower", "must be > 0")
-    return Gait(name=str(g["name"]), path=path, target_speed=float(g["target_speed"]), params=space,
-                reference=str(g["reference"]))
+    return Gait(
+        name=str(g["name"]),
+        path=path,
+        target_speed=float(g["target_speed"]),
+        params=space,
+        reference=str(g["reference"]),
+    )
 
 
 def load_params_file(path, gait) -> np.ndarray:

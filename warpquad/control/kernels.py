@@ -115,8 +115,16 @@ def quat_x(a: float):
 
 
 @wp.func
-def pd_ball(m: Model, st: ControlState, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int,
-            link: int, target: wp.quat, gain: float):
+def pd_ball(
+    m: Model,
+    st: ControlState,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    w: int,
+    link: int,
+    target: wp.quat,
+    gain: float,
+):
     """PD torque on a ball joint toward target (parent-relative), gains = dog's x gain."""
     s = m.qstart[link]
     d = m.dstart[link]
@@ -127,8 +135,16 @@ def pd_ball(m: Model, st: ControlState, q: wp.array2d(dtype=float), qd: wp.array
 
 
 @wp.func
-def pd_hinge(m: Model, st: ControlState, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int,
-             link: int, target: float, gain: float):
+def pd_hinge(
+    m: Model,
+    st: ControlState,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    w: int,
+    link: int,
+    target: float,
+    gain: float,
+):
     """PD torque on a hinge toward target [rad]."""
     s = m.qstart[link]
     d = m.dstart[link]
@@ -136,8 +152,9 @@ def pd_hinge(m: Model, st: ControlState, q: wp.array2d(dtype=float), qd: wp.arra
 
 
 @wp.func
-def add_point_force(m: Model, sc: Scratch, st: ControlState, w: int, link: int, point: wp.vec3,
-                    force: wp.vec3, sign: float):
+def add_point_force(
+    m: Model, sc: Scratch, st: ControlState, w: int, link: int, point: wp.vec3, force: wp.vec3, sign: float
+):
     """tau += sign * J_j^T force for the joint of `link` (the joint between link and its
     parent), with force acting at a world point: a virtual force through J^T."""
     r = point - sc.p[w, link]
@@ -370,8 +387,9 @@ def control(
             gz = ground_height(m, w, pos[0], pos[1])
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
             # the height profile ends SWING_REACH_DEPTH below the ground (see there)
-            pos = wp.vec3(pos[0], pos[1],
-                          gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw) - SWING_REACH_DEPTH * phi_sw * phi_sw)
+            pos = wp.vec3(
+                pos[0], pos[1], gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw) - SWING_REACH_DEPTH * phi_sw * phi_sw
+            )
             # toe-off to strike: theta_a at lift-off, theta_b reached dtb before strike
             sb = wp.clamp((phi_sw * t_sw) / wp.max(t_sw - dtb, MIN_RAMP_TIME), 0.0, 1.0)
             th_off = theta_a * (1.0 - sb) + theta_b * sb
@@ -403,7 +421,11 @@ def control(
                 n = n_stance_front
             fn = float(n)
             h = p_lf[2] - gz
-            fh = -cm.frame_mass[1 - front] * g[2] + p[w, L.P_VF_KP_HEIGHT] * (h_des - h) - p[w, L.P_VF_KD_HEIGHT] * v_lf[2]
+            fh = (
+                -cm.frame_mass[1 - front] * g[2]
+                + p[w, L.P_VF_KP_HEIGHT] * (h_des - h)
+                - p[w, L.P_VF_KD_HEIGHT] * v_lf[2]
+            )
             F = wp.vec3(0.0, 0.0, fh / fn)
             F = F + heading * (p[w, L.P_VF_KV] * (vd - wp.dot(v_lf, heading)) / fn)
             F = F + lateral * (p[w, L.P_VF_KV] * (vyd - wp.dot(v_lf, lateral)) / fn)
@@ -412,8 +434,10 @@ def control(
             else:
                 F = F - lateral * (yaw_couple / fn)
             Dfwd = wp.dot(p_lf - foot, heading)
-            F = F + heading * (frame_param(p, w, front, L.P_FD0_FRONT, L.P_FD0_REAR)
-                               + frame_param(p, w, front, L.P_FD1_FRONT, L.P_FD1_REAR) * Dfwd)
+            F = F + heading * (
+                frame_param(p, w, front, L.P_FD0_FRONT, L.P_FD0_REAR)
+                + frame_param(p, w, front, L.P_FD1_FRONT, L.P_FD1_REAR) * Dfwd
+            )
             # the foot pushes the ground with -F: tau = J^T (-F) over leg frame -> foot
             j = toe
             while j != lf:

@@ -12,7 +12,6 @@ from ..morphology import Morphology
 from .kernels import ControlModel
 
 
-
 def leg_geometry(dog: Morphology):
     """Per leg: link indices (upper, lower, meta, toe), segment lengths and zero-pose
     forward angles from vertical (thigh, shank, meta, toe->foot centre), knee bend sign."""
@@ -52,8 +51,9 @@ def build_control_model(dog: Morphology, foot_contact_index: np.ndarray, device)
     cm = ControlModel()
     with wp.ScopedDevice(device):
         cm.leg_links = wp.array(links, dtype=int)
-        cm.leg_frame = wp.array(np.array([dog.link_index(n) for n in ("chest", "chest", "pelvis", "pelvis")],
-                                         dtype=np.int32), dtype=int)
+        cm.leg_frame = wp.array(
+            np.array([dog.link_index(n) for n in ("chest", "chest", "pelvis", "pelvis")], dtype=np.int32), dtype=int
+        )
         cm.leg_front = wp.array(np.array([1, 1, 0, 0], dtype=np.int32), dtype=int)
         cm.seg_len = wp.array(seg_len.astype(np.float32), dtype=float)
         cm.seg_beta = wp.array(seg_beta.astype(np.float32), dtype=float)
@@ -62,10 +62,13 @@ def build_control_model(dog: Morphology, foot_contact_index: np.ndarray, device)
         cm.foot_radius = float(dog.geoms[dog.feet["LF"]].radius)
         cm.pelvis = dog.link_index("pelvis")
         cm.chest = dog.link_index("chest")
-        cm.spine = wp.array(np.array([dog.link_index(n) for n in ("spine1", "spine2", "spine3", "spine4", "chest")],
-                                     dtype=np.int32), dtype=int)
-        cm.neck = wp.array(np.array([dog.link_index(n) for n in ("neck1", "neck2", "neck3", "head")],
-                                    dtype=np.int32), dtype=int)
+        cm.spine = wp.array(
+            np.array([dog.link_index(n) for n in ("spine1", "spine2", "spine3", "spine4", "chest")], dtype=np.int32),
+            dtype=int,
+        )
+        cm.neck = wp.array(
+            np.array([dog.link_index(n) for n in ("neck1", "neck2", "neck3", "head")], dtype=np.int32), dtype=int
+        )
         cm.tail = wp.array(np.array([dog.link_index(f"tail{i}") for i in range(1, 5)], dtype=np.int32), dtype=int)
         front, rear = weight_shares(dog)
         cm.frame_mass = wp.array(np.array([front, rear], dtype=np.float32), dtype=float)

@@ -82,8 +82,9 @@ class ParamSpace:
         self.upper = np.array([float(upper[n]) for n in PARAM_NAMES])
         for i, n in enumerate(PARAM_NAMES):
             if not self.lower[i] <= self.default[i] <= self.upper[i]:
-                raise SceneError(source, f"params.{n}",
-                                 f"default {self.default[i]} outside [{self.lower[i]}, {self.upper[i]}]")
+                raise SceneError(
+                    source, f"params.{n}", f"default {self.default[i]} outside [{self.lower[i]}, {self.upper[i]}]"
+                )
 
     @property
     def size(self) -> int:
@@ -141,8 +142,11 @@ class ParamSpace:
         bad = np.argwhere((a < self.lower - 1e-9) | (a > self.upper + 1e-9))
         if bad.size:
             w, i = bad[0]
-            raise SceneError(self.source, f"params.{PARAM_NAMES[i]}",
-                             f"world {w}: {a[w, i]} outside bounds [{self.lower[i]}, {self.upper[i]}]")
+            raise SceneError(
+                self.source,
+                f"params.{PARAM_NAMES[i]}",
+                f"world {w}: {a[w, i]} outside bounds [{self.lower[i]}, {self.upper[i]}]",
+            )
         return a
 
     def clip(self, vec) -> np.ndarray:

@@ -334,19 +334,18 @@ def push_forces(m: Model, sc: Scratch, pu: Pushes, w: int, t: float):
     """External pushes whose time window holds t [s], at each link's COM."""
     for k in range(pu.link.shape[1]):
         i = pu.link[w, k]
-        if i >= 0:
-            if t >= pu.t0[w, k] and t < pu.t1[w, k]:
-                f = pu.force[w, k]
-                if pu.frame[w, k] == PushFrame.HEADING:
-                    ax = sc.R[w, i] @ wp.vec3(1.0, 0.0, 0.0)
-                    h = wp.vec3(ax[0], ax[1], 0.0)
-                    n = wp.length(h)
-                    if n > 1.0e-6:
-                        h = h / n
-                    else:  # the link points straight up or down: fall back to world x
-                        h = wp.vec3(1.0, 0.0, 0.0)
-                    f = h * f[0] + wp.vec3(-h[1], h[0], 0.0) * f[1] + wp.vec3(0.0, 0.0, f[2])
-                add_world_force(m, sc, w, i, sc.p[w, i] + sc.R[w, i] @ m.com[i], f)
+        if i >= 0 and t >= pu.t0[w, k] and t < pu.t1[w, k]:
+            f = pu.force[w, k]
+            if pu.frame[w, k] == PushFrame.HEADING:
+                ax = sc.R[w, i] @ wp.vec3(1.0, 0.0, 0.0)
+                h = wp.vec3(ax[0], ax[1], 0.0)
+                n = wp.length(h)
+                if n > 1.0e-6:
+                    h = h / n
+                else:  # the link points straight up or down: fall back to world x
+                    h = wp.vec3(1.0, 0.0, 0.0)
+                f = h * f[0] + wp.vec3(-h[1], h[0], 0.0) * f[1] + wp.vec3(0.0, 0.0, f[2])
+            add_world_force(m, sc, w, i, sc.p[w, i] + sc.R[w, i] @ m.com[i], f)
 
 
 @wp.func
@@ -378,7 +377,9 @@ def joint_forces(
             om = wp.vec3(qd[w, d], qd[w, d + 1], qd[w, d + 2])
             act = wp.vec3(tau_in[w, d], tau_in[w, d + 1], tau_in[w, d + 2])
             if pd_on != 0:
-                qt = wp.normalize(quat_wxyz(pd_target[w, s], pd_target[w, s + 1], pd_target[w, s + 2], pd_target[w, s + 3]))
+                qt = wp.normalize(
+                    quat_wxyz(pd_target[w, s], pd_target[w, s + 1], pd_target[w, s + 2], pd_target[w, s + 3])
+                )
                 e = quat_rotvec(wp.quat_inverse(qt) * qj)
                 for k in range(3):
                     act[k] = act[k] - m.dof_kp[d + k] * e[k] - m.dof_kd[d + k] * om[k]

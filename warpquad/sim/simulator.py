@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import warp as wp
@@ -124,9 +124,19 @@ class Simulator:
         wp.load_module(K, device=self.device)
         self.reset()
         self.device_state = DeviceState(
-            model=self.model, scratch=self._scratch, contact=self._contact, pushes=self._pushes, q=self._q,
-            qd=self._qd, step_count=self._steps, diverged=self._diverged, dt=self.dt,
-            integrator=int(INTEGRATOR_NAMES[integrator]), device=self.device, launch=self._launch)
+            model=self.model,
+            scratch=self._scratch,
+            contact=self._contact,
+            pushes=self._pushes,
+            q=self._q,
+            qd=self._qd,
+            step_count=self._steps,
+            diverged=self._diverged,
+            dt=self.dt,
+            integrator=int(INTEGRATOR_NAMES[integrator]),
+            device=self.device,
+            launch=self._launch,
+        )
 
     # -- construction -------------------------------------------------------------------
 
@@ -339,8 +349,9 @@ class Simulator:
             t0 = np.broadcast_to(np.asarray(start, dtype=np.float32), (sel.size,))
             dur = np.broadcast_to(np.asarray(duration, dtype=np.float32), (sel.size,))
         except ValueError:
-            raise WarpquadError(f"add_push: force must be (3,) or ({sel.size}, 3), start and duration scalars "
-                                f"or ({sel.size},)") from None
+            raise WarpquadError(
+                f"add_push: force must be (3,) or ({sel.size}, 3), start and duration scalars or ({sel.size},)"
+            ) from None
         if np.any(dur < 0):
             raise WarpquadError("add_push: duration must be >= 0")
         pu = self._pushes
@@ -405,8 +416,22 @@ class Simulator:
         m, sc, ct, pu = self.model, self._scratch, self._contact, self._pushes
         self._launch(
             K.step_kernel,
-            [m, sc, ct, pu, self._q, self._qd, tau_arr, self._pd_on, self._pd_target, self._steps, self._diverged, n,
-             self.dt, int(INTEGRATOR_NAMES[self.integrator])],
+            [
+                m,
+                sc,
+                ct,
+                pu,
+                self._q,
+                self._qd,
+                tau_arr,
+                self._pd_on,
+                self._pd_target,
+                self._steps,
+                self._diverged,
+                n,
+                self.dt,
+                int(INTEGRATOR_NAMES[self.integrator]),
+            ],
         )
 
     # -- derived quantities -------------------------------------------------------------
@@ -419,8 +444,14 @@ class Simulator:
         pos = self._pos.numpy().astype(np.float64)
         rot = self._rot.numpy().astype(np.float64)
         com = pos + np.einsum("nlij,lj->nli", rot, self.dog.com)
-        return dict(pos=pos, rot=rot, com=com, com_vel=self._comvel.numpy().astype(np.float64),
-                    ang_vel=self._angvel.numpy().astype(np.float64), quat=_mat_to_quat(rot))
+        return dict(
+            pos=pos,
+            rot=rot,
+            com=com,
+            com_vel=self._comvel.numpy().astype(np.float64),
+            ang_vel=self._angvel.numpy().astype(np.float64),
+            quat=_mat_to_quat(rot),
+        )
 
     def energy(self):
         """(kinetic, potential) energy of each world (N,) [J]; kinetic includes armature."""
@@ -448,9 +479,12 @@ class Simulator:
     def contact_state(self) -> dict:
         """Per contact sphere: depth (N, C) [m], force (N, C, 3) world [N], link (C,);
         feet: foot sphere indices in the order LF, RF, LH, RH."""
-        return dict(depth=self._contact.depth.numpy().astype(np.float64),
-                    force=self._contact.force.numpy().astype(np.float64),
-                    link=self.contact_link.copy(), feet=self.foot_contact_index.copy())
+        return dict(
+            depth=self._contact.depth.numpy().astype(np.float64),
+            force=self._contact.force.numpy().astype(np.float64),
+            link=self.contact_link.copy(),
+            feet=self.foot_contact_index.copy(),
+        )
 
     def close(self):
         """Stop the worker threads."""
@@ -478,20 +512,28 @@ def _mat_to_quat(R: np.ndarray) -> np.ndarray:
         m = R[sel]
         if case == 0:
             s = np.sqrt(1.0 + m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]) * 2
-            q[sel] = np.stack([0.25 * s, (m[:, 2, 1] - m[:, 1, 2]) / s, (m[:, 0, 2] - m[:, 2, 0]) / s,
-                               (m[:, 1, 0] - m[:, 0, 1]) / s], axis=1)
+            q[sel] = np.stack(
+                [0.25 * s, (m[:, 2, 1] - m[:, 1, 2]) / s, (m[:, 0, 2] - m[:, 2, 0]) / s, (m[:, 1, 0] - m[:, 0, 1]) / s],
+                axis=1,
+            )
         elif case == 1:
             s = np.sqrt(1.0 + m[:, 0, 0] - m[:, 1, 1] - m[:, 2, 2]) * 2
-            q[sel] = np.stack([(m[:, 2, 1] - m[:, 1, 2]) / s, 0.25 * s, (m[:, 0, 1] + m[:, 1, 0]) / s,
-                               (m[:, 0, 2] + m[:, 2, 0]) / s], axis=1)
+            q[sel] = np.stack(
+                [(m[:, 2, 1] - m[:, 1, 2]) / s, 0.25 * s, (m[:, 0, 1] + m[:, 1, 0]) / s, (m[:, 0, 2] + m[:, 2, 0]) / s],
+                axis=1,
+            )
         elif case == 2:
             s = np.sqrt(1.0 + m[:, 1, 1] - m[:, 0, 0] - m[:, 2, 2]) * 2
-            q[sel] = np.stack([(m[:, 0, 2] - m[:, 2, 0]) / s, (m[:, 0, 1] + m[:, 1, 0]) / s, 0.25 * s,
-                               (m[:, 1, 2] + m[:, 2, 1]) / s], axis=1)
+            q[sel] = np.stack(
+                [(m[:, 0, 2] - m[:, 2, 0]) / s, (m[:, 0, 1] + m[:, 1, 0]) / s, 0.25 * s, (m[:, 1, 2] + m[:, 2, 1]) / s],
+                axis=1,
+            )
         else:
             s = np.sqrt(1.0 + m[:, 2, 2] - m[:, 0, 0] - m[:, 1, 1]) * 2
-            q[sel] = np.stack([(m[:, 1, 0] - m[:, 0, 1]) / s, (m[:, 0, 2] + m[:, 2, 0]) / s,
-                               (m[:, 1, 2] + m[:, 2, 1]) / s, 0.25 * s], axis=1)
+            q[sel] = np.stack(
+                [(m[:, 1, 0] - m[:, 0, 1]) / s, (m[:, 0, 2] + m[:, 2, 0]) / s, (m[:, 1, 2] + m[:, 2, 1]) / s, 0.25 * s],
+                axis=1,
+            )
     q *= np.where(q[:, :1] < 0, -1.0, 1.0)
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     return q.reshape(*shp, 4)
