@@ -187,13 +187,24 @@ def _shape_mass_properties(mass, geom):
 
 
 def load_dog(path=None) -> Morphology:
-    """Load and validate a dog scene file.
+    """Load and validate a dog scene file (a morphology with the four feet LF, RF, LH, RH).
 
     Args:
         path: the TOML file; None means the bundled scenes/dog.toml.
 
     Returns:
         The Morphology, links in depth-first preorder (link 0 the free-floating root).
+
+    Raises:
+        SceneError: one line naming the file, the key and what is wrong.
+    """
+    return load_morphology(path, require_feet=True)
+
+
+def load_morphology(path=None, *, require_feet: bool = False) -> Morphology:
+    """Load and validate any articulated body in the dog's file format (a block, a sled,
+    a robot): the same keys, the feet optional unless require_feet. The Simulator runs it;
+    the gait controller needs a dog (load_dog).
 
     Raises:
         SceneError: one line naming the file, the key and what is wrong.
@@ -360,7 +371,7 @@ def load_dog(path=None) -> Morphology:
                 raise SceneError(file, f"{p['key']}.foot", f"foot {p['foot']} given twice")
             feet[p["foot"]] = index[p["name"]]
     missing = [f for f in LEGS if f not in feet]
-    if missing:
+    if require_feet and missing:
         raise SceneError(file, "link", f"no link marks foot {', '.join(missing)} (key foot)")
 
     L = len(links)
@@ -444,6 +455,11 @@ def export_mjcf(dog: Morphology, *, actuators: bool = True, timestep: float = 1e
     """The dog as MJCF text for MuJoCo: same bodies, inertias, joints, joint order, limits
     and contact geometry.
 
+    The contacts take MuJoCo's hardest recommended soft-constraint reference, solref =
+    (2 timestep, 1) (time constant, critical damping), which is how firm warpquad's ground
+    is: dropped from 10 cm, both rest with the feet 0.1 mm deep after the same settling
+    time (tests/test_contact.py).
+
     Args:
         dog: the Morphology.
         actuators: add position actuators holding the standing pose with the dog's kp, kd
@@ -460,7 +476,8 @@ def export_mjcf(dog: Morphology, *, actuators: bool = True, timestep: float = 1e
         f'  <option timestep="{timestep:.9g}" gravity="0 0 -9.81" integrator="Euler"/>',
         "  <default>",
         # Body geoms collide with the ground only: contype 0 never starts a body-body pair.
-        f'    <geom contype="0" conaffinity="1" condim="3" friction="{_f(dog.friction)} 0.005 0.0001"/>',
+        f'    <geom contype="0" conaffinity="1" condim="3" friction="{_f(dog.friction)} 0.005 0.0001" '
+        f'solref="{2 * timestep:.9g} 1"/>',
         "  </default>",
         "  <worldbody>",
         '    <geom name="ground" type="plane" size="0 0 1" contype="1" conaffinity="1"/>',

@@ -67,7 +67,7 @@ def rollout_kernel(
         if stop_fallen != 0 and fs.fallen[w] != 0:
             return
         t = float(step_count[w]) * dt
-        K.step_begin(m, sc, ct, q, qd, w)
+        K.step_begin(m, sc, ct, q, qd, w, dt)
         if step_count[w] % record_every == 0:
             r = step_count[w] / record_every
             if r < nrec:

@@ -54,6 +54,25 @@ IK_MAX_REACH = wp.constant(0.995)
 MIN_RAMP_TIME = wp.constant(1.0e-3)
 # Rotations smaller than this [rad] count as none (spine split: axis undefined).
 TINY_ANGLE = wp.constant(1.0e-6)
+# Stance virtual forces are kept inside this fraction of the friction cone (mu of the
+# ground): the stance-hip torques and the legs' own dynamics add ground force the virtual
+# force does not count, so asking for the whole cone would make the paw slip.
+FRICTION_MARGIN = wp.constant(0.8)
+
+
+@wp.func
+def inside_friction_cone(F: wp.vec3, n: wp.vec3, mu: float):
+    """The ground reaction F [N] a stance foot asks for, projected into the cone
+    |F_t| <= mu F_n about the ground normal n: the ground can only push, and it can only
+    hold a sideways pull up to mu times the push. The push is kept; the sideways part
+    shrinks."""
+    fn = wp.max(wp.dot(F, n), 0.0)
+    ft = F - n * wp.dot(F, n)
+    ftn = wp.length(ft)
+    lim = mu * fn
+    if ftn > lim:
+        ft = ft * (lim / ftn)
+    return n * fn + ft
 
 
 @wp.struct
@@ -438,6 +457,8 @@ def control(
                 frame_param(p, w, front, L.P_FD0_FRONT, L.P_FD0_REAR)
                 + frame_param(p, w, front, L.P_FD1_FRONT, L.P_FD1_REAR) * Dfwd
             )
+            # the ground must push the foot with F: keep it inside the friction cone
+            F = inside_friction_cone(F, wp.vec3(0.0, 0.0, 1.0), FRICTION_MARGIN * m.mu)
             # the foot pushes the ground with -F: tau = J^T (-F) over leg frame -> foot
             j = toe
             while j != lf:

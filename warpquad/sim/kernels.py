@@ -121,16 +121,28 @@ class Scratch:
     qds: wp.array2d(dtype=float)
     asum: wp.array2d(dtype=float)  # RK4 weighted sums of stage accelerations, velocities
     vsum: wp.array2d(dtype=float)
+    solves: wp.array(dtype=int)  # re-solves of the contact laws so far (a work counter)
+    events: wp.array2d(dtype=int)  # [W, 4] law changes so far: pull dropped, stick->slip, slip->stick, slip re-sized
 
 
 @wp.struct
 class Contact:
-    """Per-world contact state: friction anchors persist across steps."""
+    """Per-world, per-contact-point state. Friction anchors persist across steps; the rest
+    is this step's linearized contact law (see contact_begin)."""
 
-    anchor: wp.array2d(dtype=wp.vec3)  # world point where the stick spring is anchored [m]
-    active: wp.array2d(dtype=int)  # 1 while the point touches the ground
-    force: wp.array2d(dtype=wp.vec3)  # last contact force, world [N]
-    depth: wp.array2d(dtype=float)  # last penetration depth [m] (0 when apart)
+    stretch: wp.array2d(dtype=wp.vec3)  # tangential spring elongation: the body point's slide since touch-down [m]
+    active: wp.array2d(dtype=int)  # 1 while the point touches the ground (depth > 0)
+    force: wp.array2d(dtype=wp.vec3)  # the step's contact force on the body, world [N]
+    depth: wp.array2d(dtype=float)  # penetration depth at the step's start [m]; < 0: a gap that this
+    # step's motion closes (a speculative contact); 0 when apart
+    mode: wp.array2d(dtype=int)  # CONTACT_NONE, CONTACT_STICK or CONTACT_SLIP this step
+    point: wp.array2d(dtype=wp.vec3)  # contact point at the step's start, world [m]
+    normal: wp.array2d(dtype=wp.vec3)  # unit ground normal there
+    vel: wp.array2d(dtype=wp.vec3)  # velocity of the body's contact point, world [m/s]
+    fe: wp.array2d(dtype=wp.vec3)  # the force's explicit part f0, world [N]
+    fdir: wp.array2d(dtype=wp.vec3)  # slip: unit direction of the friction force (world)
+    fslip: wp.array2d(dtype=float)  # slip: its magnitude mu f_n [N]
+    mp: wp.array2d(dtype=wp.mat33)  # the implicit part: f = f0 - mp a_point, mp world [kg]
 
 
 @wp.struct
@@ -262,11 +274,6 @@ def kinematics(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d
             sc.vv[w, i] = xv
             sc.cw[w, i] = wp.cross(vw, wj)
             sc.cv[w, i] = wp.cross(xv, wj)
-        # rigid-body spatial inertia at the link origin: [[I0_A, h^], [h^T, m 1]], h = m c
-        h = m.mass[i] * m.com[i]
-        sc.IA[w, i] = m.I0_A[i]
-        sc.IB[w, i] = wp.skew(h)
-        sc.IC[w, i] = wp.diag(wp.vec3(m.mass[i]))
         sc.fw[w, i] = wp.vec3()
         sc.fv[w, i] = wp.vec3()
 
@@ -279,54 +286,320 @@ def add_world_force(m: Model, sc: Scratch, w: int, i: int, point: wp.vec3, force
     sc.fv[w, i] = sc.fv[w, i] + Rt @ force
 
 
-@wp.func
-def contact_forces(m: Model, sc: Scratch, ct: Contact, w: int, update: int):
-    """Penalty ground contact with anchored Coulomb friction, per contact sphere.
+CONTACT_NONE = wp.constant(0)  # no force this step (apart, or separating)
+CONTACT_STICK = wp.constant(1)  # held by the anchored spring-damper, inside the friction cone
+CONTACT_SLIP = wp.constant(2)  # sliding: Coulomb friction mu f_n against the slip velocity
 
-    update = 0 evaluates the forces without changing the contact state (the inner
-    stages of RK4); update = 1 also moves the friction anchors and records the forces.
-    """
+# Slides slower than this [m/s] have no direction of their own: friction takes the
+# direction of the force that could not hold the point.
+SLIP_SPEED_FLOOR = wp.constant(1.0e-3)
+# A solved force outside the friction cone by more than this fraction, or a slip force off
+# mu f_n by more than it, triggers a re-solve (smaller errors stand for the step).
+CONE_TOLERANCE = wp.constant(0.05)
+# A slide's friction may fall short of mu f_n by this fraction for the step without a
+# re-solve (it is sized from the last step's push, and a paw's push rises fast at a
+# strike); it never exceeds mu f_n by more than CONE_TOLERANCE.
+SLIP_UNDERSHOOT = wp.constant(0.25)
+# Friction errors below this [N] never trigger a re-solve (they are far below what any
+# motion here can notice: 1 N for 1 ms moves a 0.3 kg toe by 2 um).
+FORCE_FLOOR = wp.constant(1.0)
+# A solved normal pull up to this [N] stands for the step (the paw lifting off is held
+# back for one millisecond); a larger one drops the contact and re-solves.
+PULL_TOLERANCE = wp.constant(25.0)
+# A point still apart becomes a speculative contact only if, at its present speed, it
+# would be more than this deep [m] at the step's end: fast strikes, not a swing paw
+# skimming the ground (which usually turns away by itself).
+SPECULATIVE_DEPTH = wp.constant(5.0e-4)
+# A point more than this [m] above the ground cannot reach it within one step (that would
+# take over 20 m/s), so it is skipped before its velocity is computed.
+FAR_GAP = wp.constant(0.02)
+# At most this many solves of a step's dynamics (the first, and re-solves while a contact's
+# law changes: a pulling contact dropped, a stick turned to slip, a slip re-sized).
+CONTACT_SOLVES = wp.constant(4)
+
+
+@wp.func
+def point_mass_inertia(Mp: wp.mat33, r: wp.vec3):
+    """Spatial inertia blocks (A, B, C) at a link origin of a point of mass tensor Mp [kg]
+    (link frame) at r [m]: the velocity there is v - r^ w, so A = r^T Mp r^, B = r^ Mp,
+    C = Mp in the code's [[A, B], [B^T, C]] convention."""
+    rx = wp.skew(r)
+    return wp.transpose(rx) @ Mp @ rx, rx @ Mp, Mp
+
+
+@wp.func
+def normal_damping(m: Model, depth: float, vn: float):
+    """The normal damper acts while the point presses into the ground (touching, v_n <=
+    0); a speculative contact (still apart) and a separating one have only the spring,
+    taken at the step's end depth, which pushes while the point is in the ground and
+    never pulls it back into it (a damper would hold a lifting paw down)."""
+    if depth > 0.0:
+        return m.cn
+    return 0.0
+
+
+@wp.func
+def contact_law(m: Model, ct: Contact, w: int, k: int, mode: int, fn_ref: float, fdir: wp.vec3, dt: float, rw: wp.vec3):
+    """This step's linearized force law of contact k in `mode`: f = fe - mp a, with a the
+    acceleration of the body's contact point over the step (semi-implicit Euler).
+
+    Normal: the spring-damper f_n = kn d - cn v_n taken at the step's end: with
+    v_n' = v_n + dt a_n and d' = d - dt v_n', f_n = kn d - (cn + kn dt) v_n - (cn dt + kn dt^2) a_n.
+    Stick: the tangential spring-damper the same way, its spring stretched by the body
+    point's slide since touch-down (ct.stretch, the tangential integral of its velocity:
+    rolling stretches nothing, a paw spinning or skidding in place does).
+    Slip: Coulomb friction of magnitude mu fn_ref along the unit direction fdir, against
+    the slide at the step's start (contact_check re-sizes it to the solved normal force
+    and turns it to stick where the slide would stop within the step).
+    The stiffness and damping act through the body's own (articulated) inertia, so they
+    can be as stiff as a real paw on the ground at 1 kHz.
+    rw: the link's angular velocity (world); the ABA's spatial acceleration of a moving
+    point lacks w x v, which is added here so that a is the point's true acceleration."""
+    n = ct.normal[w, k]
+    v = ct.vel[w, k]
+    vn = wp.dot(v, n)
+    vt = v - n * vn
+    Pn = wp.outer(n, n)
+    Pt = wp.identity(3, dtype=float) - Pn
+    d = ct.depth[w, k]
+    cn = normal_damping(m, d, vn)
+    mp = Pn * (cn * dt + m.kn * dt * dt)
+    fe = n * (m.kn * d - (cn + m.kn * dt) * vn)
+    if mode == CONTACT_STICK:
+        dp = ct.stretch[w, k]
+        dp = dp - n * wp.dot(dp, n)
+        fe = fe - m.kt * dp - (m.ct + m.kt * dt) * vt
+        mp = mp + Pt * (m.ct * dt + m.kt * dt * dt)
+    else:
+        fs = m.mu * wp.max(fn_ref, 0.0)
+        fe = fe + fs * fdir
+        ct.fdir[w, k] = fdir
+        ct.fslip[w, k] = fs
+    # the spatial-acceleration bias of a moving point (see above)
+    fe = fe - mp @ wp.cross(rw, v)
+    ct.fe[w, k] = fe
+    ct.mp[w, k] = mp
+
+
+@wp.func
+def slip_direction(vt: wp.vec3, f_stick: wp.vec3):
+    """Unit direction of sliding friction: against the slide v_t, or, for a point about to
+    slide from rest, along the tangential force that could not hold it."""
+    vtn = wp.length(vt)
+    if vtn > SLIP_SPEED_FLOOR:
+        return -vt / vtn
+    fl = wp.length(f_stick)
+    if fl > 0.0:
+        return f_stick / fl
+    return wp.vec3()
+
+
+@wp.func
+def contact_begin(m: Model, sc: Scratch, ct: Contact, w: int, dt: float):
+    """Detect each contact sphere's ground contact at the step's start and set its force
+    law for the step (contact_law): the explicit part goes into the links' external
+    forces now; the implicit part (a point mass tensor) enters the articulated inertias in
+    the ABA (articulated_dynamics), which so solves all contacts with their exact coupling
+    through the body in O(n). contact_check() then checks the solved forces.
+
+    Mode: a touching point whose normal law would pull (separating fast) takes no force;
+    otherwise it sticks, unless it slid last step (then it slides on); contact_check
+    turns a stick outside the cone to slip. A point still apart but closing its gap within the step
+    (depth - dt v_n > 0) is a speculative contact: its spring acts at the step's end depth,
+    so a paw striking at several m/s stops at the surface instead of one step inside it."""
     for k in range(m.ncontact):
         i = m.cp_link[k]
         R = sc.R[w, i]
         centre = sc.p[w, i] + R @ m.cp_pos[k]
         rad = m.cp_radius[k]
         depth, nrm = ground_contact(m, w, centre, rad)
-        if depth <= 0.0:
-            if update != 0:
-                ct.active[w, k] = 0
-                ct.force[w, k] = wp.vec3()
-                ct.depth[w, k] = 0.0
+        was_loaded = ct.mode[w, k] != CONTACT_NONE
+        was_slipping = ct.mode[w, k] == CONTACT_SLIP
+        if depth < -FAR_GAP:
+            # far above the ground (most of the body, most of the time): nothing to do
+            ct.active[w, k] = 0
+            ct.mode[w, k] = CONTACT_NONE
+            ct.force[w, k] = wp.vec3()
+            ct.depth[w, k] = 0.0
             continue
         point = centre - nrm * rad
-        # velocity of the contact point (world)
         rl = wp.transpose(R) @ (point - sc.p[w, i])
         vel = R @ (sc.vv[w, i] + wp.cross(sc.vw[w, i], rl))
         vn = wp.dot(vel, nrm)
-        fn = m.kn * depth - m.cn * vn
-        if fn < 0.0:
-            fn = 0.0  # the ground never pulls
-        anchor = point  # a new contact sticks where it began
-        if ct.active[w, k] != 0:
-            anchor = ct.anchor[w, k]
-        dp = point - anchor
-        dp = dp - nrm * wp.dot(dp, nrm)
+        ct.active[w, k] = int(depth > 0.0)
+        if depth <= 0.0 and depth - dt * vn <= SPECULATIVE_DEPTH:
+            ct.mode[w, k] = CONTACT_NONE
+            ct.force[w, k] = wp.vec3()
+            ct.depth[w, k] = 0.0
+            continue
+        if not was_loaded:
+            ct.stretch[w, k] = wp.vec3()  # a new contact sticks where it began
+        ct.depth[w, k] = depth
+        ct.point[w, k] = point
+        ct.normal[w, k] = nrm
+        ct.vel[w, k] = vel
+        fn0 = m.kn * depth - (normal_damping(m, depth, vn) + m.kn * dt) * vn
+        mode = CONTACT_NONE
         vt = vel - nrm * vn
-        ft = -m.kt * dp - m.ct * vt
+        ft0 = wp.vec3()
+        # a point that took no force last step (new, or dropped for pulling) and moves away
+        # from the ground stays free: a lifting paw is not re-caught every step
+        if fn0 > 0.0 and (was_loaded or vn <= 0.0):
+            # a new contact, or one that stuck, starts as stick (its law is implicit and
+            # cannot overshoot; contact_check turns it to slip if the cone cannot hold
+            # it); one that slid goes on sliding, sized by last step's solved normal force
+            mode = CONTACT_STICK
+            fn_ref = wp.dot(ct.force[w, k], nrm)
+            if was_slipping and fn_ref > 0.0:
+                mode = CONTACT_SLIP
+                dp = ct.stretch[w, k]
+                dp = dp - nrm * wp.dot(dp, nrm)
+                ft0 = -m.kt * dp - (m.ct + m.kt * dt) * vt
+        ct.mode[w, k] = mode
+        if mode != CONTACT_NONE:
+            contact_law(m, ct, w, k, mode, fn_ref, slip_direction(vt, ft0), dt, R @ sc.vw[w, i])
+            add_world_force(m, sc, w, i, point, ct.fe[w, k])
+        else:
+            ct.force[w, k] = wp.vec3()
+
+
+@wp.func
+def contact_hold(m: Model, sc: Scratch, ct: Contact, w: int):
+    """The step's solved contact forces, held: applied at the contact points of the
+    current kinematics (the inner stages of RK4)."""
+    for k in range(m.ncontact):
+        if ct.mode[w, k] != CONTACT_NONE:
+            i = m.cp_link[k]
+            centre = sc.p[w, i] + sc.R[w, i] @ m.cp_pos[k]
+            add_world_force(m, sc, w, i, centre - ct.normal[w, k] * m.cp_radius[k], ct.force[w, k])
+
+
+@wp.func
+def point_acceleration(sc: Scratch, w: int, i: int, point: wp.vec3):
+    """Spatial acceleration of the body-fixed point of link i at a world point [m/s^2, world]."""
+    R = sc.R[w, i]
+    rl = wp.transpose(R) @ (point - sc.p[w, i])
+    return R @ (sc.av[w, i] + wp.cross(sc.aw[w, i], rl))
+
+
+@wp.func
+def contact_solved_force(m: Model, sc: Scratch, ct: Contact, w: int, k: int):
+    """Contact k's force [N, world] for the accelerations the ABA just solved."""
+    a = point_acceleration(sc, w, m.cp_link[k], ct.point[w, k])
+    return ct.fe[w, k] - ct.mp[w, k] @ a
+
+
+@wp.func
+def contact_drop(sc: Scratch, ct: Contact, w: int, k: int):
+    """Contact k takes no force after all (it pulled): no law, no force."""
+    ct.mode[w, k] = CONTACT_NONE
+    ct.fe[w, k] = wp.vec3()
+    ct.mp[w, k] = wp.mat33()
+    ct.force[w, k] = wp.vec3()
+    sc.events[w, 0] = sc.events[w, 0] + 1
+
+
+@wp.func
+def contact_check(m: Model, sc: Scratch, ct: Contact, w: int, dt: float):
+    """After a solve: does every contact's force obey its mode (a discrete complementarity
+    check)? Returns 1 when any law changed (the caller solves again), else 0.
+
+    Stick: a force outside the friction cone (a pulling one included) turns to slip at
+    mu times the solved push, along the force that could not be held; a plain pull (the
+    paw lifting off, friction inside the cone) drops the contact.
+    Slip: friction is re-sized to mu times the solved push (none when it pulls; a slip
+    that still pulls without friction is dropped); a slide that would reverse within the
+    step sticks instead: friction stops a slide, it never drives one."""
+    again = int(0)
+    for k in range(m.ncontact):
+        mode = ct.mode[w, k]
+        if mode == CONTACT_NONE:
+            continue
+        i = m.cp_link[k]
+        rw = sc.R[w, i] @ sc.vw[w, i]
+        a = point_acceleration(sc, w, i, ct.point[w, k])
+        f = ct.fe[w, k] - ct.mp[w, k] @ a
+        n = ct.normal[w, k]
+        fn = wp.dot(f, n)
+        ft = f - n * fn
         ftn = wp.length(ft)
-        fmax = m.mu * fn
-        if ftn > fmax:
-            # sliding: clip to the friction cone and drag the anchor so that the spring
-            # alone would give the clipped force
-            ft = ft * (fmax / ftn)
-            anchor = point + (ft + m.ct * vt) / m.kt
-        f = nrm * fn + ft
-        if update != 0:
-            ct.active[w, k] = 1
-            ct.anchor[w, k] = anchor
-            ct.force[w, k] = f
-            ct.depth[w, k] = depth
-        add_world_force(m, sc, w, i, point, f)
+        push = wp.max(fn, 0.0)
+        speculative = ct.depth[w, k] <= 0.0
+        if mode == CONTACT_STICK:
+            if (fn < -PULL_TOLERANCE and ftn <= -m.mu * fn) or (fn <= 0.0 and speculative):
+                contact_drop(sc, ct, w, k)
+                again = 1
+            elif ftn > m.mu * push * (1.0 + CONE_TOLERANCE) + FORCE_FLOOR:
+                ct.mode[w, k] = CONTACT_SLIP
+                contact_law(m, ct, w, k, CONTACT_SLIP, push, ft / ftn, dt, rw)
+                again = 1
+                sc.events[w, 1] = sc.events[w, 1] + 1
+        elif fn <= 0.0:
+            if ct.fslip[w, k] > 0.0:
+                contact_law(m, ct, w, k, CONTACT_SLIP, 0.0, ct.fdir[w, k], dt, rw)
+                again = 1
+                sc.events[w, 3] = sc.events[w, 3] + 1
+            elif fn < -PULL_TOLERANCE or speculative:
+                contact_drop(sc, ct, w, k)
+                again = 1
+        else:
+            v = ct.vel[w, k]
+            v1 = v + dt * (a + wp.cross(rw, v))  # the point's velocity at the step's end
+            vt1 = v1 - n * wp.dot(v1, n)
+            if wp.dot(vt1, ct.fdir[w, k]) > SLIP_SPEED_FLOOR:
+                # the slide would reverse: it stops within the step, so the point sticks,
+                # its spring starting from the friction force it had
+                ct.mode[w, k] = CONTACT_STICK
+                ct.stretch[w, k] = -(ct.fslip[w, k] * ct.fdir[w, k]) / m.kt
+                contact_law(m, ct, w, k, CONTACT_STICK, fn, ct.fdir[w, k], dt, rw)
+                again = 1
+                sc.events[w, 2] = sc.events[w, 2] + 1
+            elif (
+                ct.fslip[w, k] > m.mu * fn * (1.0 + CONE_TOLERANCE) + FORCE_FLOOR
+                or ct.fslip[w, k] < m.mu * fn * (1.0 - SLIP_UNDERSHOOT) - FORCE_FLOOR
+            ):
+                contact_law(m, ct, w, k, CONTACT_SLIP, fn, ct.fdir[w, k], dt, rw)
+                again = 1
+                sc.events[w, 3] = sc.events[w, 3] + 1
+    return again
+
+
+@wp.func
+def contact_finish(m: Model, sc: Scratch, ct: Contact, w: int, dt: float):
+    """Record the solved forces and advance the tangential springs: a sticking contact's
+    spring stretches by the body point's slide over the step (its velocity at the step's
+    end x dt); a sliding contact's is reset to give the friction force on its own, so that
+    sticking again starts from it."""
+    for k in range(m.ncontact):
+        mode = ct.mode[w, k]
+        if mode == CONTACT_NONE:
+            continue
+        i = m.cp_link[k]
+        a = point_acceleration(sc, w, i, ct.point[w, k])
+        f = ct.fe[w, k] - ct.mp[w, k] @ a
+        ct.force[w, k] = f
+        n = ct.normal[w, k]
+        if mode == CONTACT_SLIP:
+            ft = f - n * wp.dot(f, n)
+            ct.stretch[w, k] = -ft / m.kt
+        else:
+            v = ct.vel[w, k]
+            v1 = v + dt * (a + wp.cross(sc.R[w, i] @ sc.vw[w, i], v))  # the true acceleration (contact_law)
+            s1 = ct.stretch[w, k] + dt * v1
+            ct.stretch[w, k] = s1 - n * wp.dot(s1, n)
+
+
+@wp.func
+def contact_inertias(m: Model, sc: Scratch, ct: Contact, w: int):
+    """Add each contact's implicit point mass (contact_law) to its link's inertia."""
+    for k in range(m.ncontact):
+        if ct.mode[w, k] != CONTACT_NONE:
+            i = m.cp_link[k]
+            Rt = wp.transpose(sc.R[w, i])
+            A, B, C = point_mass_inertia(Rt @ ct.mp[w, k] @ sc.R[w, i], Rt @ (ct.point[w, k] - sc.p[w, i]))
+            sc.IA[w, i] = sc.IA[w, i] + A
+            sc.IB[w, i] = sc.IB[w, i] + B
+            sc.IC[w, i] = sc.IC[w, i] + C
 
 
 @wp.func
@@ -428,11 +701,27 @@ def solve_sym6(A: wp.mat33, B: wp.mat33, C: wp.mat33, n: wp.vec3, f: wp.vec3):
 
 
 @wp.func
-def articulated_dynamics(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int):
-    """ABA: generalized accelerations sc.qacc from sc.tau, sc.f* and the kinematics."""
+def articulated_dynamics(
+    m: Model,
+    sc: Scratch,
+    ct: Contact,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    w: int,
+    implicit_contact: int,
+):
+    """ABA: generalized accelerations sc.qacc from sc.tau, sc.f* and the kinematics; with
+    implicit_contact, the contacts' implicit point masses (contact_law) join the links'
+    inertias after the bias forces (they are the contact law's, not bodies': no
+    velocity-product forces of their own)."""
     g = m.gravity
     # bias forces: velocity products, gravity, external forces
     for i in range(m.nlinks):
+        # rigid-body spatial inertia at the link origin: [[I0_A, h^], [h^T, m 1]], h = m c
+        hm = m.mass[i] * m.com[i]
+        sc.IA[w, i] = m.I0_A[i]
+        sc.IB[w, i] = wp.skew(hm)
+        sc.IC[w, i] = wp.diag(wp.vec3(m.mass[i]))
         vw = sc.vw[w, i]
         vv = sc.vv[w, i]
         Lw, Lv = inertia_times(sc.IA[w, i], sc.IB[w, i], sc.IC[w, i], vw, vv)
@@ -442,6 +731,8 @@ def articulated_dynamics(m: Model, sc: Scratch, q: wp.array2d(dtype=float), qd: 
         # gravity as a force on the link: I [0; g] = (h x g, m g)
         sc.pw[w, i] = bw - wp.cross(h, gl) - sc.fw[w, i]
         sc.pv[w, i] = bv - m.mass[i] * gl - sc.fv[w, i]
+    if implicit_contact != 0:
+        contact_inertias(m, sc, ct, w)
     # backward pass: articulated inertias and bias forces, leaves to root
     for k in range(m.nlinks - 1):
         i = m.nlinks - 1 - k
@@ -582,6 +873,7 @@ def advance_positions(
 def forces_and_dynamics(
     m: Model,
     sc: Scratch,
+    ct: Contact,
     pu: Pushes,
     q: wp.array2d(dtype=float),
     qd: wp.array2d(dtype=float),
@@ -590,12 +882,26 @@ def forces_and_dynamics(
     pd_target: wp.array2d(dtype=float),
     w: int,
     t: float,
+    implicit_contact: int,
 ):
     """sc.qacc from the state's kinematics and contact forces (already in sc): pushes at
-    time t [s], joint forces (tau_in + PD + damping + limits), ABA."""
+    time t [s], joint forces (tau_in + PD + damping + limits), ABA (with the contacts'
+    implicit point masses when implicit_contact)."""
     push_forces(m, sc, pu, w, t)
     joint_forces(m, sc, q, qd, tau_in, pd_on, pd_target, w)
-    articulated_dynamics(m, sc, q, qd, w)
+    articulated_dynamics(m, sc, ct, q, qd, w, implicit_contact)
+
+
+@wp.func
+def contact_forces_again(m: Model, sc: Scratch, ct: Contact, w: int):
+    """The links' external forces rebuilt from the contacts' (changed) explicit parts,
+    for another solve of the step (the caller adds the pushes again)."""
+    for i in range(m.nlinks):
+        sc.fw[w, i] = wp.vec3()
+        sc.fv[w, i] = wp.vec3()
+    for k in range(m.ncontact):
+        if ct.mode[w, k] != CONTACT_NONE:
+            add_world_force(m, sc, w, m.cp_link[k], ct.point[w, k], ct.fe[w, k])
 
 
 @wp.func
@@ -613,11 +919,11 @@ def evaluate(
     t: float,
 ):
     """sc.qacc at an intermediate state (q, qd) of a step (an RK4 stage): kinematics,
-    contact forces without moving the contact state, and forces_and_dynamics()."""
+    the step's solved contact forces held (contact_hold), and forces_and_dynamics()."""
     kinematics(m, sc, q, qd, w)
     if m.use_contact != 0:
-        contact_forces(m, sc, ct, w, 0)
-    forces_and_dynamics(m, sc, pu, q, qd, tau_in, pd_on, pd_target, w, t)
+        contact_hold(m, sc, ct, w)
+    forces_and_dynamics(m, sc, ct, pu, q, qd, tau_in, pd_on, pd_target, w, t, 0)
 
 
 # Classic RK4 as a tableau: stage s (1..3) is evaluated at q (+) c_s dt v_{s-1}, with
@@ -628,12 +934,15 @@ RK4_B6 = wp.constant(wp.vec4(1.0, 2.0, 2.0, 1.0))
 
 
 @wp.func
-def step_begin(m: Model, sc: Scratch, ct: Contact, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int):
+def step_begin(
+    m: Model, sc: Scratch, ct: Contact, q: wp.array2d(dtype=float), qd: wp.array2d(dtype=float), w: int, dt: float
+):
     """First stage of a physics step of world w: kinematics at (q, qd) and the ground
-    contact (forces into sc, contact state advanced). A controller reads sc and ct now."""
+    contacts found, with their force laws for the step (contact_begin). A controller
+    reads sc and ct now (ct.active: which points touch)."""
     kinematics(m, sc, q, qd, w)
     if m.use_contact != 0:
-        contact_forces(m, sc, ct, w, 1)
+        contact_begin(m, sc, ct, w, dt)
 
 
 @wp.func
@@ -657,7 +966,18 @@ def step_end(
     over the step (RK4: over its stages). Returns 1, or 0 with nothing written when the
     step would diverge."""
     nv = qd.shape[1]
-    forces_and_dynamics(m, sc, pu, q, qd, tau_in, pd_on, pd_target, w, t)
+    forces_and_dynamics(m, sc, ct, pu, q, qd, tau_in, pd_on, pd_target, w, t, m.use_contact)
+    if m.use_contact != 0:
+        # the contacts solved with the body: check each force against its law (pulling,
+        # friction cone) and, where one changed, solve once more with the new laws
+        for _p in range(CONTACT_SOLVES - 1):
+            if contact_check(m, sc, ct, w, dt) == 0:
+                break
+            contact_forces_again(m, sc, ct, w)
+            push_forces(m, sc, pu, w, t)  # the joint forces of the step stand (sc.tau)
+            articulated_dynamics(m, sc, ct, q, qd, w, 1)
+            sc.solves[w] = sc.solves[w] + 1
+        contact_finish(m, sc, ct, w, dt)
     if integrator == Integrator.EULER:
         # semi-implicit Euler: velocities first, then positions with the new velocities
         if velocities_ok(m, sc, qd, w, nv, dt) == 0:
@@ -722,7 +1042,7 @@ def step_kernel(
         if diverged[w] != 0:
             return
         t = float(step_count[w]) * dt
-        step_begin(m, sc, ct, q, qd, w)
+        step_begin(m, sc, ct, q, qd, w, dt)
         if step_end(m, sc, ct, pu, q, qd, tau_in, pd_on, pd_target, w, t, dt, integrator) == 0:
             diverged[w] = 1
             return
@@ -733,6 +1053,7 @@ def step_kernel(
 def forward_dynamics_kernel(
     m: Model,
     sc: Scratch,
+    ct: Contact,
     q: wp.array2d(dtype=float),
     qd: wp.array2d(dtype=float),
     tau_in: wp.array2d(dtype=float),
@@ -744,7 +1065,7 @@ def forward_dynamics_kernel(
     w = world_offset + wp.tid() * world_stride
     kinematics(m, sc, q, qd, w)
     joint_forces(m, sc, q, qd, tau_in, 0, q, w)
-    articulated_dynamics(m, sc, q, qd, w)
+    articulated_dynamics(m, sc, ct, q, qd, w, 0)
     for d in range(qd.shape[1]):
         qacc[w, d] = sc.qacc[w, d]
 

@@ -180,7 +180,7 @@ class Simulator:
         self.contact_link = np.array(links, dtype=np.int32)
         # contact point index of each foot's sphere, in the order LF, RF, LH, RH
         starts = np.cumsum([0] + [1 if g.kind == "sphere" else 2 for g in d.geoms])
-        self.foot_contact_index = np.array([starts[d.feet[f]] for f in LEGS])
+        self.foot_contact_index = np.array([starts[d.feet[f]] for f in LEGS if f in d.feet], dtype=np.int32)
         m.ncontact = len(links)
         m.cp_link = wp.array(np.array(links, dtype=np.int32), dtype=int)
         m.cp_pos = wp.array(np.array(pos, dtype=f32), dtype=wp.vec3)
@@ -210,12 +210,22 @@ class Simulator:
         sc.qds = wp.zeros((N, nv), dtype=float)
         sc.asum = wp.zeros((N, nv), dtype=float)
         sc.vsum = wp.zeros((N, nv), dtype=float)
+        sc.solves = wp.zeros(N, dtype=int)
+        sc.events = wp.zeros((N, 4), dtype=int)
         self._scratch = sc
         ct = K.Contact()
-        ct.anchor = wp.zeros((N, C), dtype=wp.vec3)
+        ct.stretch = wp.zeros((N, C), dtype=wp.vec3)
         ct.active = wp.zeros((N, C), dtype=int)
         ct.force = wp.zeros((N, C), dtype=wp.vec3)
         ct.depth = wp.zeros((N, C), dtype=float)
+        ct.mode = wp.zeros((N, C), dtype=int)
+        ct.point = wp.zeros((N, C), dtype=wp.vec3)
+        ct.normal = wp.zeros((N, C), dtype=wp.vec3)
+        ct.vel = wp.zeros((N, C), dtype=wp.vec3)
+        ct.fe = wp.zeros((N, C), dtype=wp.vec3)
+        ct.fdir = wp.zeros((N, C), dtype=wp.vec3)
+        ct.fslip = wp.zeros((N, C), dtype=float)
+        ct.mp = wp.zeros((N, C), dtype=wp.mat33)
         self._contact = ct
         pu = K.Pushes()
         pu.link = wp.full((N, PUSH_SLOTS), -1, dtype=int)
@@ -240,19 +250,19 @@ class Simulator:
     # -- launching ----------------------------------------------------------------------
 
     def _launch(self, kernel, inputs):
-        """Launch ``kernel`` over all worlds: on CPU, one launch per thread, thread j of T
-        stepping worlds j, j + T, j + 2T, ... (interleaved, so that worlds that stop early,
-        fallen or diverged, leave every thread about the same work). ``inputs`` are the
-        kernel's inputs without its last two, (world_offset, world_stride), added here."""
+        """Launch ``kernel`` over all worlds: on CPU, one launch per thread over a
+        contiguous slice of the batch (contiguous, so that threads never write the same
+        cache lines: per-world counters sit side by side). ``inputs`` are the kernel's
+        inputs without its last two, (world_offset, world_stride), added here."""
         N = self.worlds
         if self._pool is None:
             wp.launch(kernel, dim=N, inputs=[*inputs, 0, 1], device=self.device)
             return
-        T = self.threads
+        bounds = np.linspace(0, N, self.threads + 1).astype(int)
         futs = [
-            self._pool.submit(wp.launch, kernel, dim=(N - j + T - 1) // T, inputs=[*inputs, j, T], device=self.device)
-            for j in range(T)
-            if j < N
+            self._pool.submit(wp.launch, kernel, dim=int(b - a), inputs=[*inputs, int(a), 1], device=self.device)
+            for a, b in zip(bounds[:-1], bounds[1:])
+            if b > a
         ]
         for f in futs:
             f.result()
@@ -399,7 +409,7 @@ class Simulator:
         self._tau.assign(t.astype(np.float32))
         qacc = wp.zeros((self.worlds, self.nv), dtype=float, device=self.device)
         m, sc = self.model, self._scratch
-        self._launch(K.forward_dynamics_kernel, [m, sc, self._q, self._qd, self._tau, qacc])
+        self._launch(K.forward_dynamics_kernel, [m, sc, self._contact, self._q, self._qd, self._tau, qacc])
         return qacc.numpy().astype(np.float64)
 
     def step(self, n: int = 1, tau=None):
