@@ -6,6 +6,7 @@ import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 import warp as wp
@@ -261,7 +262,7 @@ class Simulator:
         bounds = np.linspace(0, N, self.threads + 1).astype(int)
         futs = [
             self._pool.submit(wp.launch, kernel, dim=int(b - a), inputs=[*inputs, int(a), 1], device=self.device)
-            for a, b in zip(bounds[:-1], bounds[1:])
+            for a, b in pairwise(bounds)
             if b > a
         ]
         for f in futs:
