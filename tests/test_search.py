@@ -1,4 +1,6 @@
-"""Objective and greedy search: ordering, penalties, checkpoints, resume, determinism."""
+"""Objective, robust evaluation and searches: the fall penalty, feasibility-first ranking,
+slot independence, the fallen-world saving, checkpoints, resume (also to more
+iterations), kill -9, CMA-ES, determinism."""
 
 import json
 import os
@@ -11,11 +13,14 @@ import numpy as np
 import pytest
 
 import warpquad as wq
+from warpquad.cases import CaseBatch, LocalRunner
+from warpquad.evaluate import INFEASIBLE, Evaluator, TrialConfig, rank_key
 from warpquad.objective import FALL_PENALTY, objective_terms
 from warpquad.reference import load_reference
-from warpquad.search import SearchConfig, greedy_search
+from warpquad.search import SearchConfig, optimize
 
-CFG = dict(gait="trot", iterations=3, population=4, seconds=1.0, seed=5, features_from=0.5)
+TINY = TrialConfig(starts=2, pushes=1, seconds=1.5, speed_window=0.5, settle=0.5, push_force=40.0)
+CFG = dict(gait="trot", iterations=3, population=3, seed=5, trials=TINY)
 
 
 def test_objective_terms_and_fall_penalty(dog):
@@ -29,62 +34,122 @@ def test_objective_terms_and_fall_penalty(dog):
     w = ref.weights
     expect = w["w_d"] * t["f_d"][0] + w["w_v"] * t["f_v"][0] + w["w_h"] * t["f_h"][0] + w["w_r"] * t["f_r"][0]
     assert t["f_obj"][0] == pytest.approx(expect)
-    assert t["f_obj"][0] < t["f_obj"][1]
-    # a later fall scores better than an earlier one
     t2 = objective_terms(
         tr.features, ref, target_speed=2.0, fallen=np.array([True, True]), fall_time=np.array([1.5, 0.5]), seconds=2.0
     )
-    assert t2["f_obj"][0] < t2["f_obj"][1]
+    assert t2["f_obj"][0] < t2["f_obj"][1]  # a later fall scores better than an earlier one
+
+
+def _collapse(g, vec):
+    """A controller that falls within a second: every parameter at its lower bound."""
+    return g.params.lower.copy()
+
+
+def test_feasibility_ranks_first(dog):
+    """A feasible candidate beats every infeasible one whatever their f_obj; infeasible
+    ones are ordered by how far they miss (a fall is worse than a speed miss)."""
+    g = wq.load_gait("trot")
+    ev = Evaluator(dog, g, TrialConfig(starts=2, pushes=0, seconds=3.0, speed_window=1.0, speed_tol=0.5), threads=2)
+    slow = g.params.default.copy()
+    slow[g.params.index("vf_kv")] = 0.0  # no speed drive: slow, but standing
+    try:
+        sc = ev(np.stack([g.params.default, _collapse(g, g.params.default), slow]))
+    finally:
+        ev.close()
+    assert sc.feasible[0] and not sc.feasible[1] and sc.falls[1] == 2
+    assert sc.score[0] == sc.f_obj[0] and sc.score[1] > INFEASIBLE
+    keys = sorted(range(3), key=lambda i: rank_key(sc.score[i]))
+    assert keys[0] == 0 and keys[-1] == 1
+    assert sc.violation[1] > sc.violation[2] >= 0.0
+
+
+def test_a_candidate_scores_the_same_in_any_slot(dog):
+    """The same candidate in two different slots (and batches) scores bit-identically."""
+    g = wq.load_gait("pace")
+    ev = Evaluator(dog, g, TINY, threads=2)
+    rng = np.random.default_rng(1)
+    other = g.params.clip(
+        g.params.default + rng.normal(0, 0.02, (3, g.params.size)) * (g.params.upper - g.params.lower)
+    )
+    c = g.params.default
+    try:
+        a = ev(np.stack([c, other[0], other[1]]))
+        b = ev(np.stack([other[2], other[1], c]))
+    finally:
+        ev.close()
+    for k in ("score", "f_obj", "f_d", "f_h", "violation"):
+        assert getattr(a, k)[0] == getattr(b, k)[2], k
+
+
+def test_fallen_worlds_stop_costing(dog):
+    """Half the cases collapse at once: they stop, so the batch simulates about half."""
+    g = wq.load_gait("trot")
+    P = np.stack([g.params.default, _collapse(g, g.params.default)] * 4)
+    batch = CaseBatch.make(P, seconds=3.0, start_seed=np.arange(8))
+    r = LocalRunner(dog, g, threads=2)
+    try:
+        res = r.run(batch)
+        r.stop_fallen = False
+        res_on = r.run(batch)
+    finally:
+        r.close()
+    assert res.fallen[1::2].all() and not res.fallen[::2].any()
+    assert res.simulated_s[1::2].max() < 1.5 and np.allclose(res.simulated_s[::2], 3.0)
+    assert res.simulated_s.sum() < 0.75 * res_on.simulated_s.sum()
+    np.testing.assert_array_equal(res.fall_time, res_on.fall_time)  # stopping changes no verdict
 
 
 class _Stop(Exception):
     pass
 
 
-def test_resume_ends_where_an_uninterrupted_run_would(dog, tmp_path):
-    a = greedy_search(dog, SearchConfig(**CFG), out_dir=tmp_path / "a", threads=2)
+def test_resume_extends_to_the_uninterrupted_run(dog, tmp_path):
+    """3 iterations, then --resume to 5: the same best and history as 5 straight; other
+    changed settings are refused."""
+    five = optimize(dog, SearchConfig(**dict(CFG, iterations=5)), out_dir=tmp_path / "a", threads=2)
+    optimize(dog, SearchConfig(**CFG), out_dir=tmp_path / "b", threads=1)
 
     def stop_after_first(it, *args):
-        if it == 0:
+        if it == 3:
             raise _Stop
 
     with pytest.raises(_Stop):
-        greedy_search(dog, SearchConfig(**CFG), out_dir=tmp_path / "b", threads=1, progress=stop_after_first)
-    ck = json.loads((tmp_path / "b" / "checkpoint.json").read_text())
-    assert ck["iteration"] == 0
-    b = greedy_search(dog, SearchConfig(**CFG), out_dir=tmp_path / "b", resume=True, threads=2)
-    assert np.array_equal(a["best"], b["best"])
-    assert [h["best_f_obj"] for h in a["history"]] == [h["best_f_obj"] for h in b["history"]]
+        optimize(
+            dog,
+            SearchConfig(**dict(CFG, iterations=5)),
+            out_dir=tmp_path / "b",
+            resume=True,
+            threads=2,
+            progress=stop_after_first,
+        )
+    b = optimize(dog, SearchConfig(**dict(CFG, iterations=5)), out_dir=tmp_path / "b", resume=True, threads=2)
+    assert np.array_equal(five["best"], b["best"])
+    assert [h["best_score"] for h in five["history"]] == [h["best_score"] for h in b["history"]]
+    assert (tmp_path / "a" / "best.toml").read_text() == (tmp_path / "b" / "best.toml").read_text()
     hist = json.loads((tmp_path / "b" / "history.json").read_text())["iterations"]
-    assert [h["iteration"] for h in hist] == [0, 1, 2]
-    assert set(hist[0]) >= {"iteration", "best_f_obj", "f_d", "f_v", "f_h", "f_r", "evaluations", "seconds"}
-    # best.toml is a parameter file `warpquad run --params` takes
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "warpquad",
-            "run",
-            "--gait",
-            "trot",
-            "--seconds",
-            "0.5",
-            "--params",
-            str(tmp_path / "b" / "best.toml"),
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert r.returncode == 0, r.stderr
-    # resuming with other settings is refused
+    assert [h["iteration"] for h in hist] == [0, 1, 2, 3, 4]
     with pytest.raises(wq.WarpquadError, match="other settings"):
-        greedy_search(dog, SearchConfig(**dict(CFG, population=8)), out_dir=tmp_path / "b", resume=True)
+        optimize(dog, SearchConfig(**dict(CFG, population=4)), out_dir=tmp_path / "b", resume=True)
+
+
+def test_cma_es_on_a_tiny_budget(dog, tmp_path):
+    """--method cma: runs, checkpoints its state, resumes bit-identically, and its best is
+    never worse than the start point."""
+    cfg = SearchConfig(**dict(CFG, method="cma", population=3, iterations=3))
+    a = optimize(dog, cfg, out_dir=tmp_path / "a", threads=2)
+    optimize(
+        dog, SearchConfig(**dict(CFG, method="cma", population=3, iterations=2)), out_dir=tmp_path / "b", threads=2
+    )
+    b = optimize(dog, cfg, out_dir=tmp_path / "b", resume=True, threads=2)
+    assert np.array_equal(a["best"], b["best"])
+    assert "cma_state" in json.loads((tmp_path / "b" / "checkpoint.json").read_text())
+    assert a["history"][-1]["best_score"] <= a["history"][0]["best_score"]
+    assert a["cases"] == 3 * 3 * 3 + 3  # the start point, then population x trials per iteration
 
 
 def test_kill_9_then_resume(tmp_path):
-    """A real kill -9 mid-run loses at most the iteration in flight."""
+    """A real kill -9 mid-run loses at most the iteration in flight; the resumed run's
+    best.toml equals an uninterrupted run's."""
     out = tmp_path / "k"
     cmd = [
         sys.executable,
@@ -94,11 +159,15 @@ def test_kill_9_then_resume(tmp_path):
         "--gait",
         "pace",
         "--iterations",
-        "6",
+        "5",
         "--population",
-        "4",
+        "2",
+        "--starts",
+        "1",
+        "--pushes",
+        "1",
         "--seconds",
-        "0.6",
+        "1.2",
         "--seed",
         "2",
         "--out",
@@ -108,16 +177,39 @@ def test_kill_9_then_resume(tmp_path):
     ck = out / "checkpoint.json"
     t0 = time.time()
     while time.time() - t0 < 300:
-        if ck.exists() and json.loads(ck.read_text())["iteration"] >= 1:
-            break
+        assert p.poll() is None, "the search ended before it could be killed"
+        try:
+            if ck.exists() and json.loads(ck.read_text())["iteration"] >= 1:
+                break
+        except json.JSONDecodeError:  # never: the checkpoint is written atomically
+            raise
         time.sleep(0.05)
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
-    done = json.loads(ck.read_text())["iteration"]
-    assert done < 5
+    assert json.loads(ck.read_text())["iteration"] < 4
     r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert json.loads(ck.read_text())["iteration"] == 5
+    assert json.loads(ck.read_text())["iteration"] == 4
     ref = subprocess.run(cmd[:-2] + ["--out", str(tmp_path / "ref")], capture_output=True, text=True, timeout=600)
     assert ref.returncode == 0
     assert (out / "best.toml").read_text() == (tmp_path / "ref" / "best.toml").read_text()
+    # best.toml is a parameter file `warpquad run --params` takes
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "warpquad",
+            "run",
+            "--gait",
+            "pace",
+            "--seconds",
+            "0.5",
+            "--params",
+            str(out / "best.toml"),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr

@@ -1,4 +1,4 @@
-"""emcee sensitivity: runs, reports, resumes to the same chain."""
+"""emcee sensitivity: runs, reports mixing honestly, resumes (and extends) to the same chain."""
 
 import json
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import warpquad as wq
+from warpquad.evaluate import TrialConfig
 from warpquad.sensitivity import run_sensitivity
 
 
@@ -13,16 +14,20 @@ def test_sensitivity_report_and_resume(dog, tmp_path):
     pytest.importorskip("emcee")
     pytest.importorskip("h5py")
     g = wq.load_gait("pace")
-    kw = dict(steps=4, seconds=0.4, seed=3, threads=2)
+    trials = TrialConfig(starts=1, pushes=0, seconds=0.6, speed_window=0.2, speed_tol=0.9)
+    kw = dict(steps=12, trials=trials, seed=3, threads=2)
     a = run_sensitivity(dog, g, g.params.default, out_dir=tmp_path / "a", **kw)
     assert len(a["parameters"]) == int(g.params.free.sum())
     spreads = [p["spread"] for p in a["parameters"]]
     assert spreads == sorted(spreads) and all(np.isfinite(spreads))
     assert len(a["matters_most"]) == 5 and a["correlations"]
+    m = a["mixing"]
+    assert m["mixed"] is False and "NOT MIXED" in m["verdict"]  # 12 steps cannot mix
     for f in ("sensitivity.json", "sensitivity.md", "sensitivity.png", "chain.h5"):
         assert (tmp_path / "a" / f).stat().st_size > 0
-    assert json.loads((tmp_path / "a" / "sensitivity.json").read_text())["steps"] == 4
-    # 2 steps, then resume to 4: the same chain as 4 straight
-    run_sensitivity(dog, g, g.params.default, out_dir=tmp_path / "b", **dict(kw, steps=2))
+    assert json.loads((tmp_path / "a" / "sensitivity.json").read_text())["steps"] == 12
+    assert "NOT MIXED" in (tmp_path / "a" / "sensitivity.md").read_text()
+    # 6 steps, then resume to 12: the same chain as 12 straight
+    run_sensitivity(dog, g, g.params.default, out_dir=tmp_path / "b", **dict(kw, steps=6))
     b = run_sensitivity(dog, g, g.params.default, out_dir=tmp_path / "b", resume=True, **kw)
     assert [p["mean"] for p in a["parameters"]] == [p["mean"] for p in b["parameters"]]

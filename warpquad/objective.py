@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .reference import Reference
@@ -31,6 +33,14 @@ def objective_terms(
     Returns {"f_obj", "f_d", "f_v", "f_h", "f_r"} arrays of shape (W,), all finite.
     """
     w = ref.weights
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        # worlds that fell before the measured window have empty cycle bins (nan): they
+        # score by the fall penalty below, so their empty means are expected
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _terms(features, ref, w, target_speed=target_speed, fallen=fallen, fall_time=fall_time, seconds=seconds)
+
+
+def _terms(features, ref, w, *, target_speed, fallen, fall_time, seconds) -> dict:
     vel = features["velocity"]
     f_v = np.hypot(vel[:, 0] - target_speed, vel[:, 1])
     f_h = features["head_accel_rms"]

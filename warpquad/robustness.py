@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .cases import CaseBatch, LocalRunner
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .morphology import Morphology
@@ -98,51 +99,108 @@ def _judge(traj, t_end, target: float, cfg: SweepConfig):
     return ~fell & (np.abs(speed - target) <= cfg.speed_tol * target), fell, speed
 
 
+def push_cases(gait, params, link, direction, phase, force, cfg: SweepConfig) -> tuple[CaseBatch, np.ndarray]:
+    """(CaseBatch, judge time [s] per case) of push cases from the unperturbed standing start.
+
+    Case i: controller params[i] ((n, P), or (P,) for all), a push on link index link[i]
+    along direction[i] (a horizontal unit vector in the link's heading frame: +x the
+    direction the link faces, +y its left), starting at phase[i] (fraction of the cycle)
+    of the first gait cycle after cfg.settle, force[i] [N] held cfg.duration. Judged at
+    the end of the recovery: no fall before it, and the mean forward speed over its last
+    cfg.speed_window within cfg.speed_tol of the target."""
+    gait = load_gait(gait)
+    force = np.atleast_1d(np.asarray(force, dtype=float))
+    n = force.size
+    P = gait.params.batch(params, n)
+    t_push = push_start(gait, P, phase, cfg.settle)
+    t_end = t_push + cfg.duration + cfg.recover
+    d = np.broadcast_to(np.asarray(direction, dtype=float), (n, 3))
+    batch = CaseBatch.make(
+        P,
+        seconds=float(t_end.max()),
+        start_seed=-1,
+        push_link=link,
+        push_force=d * force[:, None],
+        push_start=t_push,
+        push_duration=cfg.duration,
+        speed_from=t_end - cfg.speed_window,
+        speed_to=t_end,
+    )
+    return batch, t_end
+
+
+def judge(res, t_end, target: float, cfg: SweepConfig):
+    """The survival criterion per case (CaseResults, judge times (n,) [s]): (survived,
+    fell before the judge time, mean forward speed [m/s] over the end window)."""
+    fell = res.fallen & (res.fall_time < t_end)
+    speed = res.speed
+    ok = ~fell & np.isfinite(speed) & (np.abs(speed - target) <= cfg.speed_tol * target)
+    return ok, fell, speed
+
+
 def run_cases(
-    dog: Morphology, gait, params, push, phase, force, cfg: SweepConfig, *, threads=None, device: str = "cpu"
+    dog: Morphology,
+    gait,
+    params,
+    push,
+    phase,
+    force,
+    cfg: SweepConfig,
+    *,
+    threads=None,
+    device: str = "cpu",
+    runner=None,
 ) -> dict:
-    """One batched rollout of push cases; which were survived.
+    """One batch of the sweep's push cases; which were survived.
 
     Case i: controller params[i] ((n, P), or (P,) for all), push index push[i] (into
     PUSHES), start phase phase[i] (fraction of the cycle), force force[i] [N] held for
-    cfg.duration.
+    cfg.duration. runner: a CaseBatch runner (default in-process; see
+    warpquad.distributed).
 
     Returns per case: survived, fallen (within the recovery time), speed [m/s] over the
     end window, fall_time [s] (-1: none), push_start [s]; and "seconds" simulated."""
     gait = load_gait(gait)
-    force = np.asarray(force, dtype=float)
-    push = np.asarray(push, dtype=int)
-    n = force.size
-    P = gait.params.batch(params, n)
-    t_push = push_start(gait, P, phase, cfg.settle)
-    seconds = float(t_push.max() + cfg.duration + cfg.recover)
-    r = Rollout(dog, gait, worlds=n, threads=threads, device=device)
+    push = np.atleast_1d(np.asarray(push, dtype=int))
+    links = np.array([dog.link_index(LEG_FRAMES[PUSHES[k][0]]) for k in push])
+    dirs = np.array([DIRECTIONS[PUSHES[k][1]] for k in push], dtype=float)
+    return _run(
+        dog,
+        gait,
+        *push_cases(gait, params, links, dirs, phase, force, cfg),
+        cfg,
+        threads=threads,
+        device=device,
+        runner=runner,
+    )
+
+
+def _run(dog, gait, batch, t_end, cfg, *, threads, device, runner) -> dict:
+    own = runner is None
+    runner = runner or LocalRunner(dog, gait, threads=threads, device=device)
     try:
-        r.reset(P, seed=None)
-        for k, (lf, d) in enumerate(PUSHES):
-            sel = np.flatnonzero(push == k)
-            if sel.size:
-                f = force[sel, None] * np.asarray(DIRECTIONS[d])[None, :]
-                r.sim.add_push(LEG_FRAMES[lf], f, t_push[sel], cfg.duration, worlds=sel, frame="heading")
-        traj = r.run(seconds, record_hz=cfg.record_hz)
+        res = runner.run(batch)
     finally:
-        r.close()
-    ok, fell, speed = _judge(traj, t_push + cfg.duration + cfg.recover, gait.target_speed, cfg)
+        if own:
+            runner.close()
+    ok, fell, speed = judge(res, t_end, gait.target_speed, cfg)
     return {
         "survived": ok,
         "fallen": fell,
         "speed": speed,
-        "push_start": t_push,
-        "fall_time": np.where(traj.fallen, traj.fall_time, -1.0),
-        "seconds": seconds,
+        "push_start": batch.push_start,
+        "fall_time": res.fall_time,
+        "seconds": batch.seconds,
+        "simulated_s": float(res.simulated_s.sum()),
     }
 
 
 class _Batch:
     """One controller's push cases, run batch by batch, with the work counted."""
 
-    def __init__(self, dog: Morphology, gait, params, cfg: SweepConfig, *, threads=None, device="cpu"):
+    def __init__(self, dog: Morphology, gait, params, cfg: SweepConfig, *, threads=None, device="cpu", runner=None):
         self.dog, self.gait, self.cfg = dog, load_gait(gait), cfg
+        self.runner = runner
         self.params = self.gait.params.batch(params, 1)[0]
         self.phases = np.arange(cfg.phases) / cfg.phases
         self.starts = push_start(self.gait, self.params, self.phases, cfg.settle)
@@ -163,6 +221,7 @@ class _Batch:
             self.cfg,
             threads=self.threads,
             device=self.device,
+            runner=self.runner,
         )
         self.rollouts += len(force)
         self.sim_seconds += len(force) * out["seconds"]
@@ -208,6 +267,7 @@ def sweep(
     threads=None,
     device: str = "cpu",
     progress=None,
+    runner=None,
 ) -> dict:
     """Largest push force [N] held for `duration` [s] that the dog survives, for each of
     the 8 pushes (front/rear leg frame x front/back/left/right), weakest start phase.
@@ -219,6 +279,7 @@ def sweep(
         duration, phases, max_force, tol, forces_per_round: see SweepConfig (config, if
             given, overrides them all).
         progress: callback(round, widest open bracket [N], rollouts so far), after each round.
+        runner: a CaseBatch runner (default in-process; see warpquad.distributed).
 
     Returns:
         {"gait", "config", "push_start_s", "target_speed", "pushes": [8 rows {leg_frame,
@@ -231,7 +292,7 @@ def sweep(
         duration=duration, phases=phases, max_force=max_force, tol=tol, forces_per_round=forces_per_round
     )
     cfg.check()
-    b = _Batch(dog, gait, params, cfg, threads=threads, device=device)
+    b = _Batch(dog, gait, params, cfg, threads=threads, device=device, runner=runner)
     npush, nph, K = len(PUSHES), cfg.phases, cfg.forces_per_round
     lo = np.zeros((npush, nph))  # largest force known survived (0 once the unpushed gait is checked)
     hi = np.full((npush, nph), np.inf)  # smallest force known to fail
@@ -303,6 +364,7 @@ def grid(
     config: SweepConfig | None = None,
     threads=None,
     device: str = "cpu",
+    runner=None,
 ) -> dict:
     """Survival of every (push, force, phase) in one batched rollout, for plots.
 
@@ -314,7 +376,7 @@ def grid(
     forces = np.asarray(forces, dtype=float)
     if forces.ndim != 1 or forces.size == 0 or np.any(forces < 0) or not np.all(np.isfinite(forces)):
         raise WarpquadError("push grid: forces must be a non-empty list of finite values >= 0")
-    b = _Batch(dog, gait, params, cfg, threads=threads, device=device)
+    b = _Batch(dog, gait, params, cfg, threads=threads, device=device, runner=runner)
     npush, nf, nph = len(PUSHES), forces.size, cfg.phases
     k, fi, p = (a.ravel() for a in np.meshgrid(np.arange(npush), np.arange(nf), np.arange(nph), indexing="ij"))
     out = b.run(k, p, forces[fi])

@@ -85,6 +85,27 @@ def rollout_kernel(
         step_count[w] = step_count[w] + 1
 
 
+START_JOINT_NOISE = 0.01  # [rad] hinge angles of a perturbed standing start, uniform +-
+START_BALL_NOISE = 0.005  # ball-joint quaternion vector parts, uniform +-
+START_SPEED_NOISE = 0.02  # [m/s] pelvis velocity, uniform +- per axis
+
+
+def start_perturbation(dog: Morphology, rng: np.random.Generator, n: int):
+    """(dq (n, nq), dqd (n, nv)): n small random offsets of the standing start, drawn from
+    rng: every hinge angle, every ball joint's quaternion vector part (renormalized by
+    the Simulator), the pelvis velocity."""
+    dq = np.zeros((n, dog.nq))
+    dqd = np.zeros((n, dog.nv))
+    for i, t in enumerate(dog.joint_type):
+        s = dog.q_start[i]
+        if t == JointType.HINGE:
+            dq[:, s] = rng.uniform(-START_JOINT_NOISE, START_JOINT_NOISE, n)
+        elif t == JointType.BALL:
+            dq[:, s + 1 : s + 4] = rng.uniform(-START_BALL_NOISE, START_BALL_NOISE, (n, 3))
+    dqd[:, :3] = rng.uniform(-START_SPEED_NOISE, START_SPEED_NOISE, (n, 3))
+    return dq, dqd
+
+
 class Rollout:
     """A batch of controlled dogs: a Simulator plus controller state and recorder.
 
@@ -121,23 +142,35 @@ class Rollout:
             self._params = wp.zeros((worlds, self.gait.params.size), dtype=float)
         wp.load_module(sys.modules[__name__], device=sim.device)
 
-    def reset(self, params=None, *, seed: int | None = 0):
-        """Standing start at rest (small seeded perturbations), phase 0, given params."""
+    def reset(self, params=None, *, seed: int | None = 0, start_seeds=None):
+        """Standing start at rest with small perturbations, phase 0, given params.
+
+        Args:
+            params: None (the gait's defaults), (P,) or (worlds, P).
+            seed: one generator for the whole batch, world after world (None: no
+                perturbation); a world's start then depends on its slot.
+            start_seeds: (worlds,) ints, one generator per world instead, so that a world's
+                start depends only on its own seed (< 0: no perturbation). Takes
+                precedence over seed.
+        """
         p = self.gait.params.batch(params, self.worlds)
         self._params.assign(p.astype(np.float32))
         self.params = p
         self.sim.reset()
         q, qd = self.sim.get_state()
-        if seed is not None:
-            rng = np.random.default_rng(seed)
-            dog = self.dog
-            for i, t in enumerate(dog.joint_type):
-                s = dog.q_start[i]
-                if t == JointType.HINGE:
-                    q[:, s] += rng.uniform(-0.01, 0.01, self.worlds)
-                elif t == JointType.BALL:
-                    q[:, s + 1 : s + 4] += rng.uniform(-0.005, 0.005, (self.worlds, 3))
-            qd[:, :3] += rng.uniform(-0.02, 0.02, (self.worlds, 3))
+        if start_seeds is not None:
+            start_seeds = np.asarray(start_seeds, dtype=np.int64).reshape(-1)
+            if start_seeds.shape != (self.worlds,):
+                raise WarpquadError(f"Rollout.reset: start_seeds must have {self.worlds} entries")
+            for w, sd in enumerate(start_seeds):
+                if sd >= 0:
+                    dq, dqd = start_perturbation(self.dog, np.random.default_rng(int(sd)), 1)
+                    q[w] += dq[0]
+                    qd[w] += dqd[0]
+        elif seed is not None:
+            dq, dqd = start_perturbation(self.dog, np.random.default_rng(seed), self.worlds)
+            q += dq
+            qd += dqd
         self.sim.set_state(q, qd)
         st = self.state
         st.phase.zero_()

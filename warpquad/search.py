@@ -1,109 +1,83 @@
-"""Greedy stochastic local search over the controller's parameters (Coros et al. 2011, Sec. 4).
+"""Searches over the controller's parameters on the robust evaluator (warpquad.evaluate).
 
-Each iteration perturbs the current best: every free parameter with probability
-`p_perturb`, by U(-step, step) x (upper - lower), clamped to the bounds; the whole
-population (x `seeds` start perturbations per candidate) is one batched rollout; the best
-candidate replaces the incumbent if its mean f_obj is lower.
+- greedy (the default; Coros et al. 2011, Sec. 4): each iteration perturbs the current
+  best, every free parameter with probability `p_perturb`, by U(-step, step) x (upper -
+  lower), clamped to the bounds; the best candidate replaces the incumbent if it ranks
+  better (feasible first, then f_obj);
+- cma: CMA-ES (the `cma` package) on the same evaluator, in coordinates scaled to each
+  free parameter's bounds ([0, 1]), sigma0 `sigma0`, population `population`, the
+  ranking's score as its fitness.
 
-Determinism: the candidates come from one numpy Generator seeded by `seed`, the rollouts
-are bit-identical whatever the thread count, and each candidate's start perturbations are
-the same every iteration; so the same seed gives the same result. A checkpoint (best,
-history, the Generator's state) is written atomically after every iteration; `resume`
-continues from it and ends where an uninterrupted run would.
+Both evaluate `population` candidates x the trials per iteration in one batch, so at
+equal iterations and population they use the same rollouts.
+
+Determinism: candidates come from one generator seeded by `seed` (CMA-ES: its normal
+draws come from a RandomState of its own, never numpy's global one), the trials are fixed
+by their own seed, every case's result is independent of the batch it runs in; so the
+same seed gives the same result whatever the threads, batch slots or machines. A
+checkpoint (incumbent, history, the generators' states) is written atomically after
+every iteration; `resume` continues from it, also to a larger `iterations`, and ends
+where an uninterrupted run would. Any other changed setting is refused.
 """
 
 from __future__ import annotations
 
-import json
+import base64
+import math
+import pickle
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .control.gait import Gait, load_gait
 from .errors import WarpquadError
+from .evaluate import TERMS, Evaluator, TrialConfig
 from .io import atomic_write_text, read_json
-from .objective import objective_terms
-from .reference import Reference, load_reference
-from .rollout import Rollout
 
-TERMS = ("f_obj", "f_d", "f_v", "f_h", "f_r")
+METHODS = ("greedy", "cma")
 
 
 @dataclass
 class SearchConfig:
-    """Settings of a search (saved in the checkpoint; a resume must match them)."""
+    """Settings of a search (saved in the checkpoint; a resume must match them, but for
+    a larger `iterations`)."""
 
     gait: str
-    iterations: int = 100
-    population: int = 128
-    seconds: float = 5.0
+    method: str = "greedy"
+    iterations: int = 40
+    population: int = 32
     seed: int = 0
-    seeds: int = 1  # start perturbations per candidate (averaged)
-    p_perturb: float = 0.2
-    step: float = 0.1
-    features_from: float | None = None  # default: after the speed ramp + 0.5 s
+    p_perturb: float = 0.2  # greedy: probability that a free parameter moves
+    step: float = 0.1  # greedy: largest move, as a fraction of the parameter's range
+    sigma0: float = 0.1  # cma: initial step, as a fraction of each parameter's range
+    trials: TrialConfig = field(default_factory=TrialConfig)
 
-    def measured_from(self, gait: Gait) -> float:
-        """Start of the measured window [s]."""
-        if self.features_from is not None:
-            return self.features_from
-        ramp = gait.params.upper[gait.params.index("speed_ramp")]
-        return min(ramp + 0.5, 0.6 * self.seconds)
+    def check(self):
+        """WarpquadError naming the bad setting."""
+        if self.method not in METHODS:
+            raise WarpquadError(f"search: method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.iterations < 1 or self.population < 1:
+            raise WarpquadError("search: iterations and population must be >= 1")
+        if self.method == "cma" and self.population < 2:
+            raise WarpquadError("search: CMA-ES needs a population of at least 2")
+        for k in ("p_perturb", "step", "sigma0"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and 0 < v <= 1):
+                raise WarpquadError(f"search: {k} must be in (0, 1], got {v}")
+        self.trials.check()
 
+    def as_dict(self) -> dict:
+        """JSON-ready settings."""
+        return asdict(self)
 
-class Evaluator:
-    """f_obj and its terms for a batch of parameter vectors: one batched rollout."""
-
-    def __init__(
-        self,
-        dog,
-        gait,
-        *,
-        reference: Reference,
-        worlds: int,
-        seconds: float,
-        features_from: float,
-        seeds: int = 1,
-        seed: int = 0,
-        threads=None,
-        device="cpu",
-    ):
-        self.gait = load_gait(gait)
-        self.ref = reference
-        self.seconds = seconds
-        self.features_from = features_from
-        self.seeds = seeds
-        self.seed = seed
-        self.rollout = Rollout(dog, self.gait, worlds=worlds * seeds, threads=threads, device=device)
-        self.capacity = worlds
-
-    def __call__(self, cands: np.ndarray) -> dict:
-        """cands (N, P), N <= capacity -> {term: (N,)} averaged over the start seeds."""
-        n = len(cands)
-        if n > self.capacity:
-            raise WarpquadError(f"Evaluator: {n} candidates > capacity {self.capacity}")
-        full = np.tile(self.gait.params.default, (self.capacity * self.seeds, 1))
-        full[: n * self.seeds] = np.repeat(cands, self.seeds, axis=0)
-        self.rollout.reset(full, seed=self.seed)
-        traj = self.rollout.run(self.seconds, record_hz=0, features_from=self.features_from)
-        terms = objective_terms(
-            traj.features,
-            self.ref,
-            target_speed=self.gait.target_speed,
-            fallen=traj.fallen,
-            fall_time=traj.fall_time,
-            seconds=self.seconds,
-        )
-        out = {k: v[: n * self.seeds].reshape(n, self.seeds).mean(axis=1) for k, v in terms.items()}
-        out["fallen"] = traj.fallen[: n * self.seeds].reshape(n, self.seeds).any(axis=1)
-        out["wall_s"] = traj.wall_s
-        return out
-
-    def close(self):
-        """Stop worker threads."""
-        self.rollout.close()
+    @classmethod
+    def from_dict(cls, d: dict) -> SearchConfig:
+        """The inverse of as_dict."""
+        d = dict(d)
+        d["trials"] = TrialConfig(**d.get("trials", {}))
+        return cls(**d)
 
 
 def perturb(rng: np.random.Generator, best: np.ndarray, space, n: int, *, p: float, step: float) -> np.ndarray:
@@ -123,7 +97,60 @@ def params_toml(gait: Gait, vec: np.ndarray, *, header: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def greedy_search(
+class _CMA:
+    """CMA-ES over the free parameters scaled to [0, 1], with its own normal generator."""
+
+    def __init__(self, space, start: np.ndarray, cfg: SearchConfig):
+        import cma
+
+        self.free = np.flatnonzero(space.free)
+        self.lo, self.hi = space.lower[self.free], space.upper[self.free]
+        self.base = start.copy()
+        self.rs = np.random.RandomState(cfg.seed)
+        x0 = (start[self.free] - self.lo) / (self.hi - self.lo)
+        opts = {
+            "bounds": [0.0, 1.0],
+            "popsize": cfg.population,
+            "randn": self.rs.randn,
+            "seed": np.nan,
+            "verbose": -9,
+            "maxiter": 10**9,
+            "tolx": 0.0,
+            "tolfun": 0.0,
+            "tolfunhist": 0.0,
+            "tolstagnation": 10**9,
+            "tolflatfitness": 10**9,
+        }
+        self.es = cma.CMAEvolutionStrategy(np.clip(x0, 0.0, 1.0), cfg.sigma0, opts)
+        self._asked = None
+
+    def ask(self) -> np.ndarray:
+        self._asked = self.es.ask()
+        X = np.clip(np.array(self._asked), 0.0, 1.0)
+        cands = np.tile(self.base, (len(X), 1))
+        cands[:, self.free] = self.lo + X * (self.hi - self.lo)
+        return cands
+
+    def tell(self, scores: np.ndarray):
+        self.es.tell(self._asked, [float(s) for s in scores])
+
+    def state(self) -> str:
+        return base64.b64encode(pickle.dumps(self)).decode("ascii")
+
+    @staticmethod
+    def from_state(s: str) -> _CMA:
+        return pickle.loads(base64.b64decode(s.encode("ascii")))
+
+
+def _describe_estimate(cfg: SearchConfig, per_case_s: float, trials: int) -> str:
+    total = cfg.iterations * cfg.population * trials * per_case_s
+    return (
+        f"{cfg.iterations} iterations x {cfg.population} candidates x {trials} trials of {cfg.trials.seconds:g} s; "
+        f"estimated {total / 60:.1f} min at {per_case_s * 1e3:.0f} ms per case (less where candidates fall)"
+    )
+
+
+def optimize(
     dog,
     config: SearchConfig,
     *,
@@ -133,105 +160,164 @@ def greedy_search(
     device: str = "cpu",
     start=None,
     progress=None,
+    say=None,
+    runner=None,
 ) -> dict:
-    """Run (or resume) the search. Returns {"best": (P,), "best_terms": {...}, "history": [...]}.
+    """Run (or resume) a search. Returns {"best": (P,), "best_terms": {...}, "history": [...],
+    "gait", "method", "wall_s", "cases", "simulated_s"}.
 
-    Files in out_dir (if given): checkpoint.json (every iteration), best.toml and
-    history.json (every iteration, and at the end).
+    Args:
+        config: the SearchConfig.
+        out_dir: where checkpoint.json (every iteration), best.toml, history.json and
+            trials.json go.
+        resume: continue from out_dir/checkpoint.json (also to more iterations).
+        start: the start point (P,); default the gait's defaults.
+        progress: callback(iteration, config, best_row, cases_per_s, improved, eta_s).
+        say: callback(text) for the start-of-run estimate.
+        runner: a CaseBatch runner (default in-process; see warpquad.distributed).
     """
+    config.check()
     gait = load_gait(config.gait)
     space = gait.params
-    ref = load_reference(gait.name)
     out = Path(out_dir) if out_dir is not None else None
     ckpt_path = out / "checkpoint.json" if out else None
     rng = np.random.default_rng(config.seed)
-    history = []
+    history: list = []
     best = space.default.copy() if start is None else space.batch(start, 1)[0]
-    best_terms = None
+    best_row = None
     it0 = 0
+    cma_state = None
     if resume:
-        if ckpt_path is None or not ckpt_path.exists():
-            raise WarpquadError(f"--resume: no checkpoint at {ckpt_path}")
+        if ckpt_path is None:
+            raise WarpquadError("--resume needs --out")
+        if not ckpt_path.exists():
+            raise WarpquadError(f"{ckpt_path}: --resume: no checkpoint there")
         ck = read_json(ckpt_path, "checkpoint")
-        missing = [k for k in ("config", "iteration", "best", "best_terms", "history", "rng_state") if k not in ck]
+        missing = [k for k in ("config", "iteration", "best", "best_row", "history", "rng_state") if k not in ck]
         if missing:
             raise WarpquadError(f"{ckpt_path}: {missing[0]}: missing (not a warpquad optimize checkpoint)")
-        if ck["config"] != asdict(config):
-            diff = {k: (ck["config"].get(k), v) for k, v in asdict(config).items() if ck["config"].get(k) != v}
-            raise WarpquadError(f"--resume: {ckpt_path} was made with other settings: {diff}")
+        mine, theirs = config.as_dict(), dict(ck["config"])
+        diff = {k: (theirs.get(k), v) for k, v in mine.items() if k != "iterations" and theirs.get(k) != v}
+        if diff:
+            raise WarpquadError(f"{ckpt_path}: --resume: made with other settings (checkpoint, now): {diff}")
         best = np.array(ck["best"], dtype=float)
-        best_terms = ck["best_terms"]
+        best_row = ck["best_row"]
         history = ck["history"]
         rng.bit_generator.state = ck["rng_state"]
+        cma_state = ck.get("cma_state")
         it0 = ck["iteration"] + 1
-    ev = Evaluator(
-        dog,
-        gait,
-        reference=ref,
-        worlds=config.population,
-        seconds=config.seconds,
-        features_from=config.measured_from(gait),
-        seeds=config.seeds,
-        seed=config.seed,
-        threads=threads,
-        device=device,
-    )
+    ev = Evaluator(dog, gait, config.trials, runner=runner, threads=threads, device=device)
+    cma_es = None
     try:
-        if best_terms is None:  # evaluate the start point
-            r = ev(best[None])
-            best_terms = {k: float(r[k][0]) for k in TERMS}
+        if out is not None:
+            import json
+
+            atomic_write_text(out / "trials.json", json.dumps(ev.describe(), indent=1) + "\n")
+        if best_row is None:  # evaluate the start point
+            t0 = time.perf_counter()
+            best_row = ev(best[None]).row(0)
+            per_case = (time.perf_counter() - t0) / ev.trials_per_candidate
+            if say:
+                say(
+                    f"start point: {_row_text(best_row)}; "
+                    + _describe_estimate(config, per_case, ev.trials_per_candidate)
+                )
+        if config.method == "cma":
+            cma_es = _CMA.from_state(cma_state) if cma_state else _CMA(space, best, config)
         t_start = time.perf_counter()
+        wall0 = history[-1]["seconds"] if history else 0.0
         for it in range(it0, config.iterations):
             t0 = time.perf_counter()
-            cands = perturb(rng, best, space, config.population, p=config.p_perturb, step=config.step)
-            r = ev(cands)
-            i = int(np.argmin(r["f_obj"]))
-            improved = bool(r["f_obj"][i] < best_terms["f_obj"])
+            cands = (
+                cma_es.ask()
+                if cma_es is not None
+                else perturb(rng, best, space, config.population, p=config.p_perturb, step=config.step)
+            )
+            sc = ev(cands)
+            if cma_es is not None:
+                cma_es.tell(sc.score)
+            i = int(np.argmin(sc.score))
+            improved = bool(sc.score[i] < best_row["score"])
             if improved:
                 best = cands[i].copy()
-                best_terms = {k: float(r[k][i]) for k in TERMS}
+                best_row = sc.row(i)
             wall = time.perf_counter() - t0
+            cases = len(cands) * ev.trials_per_candidate
             history.append(
                 {
                     "iteration": it,
-                    "best_f_obj": best_terms["f_obj"],
-                    **{k: best_terms[k] for k in TERMS[1:]},
-                    "evaluations": (it + 1) * config.population * config.seeds,
-                    "seconds": time.perf_counter() - t_start,
+                    **{f"best_{k}": best_row[k] for k in ("score", "feasible", *TERMS)},
+                    "cases": (it + 1) * cases,
+                    "seconds": wall0 + time.perf_counter() - t_start,
                     "improved": improved,
-                    "alive": int((~r["fallen"]).sum()),
+                    "feasible_candidates": int(sc.feasible.sum()),
+                    "falls": int(sc.falls.sum()),
+                    "simulated_s": float(sc.results.simulated_s.sum()),
+                    "wall_s": wall,
                 }
             )
             if out is not None:
-                _save(out, gait, config, it, best, best_terms, history, rng)
+                _save(out, gait, config, it, best, best_row, history, rng, cma_es)
             if progress is not None:
-                progress(it, config, best_terms, config.population * config.seeds / wall, improved)
+                eta = wall * (config.iterations - it - 1)
+                progress(it, config, best_row, cases / max(wall, 1e-9), improved, eta)
     finally:
         ev.close()
-    return {"best": best, "best_terms": best_terms, "history": history, "gait": gait.name}
+    best_terms = {k: best_row[k] for k in TERMS}
+    return {
+        "best": best,
+        "best_row": best_row,
+        "best_terms": best_terms,
+        "history": history,
+        "gait": gait.name,
+        "method": config.method,
+        "cases": ev.cases_run,
+        "simulated_s": ev.sim_seconds,
+        "wall_s": history[-1]["seconds"] if history else 0.0,
+    }
 
 
-def _save(out: Path, gait, config, it, best, best_terms, history, rng):
+def greedy_search(dog, config: SearchConfig, **kw) -> dict:
+    """optimize() with method "greedy" (the paper's search)."""
+    if config.method != "greedy":
+        raise WarpquadError(f"greedy_search: config.method is {config.method!r}")
+    return optimize(dog, config, **kw)
+
+
+def _row_text(r: dict) -> str:
+    feas = "feasible" if r["feasible"] else f"infeasible (violation {r['violation']:.2f}, {r['falls']} falls)"
+    return (
+        f"f_obj {r['f_obj']:.3f} (f_d {r['f_d']:.4f} f_v {r['f_v']:.4f} f_h {r['f_h']:.3f} f_r {r['f_r']:.3f}), {feas}"
+    )
+
+
+def _save(out: Path, gait, config, it, best, best_row, history, rng, cma_es):
     """checkpoint.json (atomically, last), best.toml and history.json."""
+    import json
+
     out.mkdir(parents=True, exist_ok=True)
     header = (
-        f"Best parameters of `warpquad optimize --gait {gait.name}` after iteration {it}: "
-        f"f_obj {best_terms['f_obj']:.4f} (f_d {best_terms['f_d']:.4f}, f_v {best_terms['f_v']:.4f}, "
-        f"f_h {best_terms['f_h']:.3f}, f_r {best_terms['f_r']:.3f})"
+        f"Best parameters of `warpquad optimize --gait {gait.name} --method {config.method}` after iteration "
+        f"{it}: {_row_text(best_row)}"
     )
     atomic_write_text(out / "best.toml", params_toml(gait, best, header=header))
-    atomic_write_text(out / "history.json", json.dumps({"gait": gait.name, "iterations": history}, indent=1) + "\n")
     atomic_write_text(
-        out / "checkpoint.json",
-        json.dumps(
-            {
-                "config": asdict(config),
-                "iteration": it,
-                "best": best.tolist(),
-                "best_terms": best_terms,
-                "history": history,
-                "rng_state": rng.bit_generator.state,
-            }
-        )
-        + "\n",
+        out / "history.json",
+        json.dumps({"gait": gait.name, "method": config.method, "iterations": history}, indent=1) + "\n",
     )
+    ck = {
+        "config": config.as_dict(),
+        "iteration": it,
+        "best": best.tolist(),
+        "best_row": best_row,
+        "history": history,
+        "rng_state": rng.bit_generator.state,
+    }
+    if cma_es is not None:
+        ck["cma_state"] = cma_es.state()
+    atomic_write_text(out / "checkpoint.json", json.dumps(ck) + "\n")
+
+
+def row_text(r: dict) -> str:
+    """One line describing a best_row (for progress printing)."""
+    return _row_text(r)

@@ -1,12 +1,23 @@
 """Parameter sensitivity with emcee: which controller parameters matter.
 
-An emcee EnsembleSampler explores log p(P) = -f_obj(P) / tau inside the bounds (-inf
-outside), started in a small ball around an optimized parameter vector. With
-vectorize=True each ensemble step is one batched rollout of all walkers. A parameter
-whose samples spread widely (std / range large) barely changes f_obj: it matters
-little; a tightly held one matters. Correlations between parameters show trade-offs.
+An emcee EnsembleSampler explores log p(P) = -score(P) / tau inside the bounds (-inf
+outside), started in a small ball around a parameter vector; score is the robust
+evaluator's (warpquad.evaluate: f_obj where feasible, ranked below every feasible score
+where not). With vectorize=True each ensemble step is one batch of all walkers x trials.
+A parameter whose samples spread widely (std / range large) barely changes the score:
+it matters little; a tightly held one matters. Correlations show trade-offs.
 
-The sampler's state lives in emcee's HDF backend (DIR/chain.h5), so a run resumes.
+Mixing: emcee's integrated autocorrelation time tau_int (per parameter, on the chain so
+far) says how many steps make one independent sample. The run is called mixed when it is
+at least MIX_FACTOR x the largest tau_int long (emcee's guidance: 50); otherwise the
+report says plainly that it has not mixed, and how many steps it would need. Samples
+after a burn-in of 2 x tau_int (or half the chain, if longer) are summarized.
+
+Pinned: a parameter whose samples crowd one end of its bounds (PINNED_FRACTION of them
+within PINNED_EDGE of the range) is flagged: the bound, not the objective, holds it.
+
+The sampler's state lives in emcee's HDF backend (DIR/chain.h5), so a run resumes, also
+to more steps.
 """
 
 from __future__ import annotations
@@ -18,9 +29,26 @@ import numpy as np
 
 from .control.gait import load_gait
 from .errors import WarpquadError
+from .evaluate import Evaluator, TrialConfig
 from .io import atomic_write_text
-from .reference import load_reference
-from .search import Evaluator, SearchConfig
+
+MIX_FACTOR = 50  # steps per autocorrelation time for a chain to count as mixed
+PINNED_EDGE = 0.02  # within 2% of the range of a bound ...
+PINNED_FRACTION = 0.3  # ... for 30% of the samples: pinned
+TAU_EVERY = 50  # steps between autocorrelation estimates in the progress report
+
+
+def autocorrelation(chain: np.ndarray) -> np.ndarray | None:
+    """emcee's integrated autocorrelation time per parameter [steps] of a (steps, walkers,
+    ndim) chain, or None while the chain is too short for an estimate."""
+    import emcee
+
+    if chain.shape[0] < 10:
+        return None
+    try:
+        return emcee.autocorr.integrated_time(chain, tol=0, quiet=True)
+    except Exception:  # emcee raises on degenerate (constant) chains
+        return None
 
 
 def run_sensitivity(
@@ -29,8 +57,8 @@ def run_sensitivity(
     params,
     *,
     walkers: int | None = None,
-    steps: int = 40,
-    seconds: float = 4.0,
+    steps: int = 400,
+    trials: TrialConfig | None = None,
     tau: float | None = None,
     seed: int = 0,
     out_dir=None,
@@ -38,17 +66,20 @@ def run_sensitivity(
     threads=None,
     device: str = "cpu",
     progress=None,
+    runner=None,
 ) -> dict:
-    """Sample around `params` (P,) and report per-parameter spread and correlations.
+    """Sample around `params` (P,) and report per-parameter spread, correlations, mixing.
 
     Args:
         walkers: ensemble size (default 2 x free parameters + 2, emcee's minimum is 2x).
-        steps: ensemble steps (each one batched rollout of all walkers).
-        seconds: rollout length [s].
-        tau: temperature of log p = -f_obj / tau (default 5% of f_obj at params, so a
-            5% worse controller is e times less likely).
+        steps: ensemble steps (each one batch of all walkers x trials).
+        trials: the evaluator's trials (default: 1 unpushed start, 6 s).
+        tau: temperature of log p = -score / tau (default 5% of f_obj at params, so a 5%
+            worse controller is e times less likely).
         out_dir: where chain.h5, sensitivity.json, sensitivity.md and sensitivity.png go.
-        resume: continue the chain in out_dir/chain.h5.
+        resume: continue the chain in out_dir/chain.h5 (a larger steps extends it).
+        progress: callback(step, steps, best f_obj, tau_int estimate or None).
+        runner: a CaseBatch runner (default in-process; warpquad.distributed for Ray).
     """
     import emcee
 
@@ -60,70 +91,70 @@ def run_sensitivity(
     walkers = walkers or 2 * ndim + 2
     if walkers < 2 * ndim:
         raise WarpquadError(f"sensitivity: walkers must be >= 2 x {ndim} free parameters, got {walkers}")
-    cfg = SearchConfig(gait=gait.name, seconds=seconds)
-    ev = Evaluator(
-        dog,
-        gait,
-        reference=load_reference(gait.name),
-        worlds=walkers,
-        seconds=seconds,
-        features_from=cfg.measured_from(gait),
-        seed=seed,
-        threads=threads,
-        device=device,
-    )
+    trials = trials or TrialConfig(starts=1, pushes=0, seconds=6.0, speed_window=2.0)
+    ev = Evaluator(dog, gait, trials, runner=runner, threads=threads, device=device)
     lo, hi = space.lower[free], space.upper[free]
-    f0 = float(ev(p0[None])["f_obj"][0])
-    tau = tau or max(0.05 * f0, 1e-6)
-
-    def log_prob(x):
-        x = np.atleast_2d(x)
-        out = np.full(len(x), -np.inf)
-        inside = np.all((x >= lo) & (x <= hi), axis=1)
-        if inside.any():
-            full = np.tile(p0, (int(inside.sum()), 1))
-            full[:, free] = x[inside]
-            out[inside] = -ev(full)["f_obj"] / tau
-        return out
-
     out = Path(out_dir) if out_dir else None
     backend = None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        backend = emcee.backends.HDFBackend(str(out / "chain.h5"))
-        if not resume:
-            backend.reset(walkers, ndim)
-        else:
-            chain_file = out / "chain.h5"
-            try:
-                shape = (backend.shape, backend.iteration)
-            except Exception:  # h5py's OSError / KeyError for a missing, truncated or foreign file
-                raise WarpquadError(f"{chain_file}: cannot resume: not a readable emcee chain") from None
-            if shape[0] != (walkers, ndim):
-                raise WarpquadError(
-                    f"{chain_file}: made with {shape[0][0]} walkers x {shape[0][1]} parameters, not {walkers} x {ndim}"
-                )
-    elif resume:
-        raise WarpquadError("sensitivity: --resume needs --out")
-    sampler = emcee.EnsembleSampler(walkers, ndim, log_prob, vectorize=True, backend=backend)
-    done = backend.iteration if (backend is not None and resume) else 0
-    if done == 0:
-        rng = np.random.default_rng(seed)
-        start = np.clip(p0[free] + rng.normal(0.0, 0.01, (walkers, ndim)) * (hi - lo), lo, hi)
-        sampler.random_state = np.random.RandomState(seed).get_state()  # emcee's proposal stream
-        state = start
-    else:
-        state = backend.get_last_sample()  # positions, log p and emcee's random state
     try:
+        s0 = ev(p0[None])
+        f0 = float(s0.f_obj[0])
+        tau = tau or max(0.05 * f0, 1e-6)
+
+        def log_prob(x):
+            x = np.atleast_2d(x)
+            res = np.full(len(x), -np.inf)
+            inside = np.all((x >= lo) & (x <= hi), axis=1)
+            if inside.any():
+                full = np.tile(p0, (int(inside.sum()), 1))
+                full[:, free] = x[inside]
+                res[inside] = -ev(full).score / tau
+            return res
+
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            chain_file = out / "chain.h5"
+            backend = emcee.backends.HDFBackend(str(chain_file))
+            if not resume:
+                backend.reset(walkers, ndim)
+            else:
+                try:
+                    shape = backend.shape
+                    done_before = backend.iteration
+                except Exception:  # h5py's OSError / KeyError for a missing, truncated or foreign file
+                    raise WarpquadError(f"{chain_file}: cannot resume: not a readable emcee chain") from None
+                if shape != (walkers, ndim):
+                    raise WarpquadError(
+                        f"{chain_file}: made with {shape[0]} walkers x {shape[1]} parameters, not {walkers} x {ndim}"
+                    )
+                del done_before
+        elif resume:
+            raise WarpquadError("sensitivity: --resume needs --out")
+        sampler = emcee.EnsembleSampler(walkers, ndim, log_prob, vectorize=True, backend=backend)
+        done = backend.iteration if (backend is not None and resume) else 0
+        if done == 0:
+            rng = np.random.default_rng(seed)
+            state = np.clip(p0[free] + rng.normal(0.0, 0.01, (walkers, ndim)) * (hi - lo), lo, hi)
+            sampler.random_state = np.random.RandomState(seed).get_state()  # emcee's proposal stream
+        else:
+            state = backend.get_last_sample()  # positions, log p and emcee's random state
         remaining = max(0, steps - done)
         for k, _ in enumerate(sampler.sample(state, iterations=remaining, store=True), start=done + 1):
             if progress is not None:
-                progress(k, steps, float(-sampler.get_log_prob()[-1].max() * tau))
+                est = None
+                if k % TAU_EVERY == 0 or k == steps:
+                    t = autocorrelation(sampler.get_chain())
+                    est = None if t is None else float(np.max(t))
+                progress(k, steps, float(-sampler.get_log_prob()[-1].max() * tau), est)
     finally:
         ev.close()
     chain = sampler.get_chain()  # (steps, walkers, ndim)
     logp = sampler.get_log_prob()
-    burn = chain.shape[0] // 2
+    tau_int = autocorrelation(chain)
+    n_steps = int(chain.shape[0])
+    tau_max = float(np.max(tau_int)) if tau_int is not None else float("nan")
+    mixed = bool(tau_int is not None and n_steps >= MIX_FACTOR * tau_max)
+    burn = int(min(max(2 * tau_max, n_steps // 2), n_steps - 1)) if np.isfinite(tau_max) else n_steps // 2
     samples = chain[burn:].reshape(-1, ndim)
     finite = np.isfinite(logp[burn:].reshape(-1))
     samples = samples[finite] if finite.any() else samples
@@ -134,14 +165,49 @@ def run_sensitivity(
     order = np.argsort(spread)
     pairs = [(names[i], names[j], float(corr[i, j])) for i in range(ndim) for j in range(i + 1, ndim)]
     pairs.sort(key=lambda t: -abs(t[2]))
+    u = (samples - lo) / (hi - lo)
+    at_lo = (u < PINNED_EDGE).mean(axis=0)
+    at_hi = (u > 1 - PINNED_EDGE).mean(axis=0)
+    pinned = [
+        {
+            "name": names[i],
+            "bound": "lower" if at_lo[i] >= at_hi[i] else "upper",
+            "value": float(lo[i] if at_lo[i] >= at_hi[i] else hi[i]),
+            "fraction": float(max(at_lo[i], at_hi[i])),
+        }
+        for i in range(ndim)
+        if max(at_lo[i], at_hi[i]) >= PINNED_FRACTION
+    ]
+    if tau_int is None:
+        verdict = f"NOT MIXED: {n_steps} steps are too few for even an autocorrelation estimate."
+    elif mixed:
+        verdict = (
+            f"mixed: {n_steps} steps = {n_steps / tau_max:.0f} x the largest autocorrelation time "
+            f"({tau_max:.1f} steps; >= {MIX_FACTOR} needed)"
+        )
+    else:
+        verdict = (
+            f"NOT MIXED: {n_steps} steps are {n_steps / tau_max:.1f} x the largest autocorrelation time "
+            f"({tau_max:.1f} steps, an estimate that itself needs a longer chain); mixing needs >= "
+            f"{MIX_FACTOR} x, about {int(np.ceil(MIX_FACTOR * tau_max))} steps"
+        )
     res = {
         "gait": gait.name,
         "walkers": walkers,
-        "steps": int(chain.shape[0]),
-        "seconds": seconds,
+        "steps": n_steps,
+        "trials": ev.describe(),
         "tau": tau,
         "f_obj_start": f0,
+        "feasible_start": bool(s0.feasible[0]),
         "acceptance": float(np.mean(sampler.acceptance_fraction)),
+        "mixing": {
+            "autocorrelation_time": None if tau_int is None else [float(x) for x in tau_int],
+            "autocorrelation_time_max": tau_max,
+            "mix_factor_needed": MIX_FACTOR,
+            "mixed": mixed,
+            "burn_in": burn,
+            "verdict": verdict,
+        },
         "parameters": [
             {
                 "name": names[i],
@@ -149,9 +215,11 @@ def run_sensitivity(
                 "mean": float(samples[:, i].mean()),
                 "std": float(samples[:, i].std()),
                 "spread": float(spread[i]),
+                "autocorrelation_time": None if tau_int is None else float(tau_int[i]),
             }
             for i in order
         ],
+        "pinned": pinned,
         "matters_most": [names[i] for i in order[:5]],
         "matters_least": [names[i] for i in order[::-1][:5]],
         "correlations": [{"a": a, "b": b, "r": r} for a, b, r in pairs[:10]],
@@ -168,16 +236,30 @@ def format_report(res: dict) -> str:
     lines = [
         f"# Sensitivity of the {res['gait']} controller",
         "",
-        f"emcee, {res['walkers']} walkers x {res['steps']} steps of {res['seconds']:g}-s rollouts, "
-        f"log p = -f_obj / {res['tau']:.4g}; acceptance {res['acceptance']:.2f}; f_obj at the start "
-        f"{res['f_obj_start']:.4f}. Spread = std of the second half of the chain / parameter range: small "
-        "means f_obj holds the parameter tightly (it matters).",
+        f"emcee, {res['walkers']} walkers x {res['steps']} steps, each walker on "
+        f"{len(res['trials']['trials'])} trial(s) of {res['trials']['config']['seconds']:g} s; "
+        f"log p = -score / {res['tau']:.4g}; acceptance {res['acceptance']:.2f}; f_obj at the start "
+        f"{res['f_obj_start']:.4f}. Spread = std of the chain after its burn-in "
+        f"({res['mixing']['burn_in']} steps) / parameter range: small means the score holds the parameter "
+        "tightly (it matters).",
+        "",
+        f"**Mixing**: {res['mixing']['verdict']}.",
         "",
         "| parameter | value | mean | std | spread |",
         "| --- | --- | --- | --- | --- |",
     ]
     for p in res["parameters"]:
         lines.append(f"| {p['name']} | {p['value']:.4g} | {p['mean']:.4g} | {p['std']:.3g} | {p['spread']:.3f} |")
+    if res["pinned"]:
+        lines += [
+            "",
+            "Pinned at a bound (the bound, not the score, holds them):",
+            "",
+            "| parameter | bound | value | samples there |",
+            "| --- | --- | --- | --- |",
+        ]
+        for p in res["pinned"]:
+            lines.append(f"| {p['name']} | {p['bound']} | {p['value']:.4g} | {p['fraction'] * 100:.0f}% |")
     lines += ["", "Strongest correlations:", "", "| a | b | r |", "| --- | --- | --- |"]
     for c in res["correlations"]:
         lines.append(f"| {c['a']} | {c['b']} | {c['r']:+.2f} |")
@@ -209,7 +291,7 @@ def corner_plot(samples: np.ndarray, names, idx, path):
             if c == 0 and r > 0:
                 ax.set_ylabel(names[idx[r]], fontsize=7)
             ax.tick_params(labelsize=6)
-    fig.suptitle("most sensitive parameters (second half of the chain)", fontsize=9)
+    fig.suptitle("most sensitive parameters (chain after burn-in)", fontsize=9)
     fig.tight_layout()
     tmp = Path(path).with_name(f".{Path(path).name}.tmp.png")
     fig.savefig(tmp, dpi=110)

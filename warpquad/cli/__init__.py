@@ -10,7 +10,41 @@ import argparse
 import sys
 
 from ..errors import WarpquadError
-from . import bench, data, robustness, search, sim, view
+
+
+def ray_options(p):
+    """--ray, --ray-workers, --ray-threads: run the batches of cases on a Ray cluster."""
+    g = p.add_argument_group("distributed (Ray; needs the ray extra)")
+    g.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help='run the cases on Ray actors: "local" starts a local cluster, otherwise the address of a '
+        'running one (host:port, or "auto")',
+    )
+    g.add_argument("--ray-workers", type=int, default=2, help="actors (default 2)")
+    g.add_argument("--ray-threads", type=int, default=1, help="CPU threads per actor (default 1)")
+
+
+def distributed_runner(args, dog, gait):
+    """A Ray case runner for --ray (warpquad.distributed), or None to run in-process."""
+    if getattr(args, "ray", None) is None:
+        return None
+    if args.ray_workers < 1 or args.ray_threads < 1:
+        raise WarpquadError("--ray-workers and --ray-threads must be >= 1")
+    from ..distributed import RayRunner
+
+    return RayRunner(
+        dog,
+        gait,
+        address=args.ray,
+        workers=args.ray_workers,
+        threads=args.ray_threads,
+        device=getattr(args, "device", "cpu"),
+    )
+
+
+from . import bench, data, robustness, search, sim, view  # noqa: E402  (they use the helpers above)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -63,9 +63,7 @@ def cmd_bench_search(args) -> int:
     quiet_warp()
     from ..bench import search_speed as S
 
-    r = S.run(
-        gait=args.gait, population=args.population, seconds=args.seconds, threads=args.threads, device=args.device
-    )
+    r = S.run(gait=args.gait, population=args.population, threads=args.threads, device=args.device)
     if args.out:
         S.write_results(r, Path(args.out))
     print(json.dumps(r, indent=2) if args.json else S.format_report(r))
@@ -162,7 +160,6 @@ def add_parsers(sub):
         "search", parents=[common(dog=False)], help="rollouts/s of the optimizer's batched evaluations"
     )
     sb.add_argument("--gait", default="trot", choices=GAITS)
-    sb.add_argument("--population", type=positive_int, default=256)
-    sb.add_argument("--seconds", type=positive_float, default=5.0)
+    sb.add_argument("--population", type=positive_int, default=None, help="default: the default search's")
     sb.add_argument("--out", default=None)
     sb.set_defaults(func=cmd_bench_search)

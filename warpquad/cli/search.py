@@ -2,49 +2,117 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from .common import common, positive_float, positive_int, quiet_warp
 
 
+def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
+    """The robust evaluator's trial options (warpquad.evaluate.TrialConfig)."""
+    g = p.add_argument_group("trials (every candidate runs all of them)")
+    g.add_argument(
+        "--starts", type=positive_int, default=starts, help=f"unpushed start perturbations (default {starts})"
+    )
+    g.add_argument("--pushes", type=int, default=pushes, help=f"pushed trials (default {pushes})")
+    g.add_argument("--seconds", type=positive_float, default=seconds, help=f"horizon of each trial [s] ({seconds:g})")
+    g.add_argument(
+        "--push-force",
+        type=float,
+        default=None,
+        help="push level [N] (default: the gait's: 150 walk/trot/pace, 100 canter/gallops)",
+    )
+    g.add_argument(
+        "--speed-window",
+        type=positive_float,
+        default=None,
+        help="speed measured over the last this-many seconds (default min(4, seconds / 3))",
+    )
+    g.add_argument(
+        "--settle",
+        type=positive_float,
+        default=None,
+        help="pushes start in the first gait cycle after this [s] (default min(4, seconds / 3))",
+    )
+    g.add_argument(
+        "--speed-tol",
+        type=positive_float,
+        default=0.05,
+        help="a trial off its target speed by more than this fraction is infeasible (0.05)",
+    )
+    g.add_argument(
+        "--statistic",
+        choices=("mean", "median", "max"),
+        default="mean",
+        help="f_obj over the unpushed trials (default mean)",
+    )
+    g.add_argument("--trial-seed", type=int, default=0, help="seed of the trial draws")
+
+
+def trial_config(args):
+    """The TrialConfig of the trial options."""
+    from ..evaluate import TrialConfig
+
+    third = min(4.0, args.seconds / 3.0)
+    cfg = TrialConfig(
+        starts=args.starts,
+        pushes=args.pushes,
+        seconds=args.seconds,
+        push_force=args.push_force,
+        speed_window=args.speed_window or third,
+        settle=args.settle or third,
+        speed_tol=args.speed_tol,
+        statistic=args.statistic,
+        seed=args.trial_seed,
+    )
+    cfg.check()
+    return cfg
+
+
 def cmd_optimize(args) -> int:
-    """Greedy stochastic search of a gait's controller parameters."""
+    """Robust search of a gait's controller parameters: greedy (the paper's) or CMA-ES."""
     quiet_warp()
     from ..control.gait import load_gait, load_params_file
     from ..morphology import load_dog
-    from ..search import SearchConfig, greedy_search
+    from ..search import SearchConfig, optimize, row_text
 
     dog = load_dog(args.dog)
     gait = load_gait(args.gait)
     start = load_params_file(args.params, gait) if args.params else None
     cfg = SearchConfig(
         gait=gait.name,
+        method=args.method,
         iterations=args.iterations,
         population=args.population,
-        seconds=args.seconds,
         seed=args.seed,
-        seeds=args.seeds,
+        trials=trial_config(args),
     )
+    cfg.check()
     out = Path(args.out or f"out/optimize-{gait.name}")
     if args.usd:
         from ..usd import check_path
 
         check_path(args.usd)
+    from . import distributed_runner
 
-    def progress(it, config, t, rate, improved):
+    runner = distributed_runner(args, dog, gait)
+
+    def progress(it, config, row, rate, improved, eta):
         mark = "*" if improved else " "
         print(
-            f"[{it + 1:4d}/{config.iterations}]{mark} best f_obj {t['f_obj']:10.4f}  (f_d {t['f_d']:.4f} "
-            f"f_v {t['f_v']:.4f} f_h {t['f_h']:.3f} f_r {t['f_r']:.3f})  {rate:7.1f} rollouts/s",
+            f"[{it + 1:4d}/{config.iterations}]{mark} best {row_text(row)}  {rate:6.1f} cases/s  "
+            f"eta {eta / 60:5.1f} min",
             flush=True,
         )
 
+    def say(s):
+        print(s, flush=True)
+
     print(
-        f"optimize {gait.name}: {cfg.iterations} iterations x {cfg.population} candidates x {cfg.seeds} seed(s), "
-        f"{cfg.seconds:g}-s rollouts; writing {out}/ (checkpoint.json, best.toml, history.json)",
+        f"optimize {gait.name} ({cfg.method}): writing {out}/ (checkpoint.json, best.toml, history.json, trials.json)",
         flush=True,
     )
-    res = greedy_search(
+    res = optimize(
         dog,
         cfg,
         out_dir=out,
@@ -53,11 +121,11 @@ def cmd_optimize(args) -> int:
         device=args.device,
         start=start,
         progress=progress,
+        say=say,
+        runner=runner,
     )
-    t = res["best_terms"]
     print(
-        f"best f_obj {t['f_obj']:.4f} (f_d {t['f_d']:.4f}, f_v {t['f_v']:.4f}, f_h {t['f_h']:.3f}, "
-        f"f_r {t['f_r']:.3f}) -> {out / 'best.toml'}"
+        f"best {row_text(res['best_row'])} -> {out / 'best.toml'} ({res['wall_s'] / 60:.1f} min, {res['cases']} cases)"
     )
     if args.usd:
         from ..rollout import rollout
@@ -66,7 +134,7 @@ def cmd_optimize(args) -> int:
         traj = rollout(
             dog,
             gait,
-            cfg.seconds,
+            cfg.trials.seconds,
             params=res["best"],
             worlds=1,
             seed=cfg.seed,
@@ -74,7 +142,7 @@ def cmd_optimize(args) -> int:
             device=args.device,
         )
         path = export(traj, dog, args.usd, params_source=str(out / "best.toml"), fps=args.usd_fps)
-        print(f"wrote {path} (the best candidate, {cfg.seconds:g} s)")
+        print(f"wrote {path} (the best candidate, {cfg.trials.seconds:g} s)")
     return 0
 
 
@@ -89,9 +157,13 @@ def cmd_sensitivity(args) -> int:
     gait = load_gait(args.gait)
     params = load_params_file(args.params, gait) if args.params else gait.params.default
     out = Path(args.out or f"out/sensitivity-{gait.name}")
+    from . import distributed_runner
 
-    def progress(k, steps, best):
-        print(f"[{k:4d}/{steps}] best f_obj in the ensemble {best:.4f}", flush=True)
+    runner = distributed_runner(args, dog, gait)
+
+    def progress(k, steps, best, tau_est):
+        t = "-" if tau_est is None else f"{tau_est:.1f}"
+        print(f"[{k:5d}/{steps}] best f_obj in the ensemble {best:.4f}; autocorrelation time {t} steps", flush=True)
 
     res = run_sensitivity(
         dog,
@@ -99,38 +171,54 @@ def cmd_sensitivity(args) -> int:
         params,
         walkers=args.walkers,
         steps=args.steps,
-        seconds=args.seconds,
+        trials=trial_config(args),
         seed=args.seed,
         out_dir=out,
         resume=args.resume,
         threads=args.threads,
         device=args.device,
         progress=progress,
+        runner=runner,
     )
+    print(res["mixing"]["verdict"])
     print(f"matters most: {', '.join(res['matters_most'])}")
     print(f"matters least: {', '.join(res['matters_least'])}")
     for c in res["correlations"][:3]:
         print(f"correlated: {c['a']} ~ {c['b']} (r = {c['r']:+.2f})")
-    print(f"wrote {out}/sensitivity.md, sensitivity.json, sensitivity.png, chain.h5")
+    print(f"wrote {out}/sensitivity.md, sensitivity.json, sensitivity.png, chain.h5", file=sys.stderr)
     return 0
 
 
 def add_parsers(sub):
     """optimize, sensitivity."""
+    from . import ray_options
+
     o = sub.add_parser(
-        "optimize", parents=[common(json=False)], help="greedy stochastic search of a gait's controller parameters"
+        "optimize",
+        parents=[common(json=False)],
+        help="robust search of a gait's controller parameters (greedy or CMA-ES)",
     )
     o.add_argument("--gait", required=True)
-    o.add_argument("--iterations", type=positive_int, default=100)
-    o.add_argument("--population", type=positive_int, default=128)
-    o.add_argument("--seconds", type=positive_float, default=5.0)
-    o.add_argument("--seeds", type=positive_int, default=1, help="start perturbations per candidate")
+    o.add_argument(
+        "--method",
+        choices=("greedy", "cma"),
+        default="greedy",
+        help="greedy: the paper's stochastic local search (default); cma: CMA-ES",
+    )
+    o.add_argument("--iterations", type=positive_int, default=40)
+    o.add_argument("--population", type=positive_int, default=32)
     o.add_argument("--seed", type=int, default=0)
     o.add_argument("--params", default=None, help="start from this parameter file (default: the gait's)")
     o.add_argument("--out", default=None, help="output folder (default out/optimize-<gait>)")
-    o.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.json")
+    o.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from OUT/checkpoint.json (a larger --iterations extends the search)",
+    )
     o.add_argument("--usd", default=None, help="write the best candidate's rollout as a USD stage")
     o.add_argument("--usd-fps", type=positive_float, default=60.0, help="frame rate of the stage [Hz]")
+    trial_options(o)
+    ray_options(o)
     o.set_defaults(func=cmd_optimize)
 
     se = sub.add_parser(
@@ -139,9 +227,10 @@ def add_parsers(sub):
     se.add_argument("--gait", required=True)
     se.add_argument("--params", default=None, help="parameter file (e.g. best.toml); default the gait's")
     se.add_argument("--walkers", type=positive_int, default=None, help="default 2 x free parameters + 2")
-    se.add_argument("--steps", type=positive_int, default=40)
-    se.add_argument("--seconds", type=positive_float, default=4.0)
+    se.add_argument("--steps", type=positive_int, default=400)
     se.add_argument("--seed", type=int, default=0)
     se.add_argument("--out", default=None, help="default out/sensitivity-<gait>")
-    se.add_argument("--resume", action="store_true")
+    se.add_argument("--resume", action="store_true", help="continue the chain (a larger --steps extends it)")
+    trial_options(se, starts=1, pushes=0, seconds=6.0)
+    ray_options(se)
     se.set_defaults(func=cmd_sensitivity)

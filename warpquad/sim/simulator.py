@@ -288,13 +288,13 @@ class Simulator:
         self._pd_target.assign(q0.astype(np.float32))
         self._steps.zero_()
         self._diverged.zero_()
-        self._contact.active.zero_()
+        self._clear_contacts()
         self.clear_pushes()
 
     def set_state(self, qpos, qvel):
         """Set every world's state: qpos (N, nq), qvel (N, nv), MuJoCo convention.
 
-        Quaternions are normalized. Contact anchors and the divergence flag are reset.
+        Quaternions are normalized. The contact state and the divergence flag are reset.
         """
         q = self._check("qpos", qpos, self.nq).copy()
         qd = self._check("qvel", qvel, self.nv)
@@ -307,8 +307,17 @@ class Simulator:
                 q[:, s : s + 4] /= n
         self._q.assign(q.astype(np.float32))
         self._qd.assign(qd.astype(np.float32))
-        self._contact.active.zero_()
+        self._clear_contacts()
         self._diverged.zero_()
+
+    def _clear_contacts(self):
+        """No contact remembered: every point free, no spring stretched, no force (a run
+        must not inherit the last run's contacts)."""
+        ct = self._contact
+        for a in (ct.active, ct.mode, ct.stretch, ct.force, ct.depth, ct.fe, ct.mp, ct.fdir, ct.fslip):
+            a.zero_()
+        self._scratch.solves.zero_()
+        self._scratch.events.zero_()
 
     def get_state(self):
         """(qpos (N, nq), qvel (N, nv)) as float64 numpy arrays."""

@@ -1,0 +1,245 @@
+"""Batches of (controller, trial) cases: the unit of work of searches, sensitivity runs
+and push sweeps, run in one batched rollout here or split over Ray actors
+(warpquad.distributed).
+
+A case is a parameter vector and a trial: a start (a seeded perturbation of the standing
+pose, or none), an optional push (a force held on a link for a while, in the link's
+heading frame), and the window over which its mean forward speed is measured. Every
+case's result depends on the case alone, never on the other cases of the batch or its
+slot in it: each start has a generator of its own, worlds never share data, and a
+world's arithmetic is the same on any thread. So a batch can be split and gathered in
+any way and give the same numbers, bit for bit.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .control.gait import load_gait
+from .errors import WarpquadError
+from .morphology import Morphology
+from .rollout import Rollout
+
+SPEED_RECORD_HZ = 20.0  # pelvis sampling for the speed windows [Hz]
+
+
+@dataclass
+class CaseBatch:
+    """n cases (arrays indexed by case). Times in s, forces in N.
+
+    Attributes:
+        params: (n, P) controller parameters.
+        start_seed: (n,) seed of each case's start perturbation (< 0: the unperturbed
+            standing start).
+        push_link: (n,) index of the pushed link (-1: no push).
+        push_force: (n, 3) the push [N] in the pushed link's heading frame (x forward
+            along the ground, y left, z up).
+        push_start, push_duration: (n,) [s].
+        speed_from, speed_to: (n,) the window of the measured mean forward speed [s].
+        seconds: the horizon every case runs (a fallen case stops early, and costs less).
+        features_from: accumulate the objective's features from this time [s] (None: no).
+    """
+
+    params: np.ndarray
+    start_seed: np.ndarray
+    push_link: np.ndarray
+    push_force: np.ndarray
+    push_start: np.ndarray
+    push_duration: np.ndarray
+    speed_from: np.ndarray
+    speed_to: np.ndarray
+    seconds: float
+    features_from: float | None = None
+
+    PER_CASE = (
+        "params",
+        "start_seed",
+        "push_link",
+        "push_force",
+        "push_start",
+        "push_duration",
+        "speed_from",
+        "speed_to",
+    )
+
+    def __len__(self) -> int:
+        return len(self.start_seed)
+
+    @classmethod
+    def make(
+        cls,
+        params,
+        *,
+        seconds: float,
+        start_seed=-1,
+        push_link=-1,
+        push_force=(0.0, 0.0, 0.0),
+        push_start=0.0,
+        push_duration=0.0,
+        speed_from=None,
+        speed_to=None,
+        features_from=None,
+    ) -> CaseBatch:
+        """A batch from per-case arrays or scalars (broadcast to the number of params rows).
+        The speed window defaults to the last third of the horizon."""
+        P = np.atleast_2d(np.asarray(params, dtype=float))
+        n = len(P)
+
+        def per(x, dtype, shape=()):
+            a = np.asarray(x, dtype=dtype)
+            return np.broadcast_to(a, (n, *shape)).copy()
+
+        speed_from = 2.0 * seconds / 3.0 if speed_from is None else speed_from
+        speed_to = seconds if speed_to is None else speed_to
+        b = cls(
+            params=P,
+            start_seed=per(start_seed, np.int64),
+            push_link=per(push_link, np.int64),
+            push_force=per(push_force, float, (3,)),
+            push_start=per(push_start, float),
+            push_duration=per(push_duration, float),
+            speed_from=per(speed_from, float),
+            speed_to=per(speed_to, float),
+            seconds=float(seconds),
+            features_from=features_from,
+        )
+        b.check()
+        return b
+
+    def check(self):
+        """WarpquadError naming the first bad field."""
+        n = len(self)
+        if self.params.ndim != 2 or len(self.params) != n:
+            raise WarpquadError(f"CaseBatch: params must be ({n}, P), got {self.params.shape}")
+        for f in self.PER_CASE[1:]:
+            a = getattr(self, f)
+            if len(a) != n:
+                raise WarpquadError(f"CaseBatch: {f} has {len(a)} entries, not {n}")
+            if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+                raise WarpquadError(f"CaseBatch: {f} is not finite")
+        if not (np.isfinite(self.seconds) and self.seconds > 0):
+            raise WarpquadError(f"CaseBatch: seconds must be > 0, got {self.seconds}")
+        if np.any(self.speed_to <= self.speed_from) or np.any(self.speed_to > self.seconds + 1e-9):
+            raise WarpquadError("CaseBatch: each speed window must lie inside the horizon, from < to")
+        if np.any(self.push_duration < 0):
+            raise WarpquadError("CaseBatch: push_duration must be >= 0")
+
+    def take(self, idx) -> CaseBatch:
+        """The cases idx (an index array or slice), same horizon."""
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        for f in self.PER_CASE:
+            kw[f] = kw[f][idx]
+        return CaseBatch(**kw)
+
+
+@dataclass
+class CaseResults:
+    """What each case of a batch did (arrays indexed by case).
+
+    Attributes:
+        fallen: (n,) fell (or diverged) before the horizon.
+        fall_time: (n,) [s], -1 where it did not fall.
+        speed: (n,) mean forward speed over the case's window [m/s]; nan if it fell first.
+        features: the objective's in-kernel features (warpquad.features.summarize) per
+            case, or None.
+        simulated_s: (n,) seconds each case was actually simulated (a fall stops it).
+        wall_s: wall time of the batch [s] (for a split batch: the sum of its parts).
+    """
+
+    fallen: np.ndarray
+    fall_time: np.ndarray
+    speed: np.ndarray
+    features: dict | None = None
+    simulated_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    wall_s: float = 0.0
+
+    def __len__(self) -> int:
+        return len(self.fallen)
+
+    @staticmethod
+    def concat(parts: list[CaseResults]) -> CaseResults:
+        """The results of a batch split into parts, in the parts' order."""
+        feats = None
+        if parts and parts[0].features is not None:
+            feats = {k: np.concatenate([p.features[k] for p in parts]) for k in parts[0].features}
+        return CaseResults(
+            fallen=np.concatenate([p.fallen for p in parts]),
+            fall_time=np.concatenate([p.fall_time for p in parts]),
+            speed=np.concatenate([p.speed for p in parts]),
+            features=feats,
+            simulated_s=np.concatenate([p.simulated_s for p in parts]),
+            wall_s=float(sum(p.wall_s for p in parts)),
+        )
+
+
+class LocalRunner:
+    """Runs CaseBatches in this process: one batched Rollout per batch (reused while the
+    batch size stays the same, so the arrays are built once), sized to the batch exactly:
+    a batch is never padded."""
+
+    def __init__(self, dog: Morphology, gait, *, threads=None, device: str = "cpu"):
+        self.dog = dog
+        self.gait = load_gait(gait)
+        self.threads = threads
+        self.device = device
+        self.stop_fallen = True  # a fallen case stops costing time (False only to measure the saving)
+        self._rollout: Rollout | None = None
+
+    def _rollout_for(self, n: int) -> Rollout:
+        if self._rollout is None or self._rollout.worlds != n:
+            if self._rollout is not None:
+                self._rollout.close()
+            self._rollout = Rollout(self.dog, self.gait, worlds=n, threads=self.threads, device=self.device)
+        return self._rollout
+
+    def run(self, batch: CaseBatch) -> CaseResults:
+        """Simulate every case of the batch; fallen cases stop where they fell."""
+        n = len(batch)
+        if n == 0:
+            return CaseResults(np.zeros(0, bool), np.zeros(0), np.zeros(0), None, np.zeros(0), 0.0)
+        t0 = time.perf_counter()
+        r = self._rollout_for(n)
+        r.reset(batch.params, start_seeds=batch.start_seed)
+        r.sim.clear_pushes()
+        for link in np.unique(batch.push_link[batch.push_link >= 0]):
+            sel = np.flatnonzero((batch.push_link == link) & (batch.push_duration > 0))
+            if sel.size:
+                r.sim.add_push(
+                    int(link),
+                    batch.push_force[sel],
+                    batch.push_start[sel],
+                    batch.push_duration[sel],
+                    worlds=sel,
+                    frame="heading",
+                )
+        tr = r.run(
+            batch.seconds, record_hz=SPEED_RECORD_HZ, features_from=batch.features_from, stop_fallen=self.stop_fallen
+        )
+        steps = r.sim.device_state.step_count.numpy()
+        x = tr.body("pelvis")[0][:, :, 0]  # (T, n) forward position [m]
+        speed = np.array(
+            [
+                (np.interp(batch.speed_to[w], tr.time, x[:, w]) - np.interp(batch.speed_from[w], tr.time, x[:, w]))
+                / (batch.speed_to[w] - batch.speed_from[w])
+                for w in range(n)
+            ]
+        )
+        fell_early = tr.fallen & ((tr.fall_time < batch.speed_to) | tr.diverged)
+        speed = np.where(fell_early, np.nan, speed)
+        return CaseResults(
+            fallen=tr.fallen.copy(),
+            fall_time=np.where(tr.fallen, tr.fall_time, -1.0),
+            speed=speed,
+            features=tr.features,
+            simulated_s=steps * r.sim.dt,
+            wall_s=time.perf_counter() - t0,
+        )
+
+    def close(self):
+        """Stop the worker threads."""
+        if self._rollout is not None:
+            self._rollout.close()
+            self._rollout = None

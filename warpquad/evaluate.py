@@ -1,0 +1,288 @@
+"""Robust evaluation of controllers: every candidate on the same set of trials, ranked
+feasibility first, then by the paper's f_obj.
+
+A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
+- `starts` unpushed trials, each from its own seeded perturbation of the standing start;
+- `pushes` pushed trials, each a draw from a fixed distribution: a uniformly random
+  horizontal direction (in the dog's heading frame), a random trunk link (pelvis, a spine
+  link or the chest), a random gait phase of the first cycle after `settle`, and a force
+  uniform in [PUSH_FORCE_LOW, 1] x the push level the gait must keep (GAIT_PUSH_LEVEL),
+  held `push_duration`.
+Every candidate runs every trial, in one batch, so no score depends on the candidate's
+slot in the batch (warpquad.cases).
+
+Feasible: no fall in any trial, and in every trial the mean forward speed over the last
+`speed_window` seconds within `speed_tol` of the target. Infeasible candidates rank below
+every feasible one, by how far they miss (Scores.violation). Among feasible candidates
+the paper's f_obj (its weights unchanged) decides, taken over the unpushed trials with
+`statistic` (mean by default: the expected style over starts; the worst trial is what
+the constraints already bound).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .cases import CaseBatch, CaseResults, LocalRunner
+from .control.gait import load_gait
+from .errors import WarpquadError
+from .objective import objective_terms
+from .reference import Reference, load_reference
+
+TERMS = ("f_obj", "f_d", "f_v", "f_h", "f_r")
+# The push each gait must keep (issue 12's goals): 150 N for 0.2 s from any side for the
+# walk, trot and pace, 100 N for the canter and the gallops.
+GAIT_PUSH_LEVEL = {
+    "walk": 150.0,
+    "trot": 150.0,
+    "pace": 150.0,
+    "canter": 100.0,
+    "transverse_gallop": 100.0,
+    "rotary_gallop": 100.0,
+}
+PUSH_FORCE_LOW = 0.5  # pushed trials draw their force from [0.5, 1] x the level
+# the links a trial may push: the trunk
+TRUNK_LINKS = ("pelvis", "spine1", "spine2", "spine3", "spine4", "chest")
+# Ranking: an infeasible candidate scores INFEASIBLE + its violation, above any f_obj a
+# standing gait reaches (a fall alone scores objective.FALL_PENALTY = 1e4 in f_obj).
+INFEASIBLE = 1.0e6
+FALL_WEIGHT = 10.0  # violation of a fall (plus how early in the trial it came)
+STATISTICS = ("mean", "median", "max")
+
+
+@dataclass
+class TrialConfig:
+    """The trials every candidate runs (times in s, forces in N)."""
+
+    starts: int = 4  # unpushed trials, one start perturbation each
+    pushes: int = 4  # pushed trials
+    seconds: float = 12.0  # horizon of every trial: long enough to see late falls
+    push_force: float | None = None  # the push level; None: GAIT_PUSH_LEVEL of the gait
+    push_duration: float = 0.2
+    settle: float = 4.0  # pushes start in the first gait cycle after this
+    speed_window: float = 4.0  # speed measured over the last this-many seconds
+    speed_tol: float = 0.05  # relative: a trial off its target speed by more is infeasible
+    statistic: str = "mean"  # of f_obj over the unpushed trials
+    seed: int = 0  # the trial draws (not the search's candidates)
+
+    def check(self):
+        """WarpquadError naming the bad setting."""
+        if self.starts < 1:
+            raise WarpquadError(f"trials: starts must be >= 1, got {self.starts}")
+        if self.pushes < 0:
+            raise WarpquadError(f"trials: pushes must be >= 0, got {self.pushes}")
+        for k in ("seconds", "push_duration", "settle", "speed_window", "speed_tol"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise WarpquadError(f"trials: {k} must be > 0, got {v}")
+        if self.push_force is not None and not (math.isfinite(self.push_force) and self.push_force >= 0):
+            raise WarpquadError(f"trials: push_force must be >= 0, got {self.push_force}")
+        if self.statistic not in STATISTICS:
+            raise WarpquadError(f"trials: statistic must be one of {', '.join(STATISTICS)}, got {self.statistic!r}")
+        if self.speed_window >= self.seconds:
+            raise WarpquadError(f"trials: speed_window {self.speed_window} must be shorter than seconds {self.seconds}")
+
+
+class TrialSet:
+    """The trials of a TrialConfig for one gait, drawn once from its seed."""
+
+    def __init__(self, dog, gait, cfg: TrialConfig):
+        cfg.check()
+        self.cfg = cfg
+        self.gait = load_gait(gait)
+        n = cfg.starts + cfg.pushes
+        self.n = n
+        rng = np.random.default_rng([cfg.seed, 7411])  # the trials' own stream
+        # every trial has its own start perturbation
+        self.start_seed = rng.integers(0, 2**31 - 1, n)
+        self.pushed = np.arange(n) >= cfg.starts
+        level = GAIT_PUSH_LEVEL.get(self.gait.name, 100.0) if cfg.push_force is None else cfg.push_force
+        self.level = float(level)
+        angle = rng.uniform(0.0, 2.0 * np.pi, n)
+        link_names = [TRUNK_LINKS[i] for i in rng.integers(0, len(TRUNK_LINKS), n)]
+        self.push_phase = rng.uniform(0.0, 1.0, n)
+        force = rng.uniform(PUSH_FORCE_LOW, 1.0, n) * level
+        self.push_dir = np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1)
+        self.push_force = np.where(self.pushed[:, None], self.push_dir * force[:, None], 0.0)
+        self.push_link = np.where(self.pushed, [dog.link_index(x) for x in link_names], -1)
+        self.push_link_name = [x if p else None for x, p in zip(link_names, self.pushed)]
+        self.push_magnitude = np.where(self.pushed, force, 0.0)
+
+    def describe(self) -> list[dict]:
+        """The trials as JSON-ready rows."""
+        return [
+            {
+                "trial": k,
+                "start_seed": int(self.start_seed[k]),
+                "pushed": bool(self.pushed[k]),
+                "link": self.push_link_name[k],
+                "direction_deg": float(np.degrees(np.arctan2(self.push_dir[k, 1], self.push_dir[k, 0])) % 360.0)
+                if self.pushed[k]
+                else None,
+                "phase": float(self.push_phase[k]) if self.pushed[k] else None,
+                "force_n": float(self.push_magnitude[k]) if self.pushed[k] else None,
+            }
+            for k in range(self.n)
+        ]
+
+    def batch(self, cands: np.ndarray, *, features_from: float) -> CaseBatch:
+        """Every candidate on every trial. Case order is trial-major (case = trial x
+        n_cands + candidate), so a candidate's cases spread over the whole batch and the
+        CPU threads' contiguous slices share the work of candidates that fall early."""
+        cands = np.atleast_2d(cands)
+        m, n, cfg = len(cands), self.n, self.cfg
+        P = np.tile(cands, (n, 1))
+        trial = np.repeat(np.arange(n), m)
+        T = P[:, self.gait.params.index("stride_period")]
+        t_push = np.ceil(cfg.settle / T - 1e-9) * T + self.push_phase[trial] * T
+        return CaseBatch.make(
+            P,
+            seconds=cfg.seconds,
+            start_seed=self.start_seed[trial],
+            push_link=self.push_link[trial],
+            push_force=self.push_force[trial],
+            push_start=np.where(self.pushed[trial], t_push, 0.0),
+            push_duration=np.where(self.pushed[trial], cfg.push_duration, 0.0),
+            speed_from=cfg.seconds - cfg.speed_window,
+            speed_to=cfg.seconds,
+            features_from=features_from,
+        )
+
+
+@dataclass
+class Scores:
+    """Per candidate (arrays of length m) and per case (m x trials, trial-major).
+
+    Attributes:
+        f_obj, f_d, f_v, f_h, f_r: the statistic of each term over the unpushed trials.
+        feasible: no fall and every trial's speed within tolerance.
+        violation: how far from feasible (0 when feasible): FALL_WEIGHT per fall (+ how
+            early it came, as a fraction of the horizon) and, per trial, the relative
+            speed error beyond the tolerance in units of the tolerance.
+        score: the ranking key: f_obj if feasible, else INFEASIBLE + violation (lower is
+            better); CMA-ES takes it as the fitness, the greedy search compares it.
+        falls: trials fallen; speed_error: the largest relative speed error.
+        results: the raw CaseResults of the batch.
+    """
+
+    f_obj: np.ndarray
+    f_d: np.ndarray
+    f_v: np.ndarray
+    f_h: np.ndarray
+    f_r: np.ndarray
+    feasible: np.ndarray
+    violation: np.ndarray
+    score: np.ndarray
+    falls: np.ndarray
+    speed_error: np.ndarray
+    results: CaseResults
+
+    def row(self, i: int) -> dict:
+        """Candidate i's figures as a JSON-ready dict."""
+        return {
+            "score": float(self.score[i]),
+            "feasible": bool(self.feasible[i]),
+            "violation": float(self.violation[i]),
+            "falls": int(self.falls[i]),
+            "speed_error": float(self.speed_error[i]),
+            **{k: float(getattr(self, k)[i]) for k in TERMS},
+        }
+
+
+def rank_key(score: float) -> tuple:
+    """Sort key of a score: feasible (by f_obj) before infeasible (by violation)."""
+    return (score >= INFEASIBLE, score)
+
+
+class Evaluator:
+    """Scores a population on a fixed TrialSet: one CaseBatch per call, run by `runner`
+    (in-process by default; a Ray runner splits it over actors, same numbers)."""
+
+    def __init__(
+        self,
+        dog,
+        gait,
+        trials: TrialConfig,
+        *,
+        reference: Reference | None = None,
+        features_from: float | None = None,
+        runner=None,
+        threads=None,
+        device: str = "cpu",
+    ):
+        self.gait = load_gait(gait)
+        self.ref = reference or load_reference(self.gait.name)
+        self.trials = TrialSet(dog, self.gait, trials)
+        self.cfg = trials
+        self.features_from = features_from if features_from is not None else measured_from(self.gait, trials.seconds)
+        self.runner = runner or LocalRunner(dog, self.gait, threads=threads, device=device)
+        self.cases_run = 0
+        self.sim_seconds = 0.0
+        self.wall_s = 0.0
+
+    @property
+    def trials_per_candidate(self) -> int:
+        """Cases each candidate costs."""
+        return self.trials.n
+
+    def __call__(self, cands: np.ndarray) -> Scores:
+        cands = np.atleast_2d(np.asarray(cands, dtype=float))
+        m, n, cfg = len(cands), self.trials.n, self.cfg
+        batch = self.trials.batch(cands, features_from=self.features_from)
+        res = self.runner.run(batch)
+        self.cases_run += len(batch)
+        self.sim_seconds += float(res.simulated_s.sum())
+        self.wall_s += res.wall_s
+        terms = objective_terms(
+            res.features,
+            self.ref,
+            target_speed=self.gait.target_speed,
+            fallen=res.fallen,
+            fall_time=res.fall_time,
+            seconds=cfg.seconds,
+        )
+        shape = (n, m)  # trial-major
+        unpushed = ~self.trials.pushed
+        stat = {"mean": np.mean, "median": np.median, "max": np.max}[cfg.statistic]
+        out = {k: stat(terms[k].reshape(shape)[unpushed], axis=0) for k in TERMS}
+        fallen = res.fallen.reshape(shape)
+        early = np.where(fallen, 1.0 - np.clip(res.fall_time.reshape(shape), 0.0, cfg.seconds) / cfg.seconds, 0.0)
+        rel = np.abs(res.speed.reshape(shape) / self.gait.target_speed - 1.0)
+        rel = np.where(np.isfinite(rel), rel, 1.0)
+        speed_miss = np.where(fallen, 0.0, np.maximum(rel - cfg.speed_tol, 0.0) / cfg.speed_tol)
+        violation = (fallen * (FALL_WEIGHT + early)).sum(axis=0) + speed_miss.sum(axis=0)
+        feasible = violation == 0.0
+        score = np.where(feasible, out["f_obj"], INFEASIBLE + violation)
+        return Scores(
+            **out,
+            feasible=feasible,
+            violation=violation,
+            score=score,
+            falls=fallen.sum(axis=0),
+            speed_error=np.where(fallen.any(axis=0), np.nan, rel.max(axis=0)),
+            results=res,
+        )
+
+    def describe(self) -> dict:
+        """The trial settings and draws (JSON-ready)."""
+        return {
+            "config": asdict(self.cfg),
+            "push_level_n": self.trials.level,
+            "features_from_s": self.features_from,
+            "trials": self.trials.describe(),
+        }
+
+    def close(self):
+        """Release the runner."""
+        self.runner.close()
+
+
+def measured_from(gait, seconds: float) -> float:
+    """Start of the window of the objective's features [s]: after the slowest speed ramp
+    the gait allows and half a second more, and no later than 60% of the horizon."""
+    g = load_gait(gait)
+    ramp = g.params.upper[g.params.index("speed_ramp")]
+    return float(min(ramp + 0.5, 0.6 * seconds))
