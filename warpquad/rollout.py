@@ -17,6 +17,7 @@ from . import falls
 from . import features as FE
 from .constants import JointType
 from .control import kernels as CK
+from .control import schedule
 from .control.gait import Gait, load_gait
 from .control.model import build_control_model
 from .errors import WarpquadError
@@ -40,6 +41,7 @@ def rollout_kernel(
     fs: falls.FallState,
     q: wp.array2d(dtype=float),
     qd: wp.array2d(dtype=float),
+    sch: schedule.Schedule,
     params: wp.array2d(dtype=float),
     step_count: wp.array(dtype=int),
     diverged: wp.array(dtype=int),
@@ -76,7 +78,9 @@ def rollout_kernel(
                     rec_rot[r, w, i] = wp.quat_from_matrix(sc.R[w, i])
                 for leg in range(4):
                     rec_contact[r, w, leg] = ct.active[w, cm.foot_cp[leg]]
-        CK.control(m, sc, cm, st, ct.active, q, qd, params, w, t, dt)
+        # the commands now (segments of a course blend into each other), into params[w]
+        turn = schedule.schedule_step(sch, params, w, t)
+        CK.control(m, sc, cm, st, ct.active, q, qd, params, w, t, dt, turn)
         falls.judge_fall(m, sc, fm, fs, ct.active, w, t)
         FE.accumulate(m, sc, cm, st, fe, ct.active, params, w, t, step_count[w], dt)
         if K.step_end(m, sc, ct, pu, q, qd, st.tau, 0, q, w, t, dt, integrator) == 0:
@@ -124,8 +128,11 @@ class Rollout:
         dt: float = 1e-3,
         integrator: str = "euler",
     ):
+        from .course import Course
+
         self.dog = dog
-        self.gait: Gait = load_gait(gait)
+        self.course: Course | None = gait if isinstance(gait, Course) else None
+        self.gait: Gait = self.course.gait if self.course is not None else load_gait(gait)
         self.sim = Simulator(dog, worlds=worlds, device=device, threads=threads, dt=dt, integrator=integrator)
         self.worlds = worlds
         sim = self.sim
@@ -137,6 +144,9 @@ class Rollout:
             st.phase = wp.zeros(worlds, dtype=float)
             st.swing = wp.zeros((worlds, 4), dtype=int)
             st.liftoff_pos = wp.zeros((worlds, 4), dtype=wp.vec3)
+            st.yaw_d = wp.zeros(worlds, dtype=float)
+            st.path = wp.zeros(worlds, dtype=wp.vec3)
+            st.v_int = wp.zeros(worlds, dtype=float)
             st.tau = wp.zeros((worlds, dog.nv), dtype=float)
             self.state = st
             self._params = wp.zeros((worlds, self.gait.params.size), dtype=float)
@@ -146,14 +156,27 @@ class Rollout:
         """Standing start at rest with small perturbations, phase 0, given params.
 
         Args:
-            params: None (the gait's defaults), (P,) or (worlds, P).
+            params: None (the gait's defaults; a course: its segments), (P,) or (worlds, P).
             seed: one generator for the whole batch, world after world (None: no
                 perturbation); a world's start then depends on its slot.
             start_seeds: (worlds,) ints, one generator per world instead, so that a world's
                 start depends only on its own seed (< 0: no perturbation). Takes
                 precedence over seed.
         """
-        p = self.gait.params.batch(params, self.worlds)
+        if self.course is not None and params is None:
+            # a course's segments set every parameter, the speed too (which a gait's
+            # search bounds may fix elsewhere): no bounds check
+            t0, P, turn = self.course.schedule()
+            p = np.tile(P[0], (self.worlds, 1))
+            self.schedule = schedule.build(
+                np.tile(t0, (self.worlds, 1)),
+                np.tile(P, (self.worlds, 1, 1)),
+                np.tile(turn, (self.worlds, 1)),
+                self.sim.device,
+            )
+        else:
+            p = self.gait.params.batch(params, self.worlds)
+            self.schedule = schedule.allocate(self.worlds, p, self.sim.device)
         self._params.assign(p.astype(np.float32))
         self.params = p
         self.sim.reset()
@@ -172,9 +195,14 @@ class Rollout:
             q += dq
             qd += dqd
         self.sim.set_state(q, qd)
+        if self.course is not None:
+            self.sim.set_ground(self.course.terrain)
         st = self.state
         st.phase.zero_()
         st.swing.zero_()
+        st.yaw_d.zero_()
+        st.path.zero_()
+        st.v_int.zero_()
         falls.reset(self.falls)
 
     def run(
@@ -242,7 +270,7 @@ class Rollout:
             fall_time=self.falls.fall_time.numpy().astype(np.float64),
             diverged=sim.diverged,
             body_names=list(self.dog.link_names),
-            gait=self.gait.name,
+            gait=self.course.name if self.course is not None else self.gait.name,
             target_speed=float(self.gait.target_speed),
             params=self.params.copy(),
             param_names=list(self.gait.params.names),
@@ -266,6 +294,7 @@ class Rollout:
                 self.falls,
                 ds.q,
                 ds.qd,
+                self.schedule,
                 self._params,
                 ds.step_count,
                 ds.diverged,
@@ -306,7 +335,7 @@ class Rollout:
 def rollout(
     dog: Morphology,
     gait,
-    seconds: float,
+    seconds: float | None = None,
     params=None,
     worlds: int = 1,
     seed: int | None = 0,
@@ -324,8 +353,8 @@ def rollout(
     Args:
         dog: the Morphology (load_dog()).
         gait: a gait name (walk, trot, pace, canter, transverse_gallop, rotary_gallop), a
-            gait file path, or a Gait.
-        seconds: simulated time [s].
+            gait file path, a Gait, or a Course (warpquad.course: segments and terrain).
+        seconds: simulated time [s] (a course: default its duration).
         params: controller parameters, (P,) or (worlds, P); None = the gait's defaults.
         worlds: number of parallel dogs.
         seed: seed of the small start perturbations (None: none).
@@ -335,16 +364,25 @@ def rollout(
         device, threads: where to run.
         features_from: accumulate the objective's gait features from this time [s].
         progress: callback(sim_seconds_done, sim_seconds_total, wall_seconds).
-        terrain: None (flat), or {step_x [m], step_height [m], worlds (optional)}: a step
-            in the ground (Simulator.set_terrain); scalars or one value per world.
+        terrain: None (flat, or a course's own), a warpquad.terrain.Terrain, or
+            {step_x [m], step_height [m], worlds (optional)}: a step in the ground
+            (Simulator.set_terrain); scalars or one value per world.
 
     Returns:
         The Trajectory (time, body_pos, body_quat, foot_contact, fallen, ...).
     """
+    from .terrain import Terrain
+
     r = Rollout(dog, gait, worlds=worlds, device=device, threads=threads)
+    if seconds is None:
+        if r.course is None:
+            raise WarpquadError("rollout: seconds is needed for a gait (only a course has a duration of its own)")
+        seconds = r.course.duration
     try:
         r.reset(params, seed=seed)
-        if terrain is not None:
+        if isinstance(terrain, Terrain):
+            r.sim.set_ground(terrain)
+        elif terrain is not None:
             r.sim.set_terrain(terrain.get("step_x", 0.0), terrain.get("step_height", 0.0), worlds=terrain.get("worlds"))
         for pu in pushes or ():
             r.sim.add_push(

@@ -26,7 +26,7 @@ Parts, in the order computed:
 import warp as wp
 
 from ..constants import JointType
-from ..sim.kernels import Model, Scratch, ground_height
+from ..sim.kernels import Model, Scratch, ground_height, ground_normal
 from ..sim.spatial import quat_rotvec, quat_wxyz
 from . import layout as L
 
@@ -54,6 +54,18 @@ IK_MAX_REACH = wp.constant(0.995)
 MIN_RAMP_TIME = wp.constant(1.0e-3)
 # Rotations smaller than this [rad] count as none (spine split: axis undefined).
 TINY_ANGLE = wp.constant(1.0e-6)
+# Turning: the chest's heading leads the pelvis's by the heading change over the distance
+# between them, turn rate x distance / speed; below this speed [m/s] the speed is taken
+# as this, so a dog turning on the spot does not fold its spine ...
+TURN_MIN_SPEED = wp.constant(0.5)
+# ... and the bend is capped at this [rad] (the spine's joints allow 0.35 rad each).
+TURN_MAX_BEND = wp.constant(0.5)
+# The integral speed feedback's state is capped at this [m] (1 m/s for 1 s), so a dog
+# held back (a push from the front, a slope) does not wind it up without bound.
+SPEED_INT_MAX = wp.constant(1.0)
+# The swing's horizontal path completes at no earlier than this fraction of the swing,
+# however large swing_retract (a zero-length horizontal phase would be a jump).
+SWING_MIN_REACH = wp.constant(0.5)
 # Stance virtual forces are kept inside this fraction of the friction cone (mu of the
 # ground): the stance-hip torques and the legs' own dynamics add ground force the virtual
 # force does not count, so asking for the whole cone would make the paw slip.
@@ -103,6 +115,9 @@ class ControlState:
     swing: wp.array2d(dtype=int)  # [W, 4] 1 while the leg swings
     liftoff_pos: wp.array2d(dtype=wp.vec3)  # foot position at lift-off (world) [m]
     tau: wp.array2d(dtype=float)  # [W, nv] controller output: generalized forces
+    yaw_d: wp.array(dtype=float)  # desired heading [rad] (turns at the commanded rate)
+    path: wp.array(dtype=wp.vec3)  # the point on the desired path the dog is abreast of (world) [m]
+    v_int: wp.array(dtype=float)  # integrated forward speed error [m] (speed_ki)
 
 
 @wp.func
@@ -131,6 +146,11 @@ def quat_y(a: float):
 @wp.func
 def quat_x(a: float):
     return wp.quat_from_axis_angle(wp.vec3(1.0, 0.0, 0.0), a)
+
+
+@wp.func
+def quat_z(a: float):
+    return wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), a)
 
 
 @wp.func
@@ -274,8 +294,10 @@ def control(
     w: int,
     t: float,
     dt: float,
+    turn: float,
 ):
-    """One control step of world w at time t [s]: writes st.tau[w, :]."""
+    """One control step of world w at time t [s] with parameters p[w] and commanded turn
+    rate turn [rad/s] (+ = to the left): writes st.tau[w, :]."""
     nv = qd.shape[1]
     for k in range(nv):
         st.tau[w, k] = 0.0
@@ -288,9 +310,21 @@ def control(
     vd = vd * ramp_frac
     phi = st.phase[w]
     g = m.gravity
-    # follow the straight line y = 0: a dog that drifted sideways aims back at it
-    vyd = wp.clamp(-p[w, L.P_PATH_KP] * sc.p[w, cm.pelvis][1], -PATH_VY_MAX, PATH_VY_MAX)
+    # the heading frame: the desired heading turns at the commanded rate; the dog follows
+    # the path it traces, so one that drifted sideways aims back at it
+    yaw = st.yaw_d[w]
+    heading = wp.vec3(wp.cos(yaw), wp.sin(yaw), 0.0)
+    lateral = wp.vec3(-wp.sin(yaw), wp.cos(yaw), 0.0)
+    p_pel = sc.p[w, cm.pelvis]
+    e_lat = wp.dot(p_pel - st.path[w], lateral)
+    vyd = wp.clamp(-p[w, L.P_PATH_KP] * e_lat, -PATH_VY_MAX, PATH_VY_MAX)
     gc = p[w, L.P_GRAVITY_COMP]
+    v_pel = sc.R[w, cm.pelvis] @ sc.vv[w, cm.pelvis]
+    v_fwd = wp.dot(v_pel, heading)
+    # integral speed feedback (after the start's ramp, capped: SPEED_INT_MAX)
+    if ramp_frac >= 1.0:
+        st.v_int[w] = wp.clamp(st.v_int[w] + (vd - v_fwd) * dt, -SPEED_INT_MAX, SPEED_INT_MAX)
+    f_int = p[w, L.P_SPEED_KI] * st.v_int[w]
 
     # -- 1. gait graph ------------------------------------------------------------------
     for leg in range(4):
@@ -308,13 +342,20 @@ def control(
                 st.swing[w, leg] = 1
                 st.liftoff_pos[w, leg] = foot_position(m, sc, cm, w, leg)
 
-    # -- 2. leg frames: desired orientation (heading +x), PD -> tau_LF (world) ---------
-    heading = wp.vec3(1.0, 0.0, 0.0)
-    lateral = wp.vec3(0.0, 1.0, 0.0)
-    q_front_d = quat_y(leg_frame_pitch(p, w, 1, phi))
-    q_rear_d = quat_y(leg_frame_pitch(p, w, 0, phi))
+    # -- 2. leg frames: desired orientation, PD -> tau_LF (world) ---------------------
+    # the chest's heading leads the pelvis's through a turn (the spine bends), and both
+    # pitch with the ground's grade along the heading (nose up uphill)
+    bend = p[w, L.P_TURN_SPINE] * turn * wp.length(sc.p[w, cm.chest] - p_pel) / wp.max(vd, TURN_MIN_SPEED)
+    bend = wp.clamp(bend, -TURN_MAX_BEND, TURN_MAX_BEND)
+    mid = 0.5 * (sc.p[w, cm.chest] + p_pel)
+    n_mid = ground_normal(m, w, mid[0], mid[1])
+    grade = wp.atan(-wp.dot(n_mid, heading) / n_mid[2])
+    q_front_d = quat_z(yaw + 0.5 * bend) * quat_y(leg_frame_pitch(p, w, 1, phi) - grade)
+    q_rear_d = quat_z(yaw - 0.5 * bend) * quat_y(leg_frame_pitch(p, w, 0, phi) - grade)
     tau_lf_front = wp.vec3()
     tau_lf_rear = wp.vec3()
+    roll_front = float(0.0)
+    roll_rear = float(0.0)
     for fr in range(2):  # 0: front (chest), 1: rear (pelvis)
         link = cm.chest
         qd_ = q_front_d
@@ -325,10 +366,14 @@ def control(
         e = quat_rotvec(wp.quat_from_matrix(Rd @ wp.transpose(sc.R[w, link])))
         om = sc.R[w, link] @ sc.vw[w, link]
         tlf = p[w, L.P_LF_KP] * e - p[w, L.P_LF_KD] * om
+        # roll about the heading, held also by the stance legs' vertical forces (below)
+        troll = p[w, L.P_ROLL_KP] * wp.dot(e, heading) - p[w, L.P_ROLL_KD] * wp.dot(om, heading)
         if fr == 0:
             tau_lf_front = tlf
+            roll_front = troll
         else:
             tau_lf_rear = tlf
+            roll_rear = troll
 
     # heading: the yaw parts of tau_LF cannot pass through point feet under the hips; a
     # quadruped turns by pushing sideways in opposite directions front and rear, so the
@@ -360,12 +405,19 @@ def control(
     # -- 3./4. legs -----------------------------------------------------------------
     n_stance_front = int(0)
     n_stance_rear = int(0)
+    # the stance feet's sideways spread about each leg frame (sum of squared offsets [m^2]),
+    # which the roll torque divides by
+    yy_front = float(0.0)
+    yy_rear = float(0.0)
     for leg in range(4):
         if st.swing[w, leg] == 0:
+            y = wp.dot(foot_position(m, sc, cm, w, leg) - sc.p[w, cm.leg_frame[leg]], lateral)
             if cm.leg_front[leg] != 0:
                 n_stance_front = n_stance_front + 1
+                yy_front = yy_front + y * y
             else:
                 n_stance_rear = n_stance_rear + 1
+                yy_rear = yy_rear + y * y
     for leg in range(4):
         front = cm.leg_front[leg]
         lf = cm.leg_frame[leg]
@@ -399,11 +451,24 @@ def control(
             offs = frame_param(p, w, front, L.P_FP_OFFSET_FRONT, L.P_FP_OFFSET_REAR)
             target = p_hip + heading * (vd * t_left + 0.5 * vd * t_st + offs)
             target = target + heading * (wp.dot(v_h, heading) - vd) * p[w, L.P_SFP]
-            target = target + lateral * (wp.dot(v_h, lateral) - vyd) * p[w, L.P_SFP_LATERAL]
+            v_side = wp.dot(v_h, lateral)
+            target = target + lateral * (v_side - vyd) * p[w, L.P_SFP_LATERAL]
+            # a turn: the hip will have moved along an arc, not a line
+            tau_arc = t_left + 0.5 * t_st
+            target = target + lateral * (0.5 * vd * turn * tau_arc * tau_arc)
+            # after a sideways shove, step wider (away from the body's midline)
+            side = wp.sign(wp.dot(p_hip - p_lf, lateral))
+            target = target + lateral * (side * p[w, L.P_STANCE_WIDEN] * wp.abs(v_side))
             start = st.liftoff_pos[w, leg]
-            a = smoothstep(phi_sw)
+            # swing-leg retraction: the horizontal path completes early and the foot
+            # comes straight down, landing without sliding
+            reach = wp.max(1.0 - p[w, L.P_SWING_RETRACT], SWING_MIN_REACH)
+            a = smoothstep(phi_sw / reach)
             pos = start * (1.0 - a) + target * a
-            gz = ground_height(m, w, pos[0], pos[1])
+            # the terrain: under the foot now, and where it lifted off and will land
+            g_lift = ground_height(m, w, start[0], start[1])
+            g_land = ground_height(m, w, target[0], target[1])
+            gz = wp.max(ground_height(m, w, pos[0], pos[1]), g_lift * (1.0 - a) + g_land * a)
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
             # the height profile ends SWING_REACH_DEPTH below the ground (see there)
             pos = wp.vec3(
@@ -436,8 +501,12 @@ def control(
                 pd_hinge(m, st, q, qd, w, cm.leg_links[leg, k + 1], th[k + 1], p[w, L.P_STANCE_GAIN])
             # virtual forces on the leg frame, shared by its stance legs
             n = n_stance_rear
+            yy = yy_rear
+            troll = roll_rear
             if front != 0:
                 n = n_stance_front
+                yy = yy_front
+                troll = roll_front
             fn = float(n)
             h = p_lf[2] - gz
             fh = (
@@ -446,8 +515,10 @@ def control(
                 - p[w, L.P_VF_KD_HEIGHT] * v_lf[2]
             )
             F = wp.vec3(0.0, 0.0, fh / fn)
-            F = F + heading * (p[w, L.P_VF_KV] * (vd - wp.dot(v_lf, heading)) / fn)
+            F = F + heading * ((p[w, L.P_VF_KV] * (vd - wp.dot(v_lf, heading)) + f_int) / fn)
             F = F + lateral * (p[w, L.P_VF_KV] * (vyd - wp.dot(v_lf, lateral)) / fn)
+            # a turn needs the centripetal force m v omega toward its centre
+            F = F + lateral * (cm.frame_mass[1 - front] * vd * turn / fn)
             if front != 0:
                 F = F + lateral * (yaw_couple / fn)
             else:
@@ -457,8 +528,12 @@ def control(
                 frame_param(p, w, front, L.P_FD0_FRONT, L.P_FD0_REAR)
                 + frame_param(p, w, front, L.P_FD1_FRONT, L.P_FD1_REAR) * Dfwd
             )
+            # roll: a torque troll about the heading from the feet's vertical forces, each
+            # in proportion to its sideways offset (least squares over the frame's feet)
+            if yy > TINY_ANGLE:
+                F = F + wp.vec3(0.0, 0.0, troll * wp.dot(foot - p_lf, lateral) / yy)
             # the ground must push the foot with F: keep it inside the friction cone
-            F = inside_friction_cone(F, wp.vec3(0.0, 0.0, 1.0), FRICTION_MARGIN * m.mu)
+            F = inside_friction_cone(F, ground_normal(m, w, foot[0], foot[1]), FRICTION_MARGIN * m.mu)
             # the foot pushes the ground with -F: tau = J^T (-F) over leg frame -> foot
             j = toe
             while j != lf:
@@ -524,5 +599,7 @@ def control(
                     for k in range(3):
                         st.tau[w, d0 + k] = st.tau[w, d0 + k] + tl[k]
 
-    # -- phase ------------------------------------------------------------------------
+    # -- phase, heading, path ------------------------------------------------------------
     st.phase[w] = frac(phi + dt / T)
+    st.yaw_d[w] = yaw + turn * dt
+    st.path[w] = st.path[w] + heading * (v_fwd * dt)

@@ -64,8 +64,14 @@ P_NECK_GAIN = wp.constant(53)  # [-] scale of the dog's neck and head kp/kd
 P_TAIL_PITCH = wp.constant(54)  # [rad] tail root pitch (+ tail down)
 P_TAIL_GAIN = wp.constant(55)  # [-] scale of the dog's tail kp/kd
 P_GRAVITY_COMP = wp.constant(56)  # [-] fraction of gravity compensation (0 off, 1 full)
+P_ROLL_KP = wp.constant(57)  # [N m/rad] leg-frame roll stiffness, through the stance legs' vertical forces
+P_ROLL_KD = wp.constant(58)  # [N m s/rad] leg-frame roll damping, through the stance legs' vertical forces
+P_SPEED_KI = wp.constant(59)  # [N/m] integral speed feedback: F_v grows by speed_ki x the integrated speed error
+P_SWING_RETRACT = wp.constant(60)  # [-] last fraction of the swing in which the foot comes straight down (retraction)
+P_STANCE_WIDEN = wp.constant(61)  # [s] sideways foot placement away from the body per m/s of sideways speed
+P_TURN_SPINE = wp.constant(62)  # [-] fraction of a turn's geometric spine bend (chest heading ahead of the pelvis's)
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)
 P_SWING = wp.constant(8)
-P_COUNT = wp.constant(57)
+P_COUNT = wp.constant(63)

@@ -56,6 +56,12 @@ PARAMS: dict[str, tuple[str, str]] = {
     "tail_pitch": ("rad", "tail root pitch (+ tail down)"),
     "tail_gain": ("-", "scale of the dog's tail kp/kd"),
     "gravity_comp": ("-", "fraction of gravity compensation (0 off, 1 full)"),
+    "roll_kp": ("N m/rad", "leg-frame roll stiffness, through the stance legs' vertical forces"),
+    "roll_kd": ("N m s/rad", "leg-frame roll damping, through the stance legs' vertical forces"),
+    "speed_ki": ("N/m", "integral speed feedback: F_v grows by speed_ki x the integrated speed error"),
+    "swing_retract": ("-", "last fraction of the swing in which the foot comes straight down (retraction)"),
+    "stance_widen": ("s", "sideways foot placement away from the body per m/s of sideways speed"),
+    "turn_spine": ("-", "fraction of a turn's geometric spine bend (chest heading ahead of the pelvis's)"),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)

@@ -80,10 +80,17 @@ class Model:
     cn: float  # normal damping [N s/m]
     kt: float  # tangential (anchor) stiffness [N/m]
     ct: float  # tangential damping [N s/m]
-    # terrain, per world: flat ground at z = 0 before step_x, at z = step_h from there on
-    # (step_h = 0: flat everywhere; > 0 a step up, < 0 a step down) [m]
+    # terrain, per world (warpquad.terrain): a step (ground at z = 0 before step_x, at
+    # z = step_h from there on; step_h = 0: no step) [m], a slope z = slope x (tan of its
+    # angle), and a height field (hf_index: which of the hf grids, -1: none) added to it
     step_x: wp.array(dtype=float)
     step_h: wp.array(dtype=float)
+    slope: wp.array(dtype=float)
+    hf_index: wp.array(dtype=int)
+    hf: wp.array3d(dtype=float)  # [F, nx, ny] heights [m] on a grid of hf_cell from (hf_x0, hf_y0)
+    hf_x0: float
+    hf_y0: float
+    hf_cell: float
     # feature switches (ints so that one compiled kernel serves every combination)
     use_contact: int
     use_limits: int
@@ -161,12 +168,62 @@ class Pushes:
 
 
 @wp.func
+def field_height(m: Model, f: int, x: float, y: float):
+    """(height [m], dh/dx, dh/dy) of height field f at (x, y): bilinear in its cell,
+    clamped to the grid's edge."""
+    nx = m.hf.shape[1]
+    ny = m.hf.shape[2]
+    u = wp.clamp((x - m.hf_x0) / m.hf_cell, 0.0, float(nx - 1) - 1.0e-3)
+    v = wp.clamp((y - m.hf_y0) / m.hf_cell, 0.0, float(ny - 1) - 1.0e-3)
+    i = int(wp.floor(u))
+    j = int(wp.floor(v))
+    a = u - float(i)
+    b = v - float(j)
+    h00 = m.hf[f, i, j]
+    h10 = m.hf[f, i + 1, j]
+    h01 = m.hf[f, i, j + 1]
+    h11 = m.hf[f, i + 1, j + 1]
+    h = h00 * (1.0 - a) * (1.0 - b) + h10 * a * (1.0 - b) + h01 * (1.0 - a) * b + h11 * a * b
+    gx = ((h10 - h00) * (1.0 - b) + (h11 - h01) * b) / m.hf_cell
+    gy = ((h01 - h00) * (1.0 - a) + (h11 - h10) * a) / m.hf_cell
+    return h, gx, gy
+
+
+@wp.func
+def smooth_ground(m: Model, w: int, x: float, y: float):
+    """(height [m], dh/dx, dh/dy) of world w's slope and height field at (x, y)."""
+    h = m.slope[w] * x
+    gx = m.slope[w]
+    gy = float(0.0)
+    f = m.hf_index[w]
+    if f >= 0:
+        hf, fx, fy = field_height(m, f, x, y)
+        h = h + hf
+        gx = gx + fx
+        gy = gy + fy
+    return h, gx, gy
+
+
+@wp.func
 def ground_height(m: Model, w: int, x: float, y: float):
-    """Terrain height under (x, y) in world w [m]: 0, or step_h past the step's edge."""
+    """Terrain height under (x, y) in world w [m] (warpquad.terrain.Terrain.height)."""
     h = m.step_h[w]
+    z = float(0.0)
     if h != 0.0 and x >= m.step_x[w]:
-        return h
-    return 0.0
+        z = h
+    if m.slope[w] != 0.0 or m.hf_index[w] >= 0:
+        hs, _gx, _gy = smooth_ground(m, w, x, y)
+        z = z + hs
+    return z
+
+
+@wp.func
+def ground_normal(m: Model, w: int, x: float, y: float):
+    """Unit normal of world w's terrain at (x, y) (+z on flat ground and on a step's levels)."""
+    if m.slope[w] == 0.0 and m.hf_index[w] < 0:
+        return wp.vec3(0.0, 0.0, 1.0)
+    _hs, gx, gy = smooth_ground(m, w, x, y)
+    return wp.normalize(wp.vec3(-gx, -gy, 1.0))
 
 
 @wp.func
@@ -181,7 +238,12 @@ def ground_contact(m: Model, w: int, c: wp.vec3, rad: float):
     """
     h = m.step_h[w]
     if h == 0.0:
-        return rad - c[2], wp.vec3(0.0, 0.0, 1.0)
+        if m.slope[w] == 0.0 and m.hf_index[w] < 0:
+            return rad - c[2], wp.vec3(0.0, 0.0, 1.0)
+        # a slope or a height field: the tangent plane under the centre
+        hs, gx, gy = smooth_ground(m, w, c[0], c[1])
+        n = wp.normalize(wp.vec3(-gx, -gy, 1.0))
+        return rad - (c[2] - hs) * n[2], n
     s = float(1.0)
     if h < 0.0:
         s = -1.0

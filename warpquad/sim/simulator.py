@@ -193,6 +193,12 @@ class Simulator:
         m.ct = d.contact_tangential_damping
         m.step_x = wp.zeros(self.worlds, dtype=float)
         m.step_h = wp.zeros(self.worlds, dtype=float)
+        m.slope = wp.zeros(self.worlds, dtype=float)
+        m.hf_index = wp.full(self.worlds, -1, dtype=int)
+        m.hf = wp.zeros((1, 2, 2), dtype=float)
+        m.hf_x0 = 0.0
+        m.hf_y0 = 0.0
+        m.hf_cell = 1.0
         m.use_contact = int(bool(contact))
         m.use_limits = int(bool(joint_limits))
         m.use_damping = int(bool(joint_damping))
@@ -390,9 +396,7 @@ class Simulator:
         """A step in the ground of the given worlds (default all): flat at z = 0 for
         x < step_x [m], at z = step_height [m] from there on (> 0 up, < 0 down, 0 flat).
         Scalars or one value per selected world. Terrain stays across reset()."""
-        sel = np.arange(self.worlds) if worlds is None else np.atleast_1d(np.asarray(worlds, dtype=int))
-        if sel.size and (sel.min() < 0 or sel.max() >= self.worlds):
-            raise WarpquadError(f"set_terrain: worlds must be in 0..{self.worlds - 1}")
+        sel = self._worlds(worlds, "set_terrain")
         try:
             x = np.broadcast_to(np.asarray(step_x, dtype=np.float32), (sel.size,))
             h = np.broadcast_to(np.asarray(step_height, dtype=np.float32), (sel.size,))
@@ -405,6 +409,51 @@ class Simulator:
         X[sel], H[sel] = x, h
         m.step_x.assign(X)
         m.step_h.assign(H)
+
+    def set_ground(self, terrain, worlds=None):
+        """The ground of the given worlds (default all): a warpquad.terrain.Terrain, or a
+        list of them, one per selected world. Rough grounds of one batch must share their
+        grid (extent and cell); worlds with equal terrains share one height field. The
+        ground stays across reset()."""
+        from ..terrain import Terrain
+
+        sel = self._worlds(worlds, "set_ground")
+        ts = [terrain] * sel.size if isinstance(terrain, Terrain) else list(terrain)
+        if len(ts) != sel.size or not all(isinstance(t, Terrain) for t in ts):
+            raise WarpquadError(f"set_ground: expected a Terrain or {sel.size} of them")
+        m = self.model
+        X, H, S, F = m.step_x.numpy(), m.step_h.numpy(), m.slope.numpy(), m.hf_index.numpy()
+        rough = [t for t in ts if t.kind == "rough"]
+        fields, keys = [], []
+        if rough:
+            grid = (tuple(rough[0].extent), rough[0].cell)
+            if any((tuple(t.extent), t.cell) != grid for t in rough):
+                raise WarpquadError("set_ground: the rough grounds of one batch must share extent and cell")
+        for w, t in zip(sel, ts):
+            X[w] = t.step_x if t.kind == "step" else 0.0
+            H[w] = t.step_height if t.kind == "step" else 0.0
+            S[w] = t.slope
+            F[w] = -1
+            if t.kind == "rough":
+                if t not in keys:
+                    keys.append(t)
+                    fields.append(t.grid())
+                F[w] = keys.index(t)
+        for a, v in ((m.step_x, X), (m.step_h, H), (m.slope, S), (m.hf_index, F)):
+            a.assign(v)
+        if fields:
+            m.hf = wp.array(np.stack(fields).astype(np.float32), dtype=float, device=self.device)
+            m.hf_x0, m.hf_y0 = float(rough[0].extent[0]), float(rough[0].extent[2])
+            m.hf_cell = float(rough[0].cell)
+        self.terrains = getattr(self, "terrains", [None] * self.worlds)
+        for w, t in zip(sel, ts):
+            self.terrains[w] = t
+
+    def _worlds(self, worlds, what):
+        sel = np.arange(self.worlds) if worlds is None else np.atleast_1d(np.asarray(worlds, dtype=int))
+        if sel.size and (sel.min() < 0 or sel.max() >= self.worlds):
+            raise WarpquadError(f"{what}: worlds must be in 0..{self.worlds - 1}")
+        return sel
 
     def clear_pushes(self):
         """Remove all pushes."""

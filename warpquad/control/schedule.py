@@ -1,0 +1,108 @@
+"""Command schedules: what the controller is asked to do over time, per world.
+
+A schedule is a list of segments, each from its start time on: a full parameter vector
+(its gait: gait graph, speed, every gain) and a turn rate. A plain gait rollout is one
+segment; a course (warpquad.course) is several. At each step the controller gets the
+parameters of the current segment, blended from the previous segment's over the first
+BLEND_STRIDES x the new segment's stride period:
+- phases (the gait graph's lift-off phases and every other parameter whose unit is a
+  phase) along the shorter way round the cycle, so the footfall pattern slides from one
+  gait to the next;
+- everything else linearly, the stride period included, so the gait clock (phi += dt / T)
+  changes pace smoothly;
+- the turn rate likewise.
+The blend factor follows a smoothstep, so rates of change start and end at zero.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from . import layout as L
+from .params import PARAM_NAMES, PARAMS
+
+wp.set_module_options({"enable_backward": False})
+
+BLEND_STRIDES = wp.constant(1.0)  # a transition blends over this many strides of the new gait
+MAX_SEGMENTS = 32  # per world
+
+
+@wp.struct
+class Schedule:
+    """Per-world segments (K slots; arrays [W, K, ...])."""
+
+    nseg: wp.array(dtype=int)  # [W] segments in use (>= 1)
+    t0: wp.array2d(dtype=float)  # [W, K] start time of each segment [s]
+    params: wp.array3d(dtype=float)  # [W, K, P] each segment's parameter vector
+    turn: wp.array2d(dtype=float)  # [W, K] each segment's turn rate [rad/s], + = to the left
+    circular: wp.array(dtype=int)  # [P] 1 for parameters measured in phase (cycles)
+
+
+@wp.func
+def _smoothstep(x: float):
+    t = wp.clamp(x, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+@wp.func
+def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: float):
+    """Write world w's parameters at time t [s] into p_now[w, :]; return its turn rate
+    [rad/s]. One segment: p_now already holds it (Rollout fills it) and nothing moves."""
+    n = sch.nseg[w]
+    if n <= 1:
+        return sch.turn[w, 0]
+    k = int(0)
+    for i in range(1, n):
+        if t >= sch.t0[w, i]:
+            k = i
+    if k == 0:
+        for i in range(p_now.shape[1]):
+            p_now[w, i] = sch.params[w, 0, i]
+        return sch.turn[w, 0]
+    T_new = sch.params[w, k, L.P_STRIDE_PERIOD]
+    a = _smoothstep((t - sch.t0[w, k]) / wp.max(BLEND_STRIDES * T_new, 1.0e-3))
+    for i in range(p_now.shape[1]):
+        x0 = sch.params[w, k - 1, i]
+        x1 = sch.params[w, k, i]
+        if sch.circular[i] != 0:
+            d = x1 - x0
+            d = d - wp.floor(d + 0.5)  # the shorter way round the cycle
+            p_now[w, i] = x0 + a * d
+        else:
+            p_now[w, i] = x0 + a * (x1 - x0)
+    return sch.turn[w, k - 1] + a * (sch.turn[w, k] - sch.turn[w, k - 1])
+
+
+def circular_mask() -> np.ndarray:
+    """(P,) 1 where a parameter's unit is a phase."""
+    return np.array([1 if PARAMS[n][0] == "phase" else 0 for n in PARAM_NAMES], dtype=np.int32)
+
+
+def allocate(worlds: int, params: np.ndarray, device) -> Schedule:
+    """A one-segment schedule of `params` (W, P) with no turn."""
+    sch = Schedule()
+    P = params.shape[1]
+    with wp.ScopedDevice(device):
+        sch.nseg = wp.ones(worlds, dtype=int)
+        sch.t0 = wp.zeros((worlds, 1), dtype=float)
+        sch.params = wp.array(params.reshape(worlds, 1, P).astype(np.float32), dtype=float)
+        sch.turn = wp.zeros((worlds, 1), dtype=float)
+        sch.circular = wp.array(circular_mask(), dtype=int)
+    return sch
+
+
+def build(t0: np.ndarray, params: np.ndarray, turn: np.ndarray, device) -> Schedule:
+    """A schedule from per-world segments: t0 (W, K) [s] (t0[:, 0] = 0), params
+    (W, K, P), turn (W, K) [rad/s]."""
+    W, K, _P = params.shape
+    if K > MAX_SEGMENTS:
+        raise ValueError(f"schedule: at most {MAX_SEGMENTS} segments, got {K}")
+    sch = Schedule()
+    with wp.ScopedDevice(device):
+        sch.nseg = wp.array(np.full(W, K, dtype=np.int32), dtype=int)
+        sch.t0 = wp.array(np.asarray(t0, dtype=np.float32), dtype=float)
+        sch.params = wp.array(np.asarray(params, dtype=np.float32), dtype=float)
+        sch.turn = wp.array(np.asarray(turn, dtype=np.float32), dtype=float)
+        sch.circular = wp.array(circular_mask(), dtype=int)
+    return sch
