@@ -22,6 +22,7 @@ from .control.gait import load_gait
 from .errors import WarpquadError
 from .morphology import Morphology
 from .rollout import Rollout
+from .terrain import Terrain
 
 SPEED_RECORD_HZ = 20.0  # pelvis sampling for the speed windows [Hz]
 
@@ -41,6 +42,8 @@ class CaseBatch:
         speed_from, speed_to: (n,) the window of the measured mean forward speed [s].
         seconds: the horizon every case runs (a fallen case stops early, and costs less).
         features_from: accumulate the objective's features from this time [s] (None: no).
+        turn_rate: (n,) commanded turn rate [rad/s] from the start (+ = to the left).
+        terrain: None (flat), or one warpquad.terrain.Terrain per case.
     """
 
     params: np.ndarray
@@ -51,8 +54,10 @@ class CaseBatch:
     push_duration: np.ndarray
     speed_from: np.ndarray
     speed_to: np.ndarray
+    turn_rate: np.ndarray
     seconds: float
     features_from: float | None = None
+    terrain: tuple | None = None
 
     PER_CASE = (
         "params",
@@ -63,6 +68,7 @@ class CaseBatch:
         "push_duration",
         "speed_from",
         "speed_to",
+        "turn_rate",
     )
 
     def __len__(self) -> int:
@@ -82,6 +88,8 @@ class CaseBatch:
         speed_from=None,
         speed_to=None,
         features_from=None,
+        turn_rate=0.0,
+        terrain=None,
     ) -> CaseBatch:
         """A batch from per-case arrays or scalars (broadcast to the number of params rows).
         The speed window defaults to the last third of the horizon."""
@@ -103,8 +111,10 @@ class CaseBatch:
             push_duration=per(push_duration, float),
             speed_from=per(speed_from, float),
             speed_to=per(speed_to, float),
+            turn_rate=per(turn_rate, float),
             seconds=float(seconds),
             features_from=features_from,
+            terrain=None if terrain is None else tuple(terrain),
         )
         b.check()
         return b
@@ -126,12 +136,16 @@ class CaseBatch:
             raise WarpquadError("CaseBatch: each speed window must lie inside the horizon, from < to")
         if np.any(self.push_duration < 0):
             raise WarpquadError("CaseBatch: push_duration must be >= 0")
+        if self.terrain is not None and len(self.terrain) != n:
+            raise WarpquadError(f"CaseBatch: terrain must be None or {n} Terrains")
 
     def take(self, idx) -> CaseBatch:
         """The cases idx (an index array or slice), same horizon."""
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
         for f in self.PER_CASE:
             kw[f] = kw[f][idx]
+        if self.terrain is not None:
+            kw["terrain"] = tuple(self.terrain[k] for k in np.arange(len(self))[idx])
         return CaseBatch(**kw)
 
 
@@ -142,7 +156,11 @@ class CaseResults:
     Attributes:
         fallen: (n,) fell (or diverged) before the horizon.
         fall_time: (n,) [s], -1 where it did not fall.
-        speed: (n,) mean forward speed over the case's window [m/s]; nan if it fell first.
+        speed: (n,) mean forward speed (along +x) over the case's window [m/s]; nan if it
+            fell first.
+        path_speed: (n,) mean speed along the pelvis's path over the window [m/s] (a
+            turning case's speed).
+        yaw_rate: (n,) mean rate of the pelvis's heading over the window [rad/s].
         features: the objective's in-kernel features (warpquad.features.summarize) per
             case, or None.
         simulated_s: (n,) seconds each case was actually simulated (a fall stops it).
@@ -152,6 +170,8 @@ class CaseResults:
     fallen: np.ndarray
     fall_time: np.ndarray
     speed: np.ndarray
+    path_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    yaw_rate: np.ndarray = field(default_factory=lambda: np.zeros(0))
     features: dict | None = None
     simulated_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     wall_s: float = 0.0
@@ -169,10 +189,28 @@ class CaseResults:
             fallen=np.concatenate([p.fallen for p in parts]),
             fall_time=np.concatenate([p.fall_time for p in parts]),
             speed=np.concatenate([p.speed for p in parts]),
+            path_speed=np.concatenate([p.path_speed for p in parts]),
+            yaw_rate=np.concatenate([p.yaw_rate for p in parts]),
             features=feats,
             simulated_s=np.concatenate([p.simulated_s for p in parts]),
             wall_s=float(sum(p.wall_s for p in parts)),
         )
+
+
+def _path_and_turn(tr, batch):
+    """Per case: path speed [m/s] and heading rate [rad/s] of the pelvis over its window."""
+    pel, quat = tr.body("pelvis")
+    w_, x_, y_, z_ = np.moveaxis(quat, -1, 0)
+    yaw = np.unwrap(np.arctan2(2 * (w_ * z_ + x_ * y_), 1 - 2 * (y_ * y_ + z_ * z_)), axis=0)
+    n = tr.worlds
+    ps, yr = np.full(n, np.nan), np.full(n, np.nan)
+    for w in range(n):
+        sel = (tr.time >= batch.speed_from[w]) & (tr.time <= batch.speed_to[w])
+        if sel.sum() >= 2:
+            t = tr.time[sel]
+            ps[w] = np.linalg.norm(np.diff(pel[sel, w, :2], axis=0), axis=1).sum() / (t[-1] - t[0])
+            yr[w] = (yaw[sel, w][-1] - yaw[sel, w][0]) / (t[-1] - t[0])
+    return ps, yr
 
 
 class LocalRunner:
@@ -199,10 +237,13 @@ class LocalRunner:
         """Simulate every case of the batch; fallen cases stop where they fell."""
         n = len(batch)
         if n == 0:
-            return CaseResults(np.zeros(0, bool), np.zeros(0), np.zeros(0), None, np.zeros(0), 0.0)
+            return CaseResults(np.zeros(0, bool), np.zeros(0), np.zeros(0), features=None)
         t0 = time.perf_counter()
         r = self._rollout_for(n)
         r.reset(batch.params, start_seeds=batch.start_seed)
+        if np.any(batch.turn_rate != 0):
+            r.schedule.turn.assign(batch.turn_rate.reshape(n, 1).astype(np.float32))
+        r.sim.set_ground(list(batch.terrain) if batch.terrain is not None else Terrain())
         r.sim.clear_pushes()
         for link in np.unique(batch.push_link[batch.push_link >= 0]):
             sel = np.flatnonzero((batch.push_link == link) & (batch.push_duration > 0))
@@ -229,10 +270,13 @@ class LocalRunner:
         )
         fell_early = tr.fallen & ((tr.fall_time < batch.speed_to) | tr.diverged)
         speed = np.where(fell_early, np.nan, speed)
+        path_speed, yaw_rate = _path_and_turn(tr, batch)
         return CaseResults(
             fallen=tr.fallen.copy(),
             fall_time=np.where(tr.fallen, tr.fall_time, -1.0),
             speed=speed,
+            path_speed=np.where(fell_early, np.nan, path_speed),
+            yaw_rate=np.where(fell_early, np.nan, yaw_rate),
             features=tr.features,
             simulated_s=steps * r.sim.dt,
             wall_s=time.perf_counter() - t0,

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -210,3 +211,148 @@ def find_course(name_or_path) -> Course:
     if p.suffix != ".toml" and not p.exists():
         p = courses_dir() / f"{name_or_path}.toml"
     return load_course(p)
+
+
+# ---------------------------------------------------------------------------------------
+# What a run of a course did
+
+SETTLE_PHASE_TOL = 0.1  # a stride follows the gait graph when every footfall phase is this close [cycles]
+SETTLE_SPEED_TOL = 0.1  # ... and its mean speed this close to the target (relative)
+
+
+def _yaw(quat: np.ndarray) -> np.ndarray:
+    """Heading angle [rad] of (..., 4) w-x-y-z quaternions: their x axis on the ground."""
+    w, x, y, z = np.moveaxis(quat, -1, 0)
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _strides(contact_lh: np.ndarray, time: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """LH touch-down times [s] in [t0, t1)."""
+    c = contact_lh
+    idx = np.flatnonzero(~c[:-1] & c[1:]) + 1
+    td = time[idx]
+    return td[(td >= t0) & (td < t1)]
+
+
+def settle_time(traj, world: int, seg: Segment, t0: float, t1: float) -> float:
+    """Seconds from the segment's start to the first stride from which every stride of the
+    segment follows its gait graph (footfall phases within SETTLE_PHASE_TOL) at its speed
+    (within SETTLE_SPEED_TOL); nan if the segment never settles."""
+    fc = traj.foot_contact[:, world]
+    lh = _strides(fc[:, 2], traj.time, t0, t1)
+    if len(lh) < 3:
+        return float("nan")
+    expected = seg.gait.footfall_phase(seg.params)
+    pel = traj.body("pelvis")[0][:, world, :2]
+    ok = []
+    for a, b in pairwise(lh):
+        good = True
+        for f in range(4):
+            if f == 2:
+                continue
+            tf = _strides(fc[:, f], traj.time, a, b)
+            if len(tf) == 0:
+                good = False
+                break
+            ph = (tf[0] - a) / (b - a)
+            d = abs((ph - expected[f] + 0.5) % 1.0 - 0.5)
+            if d > SETTLE_PHASE_TOL:
+                good = False
+                break
+        sel = (traj.time >= a) & (traj.time <= b)
+        path = np.linalg.norm(np.diff(pel[sel], axis=0), axis=1).sum()
+        v = path / (b - a)
+        good = good and abs(v / seg.speed - 1.0) <= SETTLE_SPEED_TOL
+        ok.append(good)
+    ok = np.array(ok)
+    if not ok[-1]:
+        return float("nan")
+    bad = np.flatnonzero(~ok)
+    first = 0 if bad.size == 0 else bad[-1] + 1
+    return float(lh[first] - t0)
+
+
+def analyze(traj, course: Course) -> dict:
+    """Per world: fallen, fall_time; per segment: gait, speed_target, speed, turn_rate_target,
+    turn_rate (deg/s; speed and turn rate over the segment's second half, mean over the
+    worlds that stand through it, and per world), settle_s (median over standing worlds,
+    and per world), strides_to_settle."""
+    worlds = traj.worlds
+    pel, quat = traj.body("pelvis")
+    yaw = np.unwrap(_yaw(quat), axis=0)
+    segs = []
+    for k, (seg, t0) in enumerate(zip(course.segments, course.starts)):
+        t1 = t0 + seg.duration
+        half = (traj.time >= t0 + 0.5 * seg.duration) & (traj.time <= t1)
+        up = ~(traj.fallen & (traj.fall_time < t1))
+        sp, tr, st = np.full(worlds, np.nan), np.full(worlds, np.nan), np.full(worlds, np.nan)
+        if half.sum() >= 2:
+            tt = traj.time[half]
+            for w in range(worlds):
+                if not up[w]:
+                    continue
+                seg_p = pel[half, w, :2]
+                sp[w] = np.linalg.norm(np.diff(seg_p, axis=0), axis=1).sum() / (tt[-1] - tt[0])
+                tr[w] = np.degrees(np.polyfit(tt, yaw[half, w], 1)[0])
+                st[w] = settle_time(traj, w, seg, t0, t1)
+        T = float(seg.params[seg.gait.params.index("stride_period")])
+
+        def mean(x):
+            x = x[np.isfinite(x)]
+            return float(x.mean()) if x.size else None
+
+        settle = st[np.isfinite(st)]
+        segs.append(
+            {
+                "segment": k,
+                "gait": seg.gait.name,
+                "start_s": float(t0),
+                "duration_s": seg.duration,
+                "speed_target": seg.speed,
+                "speed": mean(sp),
+                "speed_by_world": [None if not np.isfinite(x) else float(x) for x in sp],
+                "turn_rate_target": seg.turn_rate,
+                "turn_rate": mean(tr),
+                "turn_rate_by_world": [None if not np.isfinite(x) else float(x) for x in tr],
+                "settle_s": float(np.median(settle)) if settle.size == up.sum() and settle.size else None,
+                "settle_s_by_world": [None if not np.isfinite(x) else float(x) for x in st],
+                "stride_period_s": T,
+                "strides_to_settle": (float(np.max(settle)) / T) if settle.size == up.sum() and settle.size else None,
+            }
+        )
+    return {
+        "course": course.describe(),
+        "worlds": [
+            {
+                "world": w,
+                "fallen": bool(traj.fallen[w]),
+                "fall_time": float(traj.fall_time[w]) if traj.fallen[w] else None,
+            }
+            for w in range(worlds)
+        ],
+        "segments": segs,
+    }
+
+
+def format_analysis(res: dict) -> str:
+    """A text table of analyze()'s result."""
+    c = res["course"]
+    fell = [w for w in res["worlds"] if w["fallen"]]
+    when = ", ".join(f"{w['fall_time']:.1f}" for w in fell)
+    lines = [
+        f"course {c['name']}: {c['duration_s']:g} s, terrain {c['terrain']['kind']}, {len(res['worlds'])} "
+        f"world(s), {len(fell)} fell" + (f" (at {when} s)" if fell else ""),
+        "  seg  gait               speed [m/s] (target)   turn [deg/s] (target)   settled after [s] (strides)",
+    ]
+
+    def f(x, fmt):
+        return "-" if x is None else format(x, fmt)
+
+    for s in res["segments"]:
+        strides = "" if s["strides_to_settle"] is None else f" ({s['strides_to_settle']:.1f})"
+        lines.append(
+            f"  {s['segment']:3d}  {s['gait']:18s} {f(s['speed'], '.2f'):>6s} ({s['speed_target']:g})"
+            f"{'':12s}{f(s['turn_rate'], '.1f'):>6s} ({s['turn_rate_target']:g}){'':12s}"
+            f"{f(s['settle_s'], '.2f')}{strides}"
+        )
+    return "\n".join(lines)

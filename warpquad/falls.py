@@ -1,7 +1,7 @@
 """The fall judge: when a rollout's dog has fallen (task side, not controller or physics).
 
 A dog has fallen when anything but a paw touches the ground, or its pelvis sinks below
-FALL_PELVIS_FRACTION of its standing height. The paw is the toe and the metacarpal /
+FALL_PELVIS_FRACTION of its standing height above the ground under it. The paw is the toe and the metacarpal /
 metatarsal: the dog is digitigrade, but its pastern sits 1 cm above the ground standing
 and brushes it at foot strike, which is footing, not a fall.
 
@@ -54,7 +54,8 @@ def judge_fall(
     for k in range(m.ncontact):
         if fm.is_paw_cp[k] == 0 and contact_active[w, k] != 0:
             down = 1
-    if sc.p[w, fm.pelvis][2] < fm.min_pelvis_height:
+    pel = sc.p[w, fm.pelvis]
+    if pel[2] - K.ground_height(m, w, pel[0], pel[1]) < fm.min_pelvis_height:
         down = 1
     if down != 0:
         fs.fallen[w] = 1

@@ -470,3 +470,113 @@ def step_sweep(
             "max_height": float(heights[upto].max()) if upto.any() else 0.0,
         }
     return res
+
+
+def random_pushes(
+    dog: Morphology,
+    gait,
+    n: int = 256,
+    force: float | None = None,
+    params=None,
+    *,
+    seed: int = 0,
+    config: SweepConfig | None = None,
+    threads=None,
+    device: str = "cpu",
+    runner=None,
+) -> dict:
+    """n pushes of `force` [N] (default: the gait's push level) held cfg.duration, one batch:
+    each a uniformly random horizontal direction (in the pushed link's heading frame), a
+    random trunk link (pelvis, a spine link, the chest) and a random start phase of the
+    first gait cycle after cfg.settle, from the unperturbed standing start. Seeded: the
+    same seed draws the same pushes. Survived: the sweep's criterion.
+
+    Returns {"gait", "force_n", "n", "seed", "survived_fraction", "cases": [{direction_deg,
+    link, phase, survived, fell, speed}], "by_direction": {"edges_deg", "survived", "n"}}."""
+    from .evaluate import GAIT_PUSH_LEVEL, TRUNK_LINKS
+
+    cfg = config or SweepConfig()
+    cfg.check()
+    g = load_gait(gait)
+    if n < 1:
+        raise WarpquadError(f"random pushes: n must be >= 1, got {n}")
+    force = GAIT_PUSH_LEVEL.get(g.name, 100.0) if force is None else float(force)
+    if not (math.isfinite(force) and force >= 0):
+        raise WarpquadError(f"random pushes: force must be >= 0 N, got {force}")
+    rng = np.random.default_rng([seed, 3301])
+    ang = rng.uniform(0.0, 2.0 * np.pi, n)
+    names = [TRUNK_LINKS[i] for i in rng.integers(0, len(TRUNK_LINKS), n)]
+    phase = rng.uniform(0.0, 1.0, n)
+    dirs = np.stack([np.cos(ang), np.sin(ang), np.zeros(n)], axis=1)
+    links = np.array([dog.link_index(x) for x in names])
+    out = _run(
+        dog,
+        g,
+        *push_cases(g, params, links, dirs, phase, np.full(n, force), cfg),
+        cfg,
+        threads=threads,
+        device=device,
+        runner=runner,
+    )
+    deg = np.degrees(ang) % 360.0
+    edges = np.linspace(0.0, 360.0, 17)
+    b = np.clip(np.digitize(deg, edges) - 1, 0, 15)
+    return {
+        "gait": g.name,
+        "force_n": force,
+        "duration_s": cfg.duration,
+        "n": n,
+        "seed": seed,
+        "survived_fraction": float(out["survived"].mean()),
+        "cases": [
+            {
+                "direction_deg": float(deg[i]),
+                "link": names[i],
+                "phase": float(phase[i]),
+                "survived": bool(out["survived"][i]),
+                "fell": bool(out["fallen"][i]),
+                "speed": None if not np.isfinite(out["speed"][i]) else float(out["speed"][i]),
+            }
+            for i in range(n)
+        ],
+        "by_direction": {
+            "edges_deg": edges.tolist(),
+            "survived": [int(out["survived"][b == k].sum()) for k in range(16)],
+            "n": [int((b == k).sum()) for k in range(16)],
+        },
+        "simulated_s": out["simulated_s"],
+        "config": asdict(cfg),
+    }
+
+
+def plot_random(results: list[dict], path):
+    """Survival against push direction (polar bars, one ring per controller): 0 deg = a push
+    toward the dog's front (from behind), 90 = toward its left (from its right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(4.2 * len(results), 4.2))
+    for k, r in enumerate(results):
+        ax = fig.add_subplot(1, len(results), k + 1, projection="polar")
+        e = np.radians(r["by_direction"]["edges_deg"])
+        s = np.array(r["by_direction"]["survived"], dtype=float)
+        m = np.maximum(np.array(r["by_direction"]["n"], dtype=float), 1)
+        ax.bar(0.5 * (e[:-1] + e[1:]), s / m, width=np.diff(e), color="#4c72b0", alpha=0.8, edgecolor="w")
+        ax.set_ylim(0, 1)
+        ax.set_title(
+            f"{r['gait']} {r.get('label', '')}: {r['force_n']:g} N, {r['n']} pushes, "
+            f"{100 * r['survived_fraction']:.0f}% survived",
+            fontsize=8,
+        )
+        ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    from pathlib import Path
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

@@ -7,7 +7,8 @@ ground_contact):
 
 - flat: z = 0;
 - step: z = 0 for x < step_x, z = step_height beyond (a riser across the path);
-- slope: an incline along the path, z = tan(angle) x (uphill for angle > 0);
+- slope: an incline along the path, z = tan(angle) (x - slope_start) beyond slope_start
+  (uphill for angle > 0), flat before it, so that the dog starts on level ground;
 - rough: a height field, a Gaussian random surface of the given RMS height and
   correlation length (`wavelength`), sampled on a grid of `cell` and interpolated
   bilinearly; flat for the first `flat_start` metres around the start so that the dog
@@ -39,6 +40,7 @@ class Terrain:
         kind: flat, step, slope or rough.
         step_x, step_height: the step's edge [m] and height [m] (> 0 up, < 0 down).
         angle_deg: the slope's angle [deg] (> 0 uphill along +x).
+        slope_start: where the slope begins [m] (flat before).
         rms, wavelength, seed: the rough ground's RMS height [m], correlation length [m]
             and seed.
         extent: the rough ground's grid, (x0, x1, y0, y1) [m].
@@ -51,6 +53,7 @@ class Terrain:
     step_x: float = 0.0
     step_height: float = 0.0
     angle_deg: float = 0.0
+    slope_start: float = 1.0
     rms: float = 0.0
     wavelength: float = 0.4
     seed: int = 0
@@ -62,7 +65,17 @@ class Terrain:
     def __post_init__(self):
         if self.kind not in KINDS:
             raise WarpquadError(f"terrain: kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
-        for k in ("step_x", "step_height", "angle_deg", "rms", "wavelength", "cell", "flat_start", "ramp"):
+        for k in (
+            "step_x",
+            "step_height",
+            "angle_deg",
+            "slope_start",
+            "rms",
+            "wavelength",
+            "cell",
+            "flat_start",
+            "ramp",
+        ):
             v = getattr(self, k)
             if not math.isfinite(v):
                 raise WarpquadError(f"terrain: {k} must be finite, got {v}")
@@ -106,7 +119,7 @@ class Terrain:
         if self.kind == "step":
             return np.where(x >= self.step_x, self.step_height, 0.0) * np.ones_like(y)
         if self.kind == "slope":
-            return self.slope * x * np.ones_like(y)
+            return self.slope * np.maximum(x - self.slope_start, 0.0) * np.ones_like(y)
         g = self.grid()
         x0, _, y0, _ = self.extent
         return _bilinear(g, (x - x0) / self.cell, (y - y0) / self.cell)
@@ -117,7 +130,7 @@ class Terrain:
         if self.kind == "step":
             d.update(step_x=self.step_x, step_height=self.step_height)
         elif self.kind == "slope":
-            d.update(angle_deg=self.angle_deg)
+            d.update(angle_deg=self.angle_deg, slope_start=self.slope_start)
         elif self.kind == "rough":
             d.update(rms=self.rms, wavelength=self.wavelength, seed=self.seed, extent=list(self.extent), cell=self.cell)
         return d
@@ -203,7 +216,7 @@ def from_table(table: dict, *, file: str = "<terrain>", key: str = "terrain") ->
     allowed = {
         "flat": {"kind"},
         "step": {"kind", "step_x", "height"},
-        "slope": {"kind", "angle_deg"},
+        "slope": {"kind", "angle_deg", "slope_start"},
         "rough": {"kind", "rms", "wavelength", "seed", "cell"},
     }[kind]
     for k in table:
@@ -219,7 +232,11 @@ def from_table(table: dict, *, file: str = "<terrain>", key: str = "terrain") ->
                 step_height=number(file, f"{key}.height", table.get("height", 0.05)),
             )
         if kind == "slope":
-            return Terrain(kind="slope", angle_deg=number(file, f"{key}.angle_deg", table.get("angle_deg", 0.0)))
+            return Terrain(
+                kind="slope",
+                angle_deg=number(file, f"{key}.angle_deg", table.get("angle_deg", 0.0)),
+                slope_start=number(file, f"{key}.slope_start", table.get("slope_start", 1.0)),
+            )
         if kind == "rough":
             seed = table.get("seed", 0)
             if isinstance(seed, bool) or not isinstance(seed, int):

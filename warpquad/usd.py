@@ -114,6 +114,7 @@ def export(
     spacing: float = 1.0,
     params_source: str | None = None,
     fps: float | None = None,
+    terrain=None,
 ) -> Path:
     """Write the trajectory's worlds as a USD stage (usda or usdc by the extension).
 
@@ -130,6 +131,8 @@ def export(
             it (Trajectory.resample) so that the stage plays at real speed in applications
             that play one time code per frame at their own rate (Blender: 24, 30 or 60).
             None: one time code per recorded sample.
+        terrain: the warpquad.terrain.Terrain the dogs ran on (None: flat): the ground
+            mesh follows it (a step's two levels and riser, a slope, the rough surface).
 
     Returns:
         The path written.
@@ -173,17 +176,25 @@ def export(
     xy = np.concatenate([traj.body_pos[:, w, :, :2].reshape(-1, 2) + o[:2] for w, o in zip(worlds, offsets)])
     lo, hi = xy.min(axis=0) - 2.0, xy.max(axis=0) + 2.0
     ground = UsdGeom.Mesh.Define(stage, "/World/Ground")
-    pts = [(lo[0], lo[1], 0.0), (hi[0], lo[1], 0.0), (hi[0], hi[1], 0.0), (lo[0], hi[1], 0.0)]
+    if terrain is None or terrain.kind == "flat":
+        pts = np.array([(lo[0], lo[1], 0.0), (hi[0], lo[1], 0.0), (hi[0], hi[1], 0.0), (lo[0], hi[1], 0.0)])
+        counts, idx = [4], [0, 1, 2, 3]
+    else:
+        cell = terrain.cell if terrain.kind == "rough" else 0.25
+        pts, faces = terrain.mesh((lo[0], hi[0]), (lo[1], hi[1]), cell=cell)
+        counts, idx = [3] * len(faces), faces.ravel().tolist()
     ground.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, p)) for p in pts]))
-    ground.CreateFaceVertexCountsAttr([4])
-    ground.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
-    ground.CreateNormalsAttr(Vt.Vec3fArray([Gf.Vec3f(0, 0, 1)] * 4))
-    ground.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    ground.CreateFaceVertexCountsAttr(counts)
+    ground.CreateFaceVertexIndicesAttr(idx)
     ground.CreateExtentAttr(
-        Vt.Vec3fArray([Gf.Vec3f(float(lo[0]), float(lo[1]), 0.0), Gf.Vec3f(float(hi[0]), float(hi[1]), 0.0)])
+        Vt.Vec3fArray([Gf.Vec3f(*map(float, pts.min(axis=0))), Gf.Vec3f(*map(float, pts.max(axis=0)))])
     )
     ground.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     ground.CreateDisplayColorAttr([Gf.Vec3f(*GROUND_COLOUR)])
+    if terrain is not None:
+        import json
+
+        ground.GetPrim().SetCustomDataByKey("warpquad:terrain", json.dumps(terrain.describe()))
 
     foot_geom = {g: f for f, g in dog.feet.items()}
     children = [[] for _ in range(dog.nlinks)]

@@ -60,6 +60,7 @@ class Scene:
     times: np.ndarray  # [s] of the frames
     dogs: list = field(default_factory=list)
     ground: tuple = ((-5.0, -5.0), (5.0, 5.0))  # xy min, max [m]
+    ground_mesh: tuple | None = None  # (points (N, 3), triangles (M, 3)) of a terrain that is not flat
 
 
 def _has_display() -> bool:
@@ -101,9 +102,16 @@ def load_scene(path, fps: float | None = None, times=None) -> Scene:
     scene = Scene(path=path, times=codes / tcps)
     ground = stage.GetPrimAtPath(stage.GetDefaultPrim().GetPath().AppendChild("Ground"))
     if ground:
-        ext = UsdGeom.Mesh(ground).GetExtentAttr().Get()
+        mesh = UsdGeom.Mesh(ground)
+        ext = mesh.GetExtentAttr().Get()
         if ext:
             scene.ground = ((ext[0][0], ext[0][1]), (ext[1][0], ext[1][1]))
+        counts = mesh.GetFaceVertexCountsAttr().Get()
+        if counts is not None and len(counts) > 1:  # a terrain (a flat ground is one quad)
+            pts = np.array(mesh.GetPointsAttr().Get(), dtype=float)
+            idx = np.array(mesh.GetFaceVertexIndicesAttr().Get(), dtype=int)
+            if np.all(np.array(counts) == 3):
+                scene.ground_mesh = (pts, idx.reshape(-1, 3))
     caches = [UsdGeom.XformCache(Usd.TimeCode(float(c))) for c in codes]
     for d in dogs:
         shapes, prims = [], []
@@ -179,18 +187,32 @@ class _View:
 
         self.pv, self.p, self.scene, self.camera, self.footprints = pv, plotter, scene, camera, footprints
         (x0, y0), (x1, y1) = scene.ground
-        cells = (max(1, int((x1 - x0) / 0.5)), max(1, int((y1 - y0) / 0.5)))
-        plane = pv.Plane(
-            center=((x0 + x1) / 2, (y0 + y1) / 2, 0.0),
-            direction=(0, 0, 1),
-            i_size=x1 - x0,
-            j_size=y1 - y0,
-            i_resolution=cells[0],
-            j_resolution=cells[1],
-        )
-        plotter.add_mesh(
-            plane, color=(0.86, 0.87, 0.88), show_edges=True, edge_color=(0.70, 0.72, 0.74), line_width=1, ambient=0.3
-        )
+        if scene.ground_mesh is not None:  # the terrain as the stage has it, shaded by height
+            pts, tri = scene.ground_mesh
+            faces = np.hstack([np.full((len(tri), 1), 3), tri]).ravel()
+            surf = pv.PolyData(pts, faces)
+            surf["height"] = pts[:, 2]
+            plotter.add_mesh(
+                surf, scalars="height", cmap="gist_earth", show_scalar_bar=False, ambient=0.3, smooth_shading=True
+            )
+        else:
+            cells = (max(1, int((x1 - x0) / 0.5)), max(1, int((y1 - y0) / 0.5)))
+            plane = pv.Plane(
+                center=((x0 + x1) / 2, (y0 + y1) / 2, 0.0),
+                direction=(0, 0, 1),
+                i_size=x1 - x0,
+                j_size=y1 - y0,
+                i_resolution=cells[0],
+                j_resolution=cells[1],
+            )
+            plotter.add_mesh(
+                plane,
+                color=(0.86, 0.87, 0.88),
+                show_edges=True,
+                edge_color=(0.70, 0.72, 0.74),
+                line_width=1,
+                ambient=0.3,
+            )
         self.actors = []
         for dg in scene.dogs:
             acts = []

@@ -35,8 +35,10 @@ def run_gait(
     device="cpu",
     progress=None,
     steps: bool = False,
+    runner=None,
 ) -> dict:
-    """Push sweeps (and, with steps, step sweeps) of one gait for each of its controllers."""
+    """Push sweeps (and, with steps, step sweeps) of one gait for each of its controllers.
+    runner: a CaseBatch runner for the push sweeps (default in-process)."""
     g = load_gait(gait)
     res = {"gait": g.name, "target_speed": g.target_speed, "controllers": []}
     for label, source, params in controllers(g, params_file, compare):
@@ -49,7 +51,7 @@ def run_gait(
                     f"{time.perf_counter() - t0:.0f} s"
                 )
 
-        s = sweep(dog, g, params, config=cfg, threads=threads, device=device, progress=prog)
+        s = sweep(dog, g, params, config=cfg, threads=threads, device=device, progress=prog, runner=runner)
         s.update(
             label=label,
             source=source,
@@ -65,13 +67,30 @@ def run_gait(
 
 
 def run(
-    *, gaits=GAITS, cfg: SweepConfig | None = None, threads=None, device="cpu", progress=None, steps: bool = True
+    *,
+    gaits=GAITS,
+    cfg: SweepConfig | None = None,
+    threads=None,
+    device="cpu",
+    progress=None,
+    steps: bool = True,
+    runner_for=None,
 ) -> dict:
-    """Push and step sweeps of the given gaits (hand-set and optimized)."""
+    """Push and step sweeps of the given gaits (hand-set and optimized). runner_for: a
+    callable gait -> CaseBatch runner (default: in-process)."""
     cfg = cfg or SweepConfig()
     dog = load_dog()
     t0 = time.perf_counter()
-    rows = [run_gait(dog, g, cfg, threads=threads, device=device, progress=progress, steps=steps) for g in gaits]
+    rows = []
+    for g in gaits:
+        runner = runner_for(g) if runner_for is not None else None
+        try:
+            rows.append(
+                run_gait(dog, g, cfg, threads=threads, device=device, progress=progress, steps=steps, runner=runner)
+            )
+        finally:
+            if runner is not None:
+                runner.close()
     return {
         "benchmark": "robustness",
         "machine": machine_info(device),

@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..errors import WarpquadError
 from .common import common, positive_float, positive_int, quiet_warp, say
 
 
@@ -35,6 +36,55 @@ def push_options(p):
     )
 
 
+def cmd_push_random(args, dog, gait, cfg) -> int:
+    """N random pushes (direction, trunk link, phase) of one force: the fraction survived."""
+    from ..control.gait import controllers
+    from ..robustness import plot_random, random_pushes
+    from . import distributed_runner
+
+    runner = distributed_runner(args, dog, gait)
+    rows = []
+    for label, source, params in controllers(gait, args.params, compare=not args.no_compare):
+        r = random_pushes(
+            dog,
+            gait,
+            args.random,
+            args.force,
+            params,
+            seed=args.seed,
+            config=cfg,
+            threads=args.threads,
+            device=args.device,
+            runner=runner,
+        )
+        rows.append(dict(r, label=label, params=source))
+    if runner is not None:
+        runner.close()
+    if args.out:
+        from ..io import atomic_write_text
+
+        out = Path(args.out)
+        atomic_write_text(out / f"random_pushes_{gait.name}.json", json.dumps(rows, indent=2) + "\n")
+        png = plot_random(rows, out / f"random_pushes_{gait.name}.png")
+        if not args.json:
+            print(f"wrote {out / f'random_pushes_{gait.name}.json'}, {png}", file=sys.stderr)
+    if args.json:
+        print(
+            json.dumps([{k: v for k, v in r.items() if k != "cases"} | {"cases": r["cases"]} for r in rows], indent=2)
+        )
+        return 0
+    for r in rows:
+        sec = r["by_direction"]
+        worst = min((k for k in range(16) if sec["n"][k]), key=lambda k: sec["survived"][k] / sec["n"][k])
+        print(
+            f"{gait.name} ({r['label']}): {r['n']} random pushes of {r['force_n']:g} N for {cfg.duration:g} s "
+            f"(seed {r['seed']}): {100 * r['survived_fraction']:.1f}% survived; weakest direction "
+            f"{sec['edges_deg'][worst]:.0f}-{sec['edges_deg'][worst + 1]:.0f} deg "
+            f"({sec['survived'][worst]}/{sec['n'][worst]})"
+        )
+    return 0
+
+
 def cmd_push(args) -> int:
     """Push sweep of one gait: the largest force survived from each of the 8 directions."""
     quiet_warp()
@@ -45,6 +95,15 @@ def cmd_push(args) -> int:
     cfg = sweep_config(args)
     dog = load_dog(args.dog)
     gait = load_gait(args.gait)
+    if args.random is not None:
+        if args.random < 1:
+            raise WarpquadError(f"--random: must be >= 1, got {args.random}")
+        return cmd_push_random(args, dog, gait, cfg)
+    if args.force is not None:
+        raise WarpquadError("--force is for --random (the sweep searches the force)")
+    from . import distributed_runner
+
+    runner = distributed_runner(args, dog, gait)
     res = R.run_gait(
         dog,
         gait,
@@ -54,7 +113,10 @@ def cmd_push(args) -> int:
         threads=args.threads,
         device=args.device,
         progress=say(args.json),
+        runner=runner,
     )
+    if runner is not None:
+        runner.close()
     if args.out:
         from ..io import atomic_write_text
 
@@ -119,8 +181,25 @@ def add_parsers(sub):
     pu.add_argument("--gait", required=True)
     pu.add_argument("--params", default=None, help="parameter file (default: hand-set, and optimized where present)")
     pu.add_argument("--no-compare", action="store_true", help="hand-set only, even where optimized params exist")
-    pu.add_argument("--out", default=None, help="folder for robustness_<gait>.json")
+    pu.add_argument("--out", default=None, help="folder for robustness_<gait>.json (random: random_pushes_<gait>.*)")
+    pu.add_argument(
+        "--random",
+        type=int,
+        default=None,
+        metavar="N",
+        help="instead of the sweep: N pushes of one force, each a random direction, trunk link and phase",
+    )
+    pu.add_argument(
+        "--force",
+        type=positive_float,
+        default=None,
+        help="--random: the force [N] (default the gait's push level: 150 walk/trot/pace, 100 others)",
+    )
+    pu.add_argument("--seed", type=int, default=0, help="--random: seed of the draws")
     push_options(pu)
+    from . import ray_options
+
+    ray_options(pu)
     pu.set_defaults(func=cmd_push)
 
     st = sub.add_parser(

@@ -69,9 +69,77 @@ def _usd_worlds(spec: str, n: int, labels):
     return w, None
 
 
+def cmd_run_course(args) -> int:
+    """Run a course (segments of gaits, speeds, turns over a terrain) and report per segment."""
+    from ..course import analyze, format_analysis, load_course
+    from ..morphology import load_dog
+    from ..rollout import rollout
+
+    if args.params or args.compare_optimized:
+        raise WarpquadError(
+            "--course: its segments choose the parameters (--params and --compare-optimized are for --gait)"
+        )
+    course = load_course(args.course)
+    dog = load_dog(args.dog)
+    if args.usd:
+        from ..usd import check_path
+
+        check_path(args.usd)
+    usd_worlds = _usd_worlds(args.usd_worlds, args.worlds, None)
+
+    def progress(done, total, wall):
+        if not args.json:
+            print(f"\r  {done:6.1f} / {total:g} s simulated, {wall:6.1f} s wall", end="", file=sys.stderr, flush=True)
+
+    seconds = args.seconds if args.seconds is not None else course.duration
+    traj = rollout(
+        dog,
+        course,
+        seconds,
+        worlds=args.worlds,
+        seed=args.seed,
+        threads=args.threads,
+        device=args.device,
+        progress=progress,
+        record_hz=args.record_hz,
+    )
+    if not args.json:
+        print(file=sys.stderr)
+    res = analyze(traj, course)
+    if args.usd:
+        from ..usd import export
+
+        w, lab = usd_worlds
+        path = export(
+            traj,
+            dog,
+            args.usd,
+            worlds=w,
+            labels=lab,
+            params_source=str(course.path),
+            fps=args.usd_fps,
+            terrain=course.terrain,
+        )
+        print(f"wrote {path}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(res, indent=2))
+    else:
+        print(format_analysis(res))
+        print(f"  wall {traj.wall_s:.2f} s")
+    return 0
+
+
 def cmd_run(args) -> int:
     """Run a gait for some seconds and summarise the motion."""
     quiet_warp()
+    if args.course:
+        if args.gait:
+            raise WarpquadError("run: give --gait or --course, not both")
+        return cmd_run_course(args)
+    if not args.gait:
+        raise WarpquadError("run: --gait (or --course) is required")
+    if args.seconds is None:
+        args.seconds = 10.0
     from ..control.gait import load_gait, load_params_file, optimized_params_path
     from ..morphology import load_dog
     from ..rollout import rollout
@@ -195,11 +263,16 @@ def add_parsers(sub):
     d.add_argument("--seed", type=int, default=0)
     d.set_defaults(func=cmd_demo)
 
-    r = sub.add_parser("run", parents=[common()], help="run a gait and summarise speed, footfalls, duty factors")
-    r.add_argument(
-        "--gait", required=True, help="walk, trot, pace, canter, transverse_gallop, rotary_gallop, or a .toml"
+    r = sub.add_parser(
+        "run", parents=[common()], help="run a gait (or a course) and summarise speed, footfalls, duty factors"
     )
-    r.add_argument("--seconds", type=positive_float, default=10.0)
+    r.add_argument(
+        "--gait", default=None, help="walk, trot, pace, canter, transverse_gallop, rotary_gallop, or a .toml"
+    )
+    r.add_argument(
+        "--course", default=None, help="a course file (segments of gait, speed, turn rate; terrain): see scenes/courses"
+    )
+    r.add_argument("--seconds", type=positive_float, default=None, help="default 10 (a course: its duration)")
     r.add_argument("--worlds", type=positive_int, default=1)
     r.add_argument("--params", default=None, help="parameter file (e.g. an optimizer's best.toml)")
     r.add_argument("--seed", type=int, default=0)

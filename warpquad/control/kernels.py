@@ -519,6 +519,8 @@ def control(
             F = F + lateral * (p[w, L.P_VF_KV] * (vyd - wp.dot(v_lf, lateral)) / fn)
             # a turn needs the centripetal force m v omega toward its centre
             F = F + lateral * (cm.frame_mass[1 - front] * vd * turn / fn)
+            # a slope: the legs carry gravity's pull along it (uphill: push forward)
+            F = F + heading * (-cm.frame_mass[1 - front] * g[2] * wp.sin(grade) / fn)
             if front != 0:
                 F = F + lateral * (yaw_couple / fn)
             else:

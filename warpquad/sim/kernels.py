@@ -86,6 +86,7 @@ class Model:
     step_x: wp.array(dtype=float)
     step_h: wp.array(dtype=float)
     slope: wp.array(dtype=float)
+    slope_x0: wp.array(dtype=float)  # the slope starts at x = slope_x0 (flat before it) [m]
     hf_index: wp.array(dtype=int)
     hf: wp.array3d(dtype=float)  # [F, nx, ny] heights [m] on a grid of hf_cell from (hf_x0, hf_y0)
     hf_x0: float
@@ -192,9 +193,12 @@ def field_height(m: Model, f: int, x: float, y: float):
 @wp.func
 def smooth_ground(m: Model, w: int, x: float, y: float):
     """(height [m], dh/dx, dh/dy) of world w's slope and height field at (x, y)."""
-    h = m.slope[w] * x
-    gx = m.slope[w]
+    h = float(0.0)
+    gx = float(0.0)
     gy = float(0.0)
+    if x > m.slope_x0[w]:
+        h = m.slope[w] * (x - m.slope_x0[w])
+        gx = m.slope[w]
     f = m.hf_index[w]
     if f >= 0:
         hf, fx, fy = field_height(m, f, x, y)

@@ -194,6 +194,7 @@ class Simulator:
         m.step_x = wp.zeros(self.worlds, dtype=float)
         m.step_h = wp.zeros(self.worlds, dtype=float)
         m.slope = wp.zeros(self.worlds, dtype=float)
+        m.slope_x0 = wp.zeros(self.worlds, dtype=float)
         m.hf_index = wp.full(self.worlds, -1, dtype=int)
         m.hf = wp.zeros((1, 2, 2), dtype=float)
         m.hf_x0 = 0.0
@@ -423,6 +424,7 @@ class Simulator:
             raise WarpquadError(f"set_ground: expected a Terrain or {sel.size} of them")
         m = self.model
         X, H, S, F = m.step_x.numpy(), m.step_h.numpy(), m.slope.numpy(), m.hf_index.numpy()
+        S0 = m.slope_x0.numpy()
         rough = [t for t in ts if t.kind == "rough"]
         fields, keys = [], []
         if rough:
@@ -433,13 +435,14 @@ class Simulator:
             X[w] = t.step_x if t.kind == "step" else 0.0
             H[w] = t.step_height if t.kind == "step" else 0.0
             S[w] = t.slope
+            S0[w] = t.slope_start
             F[w] = -1
             if t.kind == "rough":
                 if t not in keys:
                     keys.append(t)
                     fields.append(t.grid())
                 F[w] = keys.index(t)
-        for a, v in ((m.step_x, X), (m.step_h, H), (m.slope, S), (m.hf_index, F)):
+        for a, v in ((m.step_x, X), (m.step_h, H), (m.slope, S), (m.slope_x0, S0), (m.hf_index, F)):
             a.assign(v)
         if fields:
             m.hf = wp.array(np.stack(fields).astype(np.float32), dtype=float, device=self.device)
