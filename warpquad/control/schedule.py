@@ -65,7 +65,9 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
     for i in range(p_now.shape[1]):
         x0 = sch.params[w, k - 1, i]
         x1 = sch.params[w, k, i]
-        if sch.circular[i] != 0:
+        if a >= 1.0:
+            p_now[w, i] = x1  # the blend is over: the segment's own values, exactly
+        elif sch.circular[i] != 0:
             d = x1 - x0
             d = d - wp.floor(d + 0.5)  # the shorter way round the cycle
             p_now[w, i] = x0 + a * d

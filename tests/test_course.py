@@ -1,0 +1,171 @@
+"""Skills: terrains in the kernels, command schedules that blend gaits, steering, course
+files and `warpquad run --course`."""
+
+import json
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warpquad as wq
+from warpquad import falls
+from warpquad.cli import main
+from warpquad.control import schedule
+from warpquad.course import analyze, find_course, load_course, make_course
+from warpquad.sim import kernels as K
+from warpquad.terrain import Terrain
+
+
+@wp.kernel
+def _heights(m: K.Model, xy: wp.array(dtype=wp.vec2), out: wp.array(dtype=float)):
+    i = wp.tid()
+    out[i] = K.ground_height(m, 0, xy[i][0], xy[i][1])
+
+
+@pytest.mark.parametrize(
+    "t",
+    [
+        Terrain(kind="step", step_x=0.3, step_height=0.05),
+        Terrain(kind="slope", angle_deg=8.0),
+        Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=3),
+    ],
+    ids=["step", "slope", "rough"],
+)
+def test_kernel_ground_is_the_terrain(dog, t):
+    """ground_height in the kernels equals Terrain.height on the host."""
+    sim = wq.Simulator(dog, worlds=1)
+    sim.set_ground(t)
+    rng = np.random.default_rng(0)
+    xy = np.stack([rng.uniform(-1, 6, 256), rng.uniform(-2, 2, 256)], 1)
+    out = wp.zeros(256, dtype=float)
+    wp.launch(_heights, dim=256, inputs=[sim.model, wp.array(xy.astype(np.float32), dtype=wp.vec2), out])
+    np.testing.assert_allclose(out.numpy(), t.height(xy[:, 0], xy[:, 1]), atol=2e-5)
+
+
+def test_rough_ground_has_its_statistics():
+    t = Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=1)
+    g = t.grid()
+    x, y = t.grid_axes()
+    far = np.hypot(*np.meshgrid(x, y, indexing="ij")) > t.flat_start + t.ramp
+    assert g[far].std() == pytest.approx(0.02, rel=0.1)
+    assert np.all(g[np.hypot(*np.meshgrid(x, y, indexing="ij")) < t.flat_start] == 0.0)  # a flat start
+    # correlation: neighbours 5 cm apart nearly equal, 1 m apart unrelated
+    a = g[far.all(axis=1)][:, 0]
+    assert np.corrcoef(g[:-1, 0], g[1:, 0])[0, 1] > 0.9
+    assert abs(np.corrcoef(g[:-20, 0], g[20:, 0])[0, 1]) < 0.3
+    assert a.size > 0
+
+
+@pytest.mark.parametrize(
+    "t",
+    [
+        Terrain(kind="slope", angle_deg=10.0, slope_start=-5.0),
+        Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=3, flat_start=0.0, ramp=0.0),
+    ],
+    ids=["slope", "rough"],
+)
+def test_a_dog_stands_on_the_terrain(dog, t):
+    """Standing under PD on a slope or rough ground: the paws carry the weight and sit on
+    the surface (not in it), nothing else touches (on the slope the hind pasterns may)."""
+    sim = wq.Simulator(dog, worlds=1)
+    sim.set_ground(t)
+    q, qd = sim.get_state()
+    feet = sim.link_states()["pos"][0, [dog.link_index(f"{p}_toe") for p in ("lf", "rf", "lh", "rh")]]
+    q[0, 2] += float(t.height(feet[:, 0], feet[:, 1]).max()) + 0.01
+    sim.set_state(q, qd)
+    sim.set_pd()
+    sim.step(1500)
+    c = sim.contact_state()
+    assert not sim.diverged.any()
+    paws = falls.paw_links(dog)
+    touching = {int(sim.contact_link[k]) for k in np.flatnonzero(c["depth"][0] > 0)}
+    assert touching <= paws and {int(sim.contact_link[k]) for k in c["feet"]} <= touching
+    assert c["depth"][0].max() < 2e-3
+    assert c["force"][0, :, 2].sum() == pytest.approx(dog.total_mass * 9.81, rel=0.1)
+
+
+@wp.kernel
+def _sched(sch: schedule.Schedule, p: wp.array2d(dtype=float), t: float, out: wp.array(dtype=float)):
+    out[0] = schedule.schedule_step(sch, p, 0, t)
+
+
+def test_schedule_blends_over_a_stride_the_short_way_round():
+    g1, g2 = wq.load_gait("trot"), wq.load_gait("pace")
+    P = np.stack([g1.params.default, g2.params.default])
+    i = g1.params.index("liftoff_LF")
+    P[0, i], P[1, i] = 0.95, 0.05  # 0.1 apart across the cycle's end
+    T2 = P[1, g1.params.index("stride_period")]
+    sch = schedule.build(np.array([[0.0, 10.0]]), P[None], np.radians([[0.0, 30.0]]), "cpu")
+    p = wp.array(P[:1].astype(np.float32), dtype=float)
+    out = wp.zeros(1, dtype=float)
+    vals = []
+    for t in (9.0, 10.0, 10.0 + 0.5 * T2, 10.0 + T2, 30.0):
+        wp.launch(_sched, dim=1, inputs=[sch, p, t, out])
+        vals.append((p.numpy()[0].copy(), float(out.numpy()[0])))
+    np.testing.assert_allclose(vals[0][0], P[0], rtol=1e-6)
+    assert vals[1][0][i] == pytest.approx(0.95, abs=1e-6)
+    mid = vals[2][0][i] % 1.0
+    assert min(abs(mid - 0.0), abs(mid - 1.0)) < 1e-5  # halfway through 1.0, not back through 0.5
+    np.testing.assert_allclose(vals[3][0][1:], P[1, 1:], rtol=1e-5, atol=1e-5)
+    assert vals[2][1] == pytest.approx(np.radians(15.0), rel=1e-4) and vals[4][1] == pytest.approx(np.radians(30.0))
+
+
+def test_steering_follows_the_turn_rate(dog):
+    """A trot commanded to turn left at 45 deg/s turns at that rate (15%) and keeps its speed."""
+    c = make_course([(3.0, "trot", 2.0, 0.0), (7.0, "trot", 2.0, 45.0)])
+    tr = wq.rollout(dog, c, worlds=2, seed=1)
+    res = analyze(tr, c)
+    seg = res["segments"][1]
+    assert not any(w["fallen"] for w in res["worlds"])
+    assert seg["turn_rate"] == pytest.approx(45.0, rel=0.15)
+    assert seg["speed"] == pytest.approx(2.0, rel=0.15)
+
+
+def test_course_files_load_and_bad_ones_name_the_key(tmp_path, capsys):
+    for name in ("tour", "figure_eight", "rough", "slope"):
+        c = find_course(name)
+        assert c.duration > 0 and c.segments
+    tour = find_course("tour")
+    assert [s.gait.name for s in tour.segments][:3] == ["walk", "pace", "trot"]
+    bad = {
+        "segment[0].speed": '[[segment]]\nduration = 1\ngait = "trot"\n',
+        "segment[0].gait": '[[segment]]\nduration = 1\ngait = "moonwalk"\nspeed = 1\n',
+        "segment[0].duration": '[[segment]]\nduration = -1\ngait = "trot"\nspeed = 1\n',
+        "segment[0].spped": '[[segment]]\nduration = 1\ngait = "trot"\nspped = 1\n',
+        "terrain.kind": '[[segment]]\nduration = 1\ngait = "trot"\nspeed = 1\n[terrain]\nkind = "lava"\n',
+        "terrain.rms": '[[segment]]\nduration = 1\ngait = "trot"\nspeed = 1\n[terrain]\nkind = "rough"\nrms = "x"\n',
+        "segment": "[course]\nname = 'empty'\n",
+    }
+    for key, text in bad.items():
+        p = tmp_path / "c.toml"
+        p.write_text(text)
+        with pytest.raises(wq.SceneError) as e:
+            load_course(p)
+        assert e.value.key == key, (key, str(e.value))
+        assert main(["run", "--course", str(p)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and str(p) in err and key in err
+
+
+def test_run_course_json_and_usd(tmp_path, capsys):
+    c = tmp_path / "c.toml"
+    c.write_text(
+        '[[segment]]\nduration = 2.5\ngait = "trot"\nspeed = 2.0\n\n'
+        '[[segment]]\nduration = 2.5\ngait = "pace"\nspeed = 1.4\nturn_rate = 20.0\n\n'
+        '[terrain]\nkind = "rough"\nrms = 0.005\nwavelength = 0.4\nseed = 2\n'
+    )
+    out = tmp_path / "c.usda"
+    assert main(["run", "--course", str(c), "--worlds", "2", "--json", "--usd", str(out)]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert [w["world"] for w in res["worlds"]] == [0, 1] and {"fallen", "fall_time"} <= set(res["worlds"][0])
+    segs = res["segments"]
+    assert [s["gait"] for s in segs] == ["trot", "pace"]
+    assert {"gait", "speed_target", "speed", "turn_rate_target", "turn_rate", "settle_s"} <= set(segs[0])
+    assert segs[1]["turn_rate_target"] == 20.0
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(out))
+    ground = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Ground"))
+    z = np.array(ground.GetPointsAttr().Get())[:, 2]
+    assert np.ptp(z) > 0.005  # the stage carries the rough ground
+    assert main(["run", "--course", str(c), "--gait", "trot"]) == 2
