@@ -31,7 +31,7 @@ from ..io import atomic_write_text
 from ..morphology import load_dog
 from ..objective import objective_terms
 from ..reference import load_reference
-from ..robustness import SweepConfig, sweep
+from ..robustness import SweepConfig, random_pushes, sweep
 from ..rollout import rollout
 from . import throughput as TP
 from .gaits import graph_errors
@@ -49,6 +49,11 @@ class Settings:
     throughput_worlds: int = 256
     throughput_seconds: float = 2.0
     push: SweepConfig = field(default_factory=SweepConfig)
+    random_pushes: int = 256  # random pushes at the gait's level (warpquad push --random)
+    footing_worlds: int = 4  # footing: these many starts recorded at 1 kHz ...
+    footing_seconds: float = 10.0  # ... for this long
+    course_worlds: int = 16  # starts per course
+    courses: tuple = ("tour", "figure_eight", "rough", "slope")
 
 
 FULL = Settings()
@@ -59,6 +64,11 @@ QUICK = Settings(
     throughput_worlds=64,
     throughput_seconds=0.5,
     push=SweepConfig(phases=1, max_force=600.0, tol=50.0, forces_per_round=3),
+    random_pushes=16,
+    footing_worlds=2,
+    footing_seconds=4.0,
+    course_worlds=2,
+    courses=("figure_eight",),
 )
 
 
@@ -105,6 +115,63 @@ def evaluate_controller(
     }
 
 
+def footing_figures(dog, gait, params, *, worlds: int, seconds: float, threads=None, device: str = "cpu") -> dict:
+    """Peak penetration [m] and the worst leg's median stance slip [m/s] (warpquad.footing)
+    over `worlds` starts recorded at 1 kHz, and the worst leg's 90th percentile."""
+    from ..footing import footing
+
+    tr = rollout(
+        dog, gait, seconds, params=params, worlds=worlds, seed=3, record_hz=1000.0, threads=threads, device=device
+    )
+    f = footing(tr, dog)
+
+    def worst(xs):  # None where nothing was measured (every world fell)
+        xs = [x for x in xs if np.isfinite(x)]
+        return float(max(xs)) if xs else None
+
+    def clean(v):
+        return [None if isinstance(x, float) and not np.isfinite(x) else x for x in v] if isinstance(v, list) else v
+
+    return {
+        "max_penetration_m": worst(f["max_penetration_m"]),
+        "stance_slip_median_worst": worst(f["stance_slip_median"]),
+        "stance_slip_p90_worst": worst(f["stance_slip_p90"]),
+        "by_leg": {k: clean(v) for k, v in f.items()},
+    }
+
+
+def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu") -> dict:
+    """One course (scenes/courses/<name>.toml), hand-set controllers: falls, the worst
+    segment's speed and turn-rate errors (relative), the slowest settling, wall time."""
+    from ..course import analyze, find_course
+
+    c = find_course(name)
+    t0 = time.perf_counter()
+    tr = rollout(dog, c, worlds=worlds, seed=5, threads=threads, device=device)
+    res = analyze(tr, c)
+    segs = res["segments"]
+    sp = [abs(x["speed"] / x["speed_target"] - 1.0) for x in segs if x["speed"] is not None]
+    tu = [
+        abs(x["turn_rate"] / x["turn_rate_target"] - 1.0)
+        for x in segs
+        if x["turn_rate"] is not None and x["turn_rate_target"] != 0
+    ]
+    st = [x["strides_to_settle"] for x in segs[1:]]
+    missing = sum(x["speed"] is None for x in segs)
+    return {
+        "course": name,
+        "worlds": worlds,
+        "duration_s": c.duration,
+        "terrain": c.terrain.kind,
+        "fallen_worlds": sum(w["fallen"] for w in res["worlds"]),
+        "worst_speed_error": max(sp) if sp and not missing else None,
+        "worst_turn_rate_error": max(tu) if tu and not missing else None,
+        "worst_strides_to_settle": None if any(x is None for x in st) or not st else max(st),
+        "wall_s": time.perf_counter() - t0,
+        "segments": segs,
+    }
+
+
 def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", progress=None) -> dict:
     """The benchmark: a row per (gait, controller), and the throughput against MuJoCo."""
     say = progress or (lambda s: None)
@@ -136,8 +203,20 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
             row["max_push_by_direction"] = {f"{p['leg_frame']}/{p['direction']}": p["max_force"] for p in sw["pushes"]}
             row["push_at_search_limit"] = any(p["at_search_limit"] for p in sw["pushes"])
             row["unpushed_ok"] = unpushed_ok(sw)  # False: max_push_n is 0 because it fails with no push
+            say(f"{gait.name} ({label}): {s.random_pushes} random pushes ...")
+            rp = random_pushes(dog, gait, s.random_pushes, params=params, config=s.push, threads=threads, device=device)
+            row["random_push_n"] = rp["force_n"]
+            row["random_push_survived"] = rp["survived_fraction"]
+            say(f"{gait.name} ({label}): footing ...")
+            row["footing"] = footing_figures(
+                dog, gait, params, worlds=s.footing_worlds, seconds=s.footing_seconds, threads=threads, device=device
+            )
             row["wall_s"] = time.perf_counter() - t0
             rows.append(row)
+    course_rows = []
+    for name in s.courses:
+        say(f"course {name}: {s.course_worlds} worlds ...")
+        course_rows.append(course_row(dog, name, worlds=s.course_worlds, threads=threads, device=device))
     say(f"throughput: {s.throughput_worlds} worlds x {s.throughput_seconds:g} s, warpquad and MuJoCo ...")
     tp = TP.run(worlds=s.throughput_worlds, seconds=s.throughput_seconds, device=device, with_mujoco=True, cold=False)
     cores = tp["machine"]["cores"]
@@ -164,6 +243,7 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
         "settings": asdict(s),
         "throughput": throughput,
         "gaits": rows,
+        "courses": course_rows,
         "wall_s": time.perf_counter() - t_start,
     }
 
@@ -191,6 +271,10 @@ def finite_figures(res: dict) -> list[str]:
     return bad
 
 
+def _num(x, scale, fmt):
+    return "-" if x is None else format(x * scale, fmt)
+
+
 def format_report(res: dict, command: str | None = None) -> str:
     """Markdown: machine and commit, the gait table, the throughput lines."""
     m = res["machine"]
@@ -209,8 +293,9 @@ def format_report(res: dict, command: str | None = None) -> str:
         f"rollout. Throughput columns are those rollouts' own ({s['worlds']} worlds: a small batch).",
         "",
         "| gait | params | fell | speed [m/s] (target) | phase err | duty err | f_obj | f_d [m] | f_v [m/s] "
-        "| f_h [m/s^2] | f_r [deg] | max push [N] | env-steps/s | sim s / wall s |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| f_h [m/s^2] | f_r [deg] | max push [N] | random pushes survived | max pen. [mm] | slip [m/s] "
+        "| env-steps/s | sim s / wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         push = (
@@ -222,9 +307,33 @@ def format_report(res: dict, command: str | None = None) -> str:
             f"| {r['gait']} | {r['params'].replace('_', '-')} | {r['fallen_worlds']}/{r['worlds']} | "
             f"{r['mean_speed']:.2f} ({r['target_speed']:g}) | {r['footfall_phase_error']:.3f} | "
             f"{r['duty_factor_error']:.3f} | {r['f_obj']:.2f} | {r['f_d']:.3f} | {r['f_v']:.3f} | "
-            f"{r['f_h']:.2f} | {r['f_r']:.2f} | {push} | {r['env_steps_per_s']:,.0f} | "
+            f"{r['f_h']:.2f} | {r['f_r']:.2f} | {push} | {100 * r['random_push_survived']:.0f}% at "
+            f"{r['random_push_n']:g} N | {_num(r['footing']['max_penetration_m'], 1e3, '.1f')} | "
+            f"{_num(r['footing']['stance_slip_median_worst'], 1.0, '.3f')} | {r['env_steps_per_s']:,.0f} | "
             f"{r['sim_s_per_wall_s']:.0f} |"
         )
+    if res.get("courses"):
+        out += [
+            "",
+            f"Courses (scenes/courses, hand-set controllers, {res['courses'][0]['worlds']} starts each): "
+            "falls, the worst segment's speed and turn-rate errors over each segment's second half, the slowest "
+            "transition to settle (strides of the new gait).",
+            "",
+            "| course | terrain | s | fell | worst speed error | worst turn-rate error | settled within "
+            "[strides] | wall [s] |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+
+        def pct(x):
+            return "-" if x is None else f"{100 * x:.1f}%"
+
+        for c in res["courses"]:
+            st = "-" if c["worst_strides_to_settle"] is None else f"{c['worst_strides_to_settle']:.1f}"
+            out.append(
+                f"| {c['course']} | {c['terrain']} | {c['duration_s']:g} | {c['fallen_worlds']}/{c['worlds']} "
+                f"| {pct(c['worst_speed_error'])} | {pct(c['worst_turn_rate_error'])} | {st} | "
+                f"{c['wall_s']:.0f} |"
+            )
     out += [
         "",
         f"Throughput ({tp['scene']}, {tp['worlds']} worlds, {tp['seconds']:g} s, all cores): warpquad "
