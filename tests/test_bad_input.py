@@ -142,3 +142,12 @@ def test_bad_values_name_the_key(tmp_path, capsys):
     g.write_text((gaits_dir() / "trot.toml").read_text().replace("sfp = { default = 0.1511", "sfp = { default = nan"))
     err = _one_line_exit_2(capsys, ["run", "--gait", str(g), "--seconds", "0.1"], g)
     assert "params.sfp" in err
+
+
+def test_course_files(tmp_path, capsys):
+    from warpquad.course import courses_dir
+
+    for _kind, p in _variants(tmp_path, courses_dir() / "figure_eight.toml", ".toml"):
+        _one_line_exit_2(capsys, ["run", "--course", str(p)], p)
+    dog = scenes_dir() / "dog.toml"
+    _one_line_exit_2(capsys, ["run", "--course", str(dog)], dog)  # a TOML file of another kind

@@ -95,8 +95,9 @@ def load_gait(gait) -> Gait:
 
 
 def load_params_file(path, gait) -> np.ndarray:
-    """A params TOML ([params] name = value, or the gait-file form name = {default = ...})
-    -> flat parameter vector for `gait`; SceneError naming file and key on bad input."""
+    """A params TOML ([params] name = value for every parameter, or the gait-file form
+    name = {default = ...}) -> flat parameter vector for `gait`; SceneError naming file
+    and key on bad input (a missing parameter included)."""
     gait = load_gait(gait)
     file = str(path)
     data = read_toml(path)
@@ -104,7 +105,14 @@ def load_params_file(path, gait) -> np.ndarray:
     if not isinstance(raw, dict):
         raise SceneError(file, "params", "missing table [params]")
     values = {k: (v["default"] if isinstance(v, dict) and "default" in v else v) for k, v in raw.items()}
-    return gait.params.from_dict(values, source=file)
+    vec = gait.params.from_dict(values, source=file)
+    # every parameter, so that a truncated file (or one from an older controller) is
+    # refused rather than silently completed with defaults
+    missing = [n for n in PARAM_NAMES if n not in values]
+    if missing:
+        raise SceneError(file, f"params.{missing[0]}",
+                         f"missing ({len(values)} of {len(PARAM_NAMES)} parameters given; a parameter file lists all)")
+    return vec
 
 
 def optimized_params_path(gait) -> Path | None:
