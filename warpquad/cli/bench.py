@@ -90,6 +90,25 @@ def cmd_bench_gaits(args) -> int:
     return 0
 
 
+def cmd_bench_footing(args) -> int:
+    """Footing of the six gaits: penetration and slip, results/footing.*"""
+    quiet_warp()
+    from ..bench import footing as F
+
+    res = F.run(
+        gaits=args.gaits,
+        seconds=args.seconds,
+        worlds=args.worlds,
+        threads=args.threads,
+        device=args.device,
+        progress=say(args.json),
+    )
+    if args.out:
+        F.write_results(res, Path(args.out))
+    print(json.dumps(res, indent=2) if args.json else F.format_report(res))
+    return 0
+
+
 def cmd_bench_push(args) -> int:
     """Push sweeps of several gaits, hand-set vs optimized: results/robustness.*"""
     quiet_warp()
@@ -147,6 +166,15 @@ def add_parsers(sub):
     gt.add_argument("--seed", type=int, default=0)
     gt.add_argument("--out", default=None, help="folder for gaits.json and gaits.md")
     gt.set_defaults(func=cmd_bench_gaits)
+
+    ft = bsub.add_parser(
+        "footing", parents=[common(dog=False)], help="footing of the gaits: penetration and stance slip at 1 kHz"
+    )
+    ft.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
+    ft.add_argument("--seconds", type=positive_float, default=20.0)
+    ft.add_argument("--worlds", type=positive_int, default=4)
+    ft.add_argument("--out", default=None, help="folder for footing.json and footing.md")
+    ft.set_defaults(func=cmd_bench_footing)
 
     bp = bsub.add_parser(
         "push", parents=[common(dog=False)], help="push sweeps of several gaits, hand-set vs optimized"

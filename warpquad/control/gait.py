@@ -110,8 +110,11 @@ def load_params_file(path, gait) -> np.ndarray:
     # refused rather than silently completed with defaults
     missing = [n for n in PARAM_NAMES if n not in values]
     if missing:
-        raise SceneError(file, f"params.{missing[0]}",
-                         f"missing ({len(values)} of {len(PARAM_NAMES)} parameters given; a parameter file lists all)")
+        raise SceneError(
+            file,
+            f"params.{missing[0]}",
+            f"missing ({len(values)} of {len(PARAM_NAMES)} parameters given; a parameter file lists all)",
+        )
     return vec
 
 

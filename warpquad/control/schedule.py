@@ -10,7 +10,8 @@ BLEND_STRIDES x the new segment's stride period:
   gait to the next;
 - everything else linearly, the stride period included, so the gait clock (phi += dt / T)
   changes pace smoothly;
-- the turn rate likewise.
+- the turn rate likewise;
+- the desired speed over one stride or |change| / SPEED_CHANGE_RATE, whichever is longer.
 The blend factor follows a smoothstep, so rates of change start and end at zero.
 """
 
@@ -25,6 +26,9 @@ from .params import PARAM_NAMES, PARAMS
 wp.set_module_options({"enable_backward": False})
 
 BLEND_STRIDES = wp.constant(1.0)  # a transition blends over this many strides of the new gait
+# ... but the desired speed changes no faster than this [m/s^2] (a dog takes a few strides
+# to go from a canter to a gallop; a one-stride jump of 1.5 m/s would ask 5 m/s^2)
+SPEED_CHANGE_RATE = wp.constant(1.5)
 MAX_SEGMENTS = 32  # per world
 
 
@@ -61,10 +65,15 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
             p_now[w, i] = sch.params[w, 0, i]
         return sch.turn[w, 0]
     T_new = sch.params[w, k, L.P_STRIDE_PERIOD]
-    a = _smoothstep((t - sch.t0[w, k]) / wp.max(BLEND_STRIDES * T_new, 1.0e-3))
+    a_all = _smoothstep((t - sch.t0[w, k]) / wp.max(BLEND_STRIDES * T_new, 1.0e-3))
+    dv = wp.abs(sch.params[w, k, L.P_SPEED] - sch.params[w, k - 1, L.P_SPEED])
+    a_speed = _smoothstep((t - sch.t0[w, k]) / wp.max(wp.max(BLEND_STRIDES * T_new, dv / SPEED_CHANGE_RATE), 1.0e-3))
     for i in range(p_now.shape[1]):
         x0 = sch.params[w, k - 1, i]
         x1 = sch.params[w, k, i]
+        a = a_all
+        if i == L.P_SPEED:
+            a = a_speed
         if a >= 1.0:
             p_now[w, i] = x1  # the blend is over: the segment's own values, exactly
         elif sch.circular[i] != 0:
@@ -73,7 +82,7 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
             p_now[w, i] = x0 + a * d
         else:
             p_now[w, i] = x0 + a * (x1 - x0)
-    return sch.turn[w, k - 1] + a * (sch.turn[w, k] - sch.turn[w, k - 1])
+    return sch.turn[w, k - 1] + a_all * (sch.turn[w, k] - sch.turn[w, k - 1])
 
 
 def circular_mask() -> np.ndarray:
