@@ -123,3 +123,41 @@ def test_cli_steps_json(capsys):
     out = json.loads(capsys.readouterr().out)
     (c,) = out["controllers"]
     assert c["label"] == "hand_set" and c["heights"] == [0.02] and set(c) >= {"up", "down"}
+
+
+def test_random_pushes_are_seeded_and_judged(dog, tmp_path, capsys):
+    """push --random: N pushes of one force in random directions, links and phases; the
+    same seed draws the same pushes and gives the same verdicts; a huge force fails all."""
+    from warpquad.robustness import random_pushes
+
+    a = random_pushes(dog, "trot", 6, 60.0, seed=3)
+    b = random_pushes(dog, "trot", 6, 60.0, seed=3)
+    assert a["cases"] == b["cases"] and a["survived_fraction"] == b["survived_fraction"]
+    c = random_pushes(dog, "trot", 6, 60.0, seed=4)
+    assert [x["direction_deg"] for x in c["cases"]] != [x["direction_deg"] for x in a["cases"]]
+    assert {x["link"] for x in a["cases"] + c["cases"]} <= {"pelvis", "spine1", "spine2", "spine3", "spine4", "chest"}
+    assert sum(a["by_direction"]["n"]) == 6
+    huge = random_pushes(dog, "trot", 4, 3000.0, seed=3)
+    assert huge["survived_fraction"] == 0.0
+    assert (
+        main(
+            [
+                "push",
+                "--gait",
+                "trot",
+                "--random",
+                "4",
+                "--force",
+                "50",
+                "--no-compare",
+                "--json",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert out[0]["n"] == 4 and out[0]["force_n"] == 50.0 and len(out[0]["cases"]) == 4
+    assert (tmp_path / "random_pushes_trot.png").stat().st_size > 0
+    assert main(["push", "--gait", "trot", "--force", "50"]) == 2  # --force is for --random
