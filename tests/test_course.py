@@ -169,3 +169,15 @@ def test_run_course_json_and_usd(tmp_path, capsys):
     z = np.array(ground.GetPointsAttr().Get())[:, 2]
     assert np.ptp(z) > 0.005  # the stage carries the rough ground
     assert main(["run", "--course", str(c), "--gait", "trot"]) == 2
+
+
+def test_pushes_run_on_courses(dog):
+    """A course goes where a gait goes: random pushes on the figure-eight (judged by the
+    speed along its path), and the case runner runs the course's own schedule."""
+    from warpquad.robustness import random_pushes
+
+    c = find_course("figure_eight")
+    r = random_pushes(dog, c, 4, 40.0, seed=1)
+    assert r["gait"] == "figure_eight" and r["survived_fraction"] == 1.0
+    huge = random_pushes(dog, c, 2, 3000.0, seed=1)
+    assert huge["survived_fraction"] == 0.0

@@ -219,8 +219,14 @@ class LocalRunner:
     a batch is never padded."""
 
     def __init__(self, dog: Morphology, gait, *, threads=None, device: str = "cpu"):
+        from .course import Course
+
         self.dog = dog
-        self.gait = load_gait(gait)
+        # a course runs its own schedule and terrain: the cases' params then only time
+        # the pushes (use course_params()), their turn rates and terrains are ignored
+        self.course = gait if isinstance(gait, Course) else None
+        self.task = gait if self.course is not None else load_gait(gait)
+        self.gait = self.course.gait if self.course is not None else self.task
         self.threads = threads
         self.device = device
         self.stop_fallen = True  # a fallen case stops costing time (False only to measure the saving)
@@ -230,7 +236,7 @@ class LocalRunner:
         if self._rollout is None or self._rollout.worlds != n:
             if self._rollout is not None:
                 self._rollout.close()
-            self._rollout = Rollout(self.dog, self.gait, worlds=n, threads=self.threads, device=self.device)
+            self._rollout = Rollout(self.dog, self.task, worlds=n, threads=self.threads, device=self.device)
         return self._rollout
 
     def run(self, batch: CaseBatch) -> CaseResults:
@@ -240,10 +246,13 @@ class LocalRunner:
             return CaseResults(np.zeros(0, bool), np.zeros(0), np.zeros(0), features=None)
         t0 = time.perf_counter()
         r = self._rollout_for(n)
-        r.reset(batch.params, start_seeds=batch.start_seed)
-        if np.any(batch.turn_rate != 0):
-            r.schedule.turn.assign(batch.turn_rate.reshape(n, 1).astype(np.float32))
-        r.sim.set_ground(list(batch.terrain) if batch.terrain is not None else Terrain())
+        if self.course is not None:
+            r.reset(None, start_seeds=batch.start_seed)  # the course's schedule and terrain
+        else:
+            r.reset(batch.params, start_seeds=batch.start_seed)
+            if np.any(batch.turn_rate != 0):
+                r.schedule.turn.assign(batch.turn_rate.reshape(n, 1).astype(np.float32))
+            r.sim.set_ground(list(batch.terrain) if batch.terrain is not None else Terrain())
         r.sim.clear_pushes()
         for link in np.unique(batch.push_link[batch.push_link >= 0]):
             sel = np.flatnonzero((batch.push_link == link) & (batch.push_duration > 0))

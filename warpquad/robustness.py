@@ -75,6 +75,17 @@ class SweepConfig:
             raise WarpquadError("push sweep: phases and forces_per_round must be >= 1")
 
 
+def task_of(gait_or_course):
+    """(task, Gait, default params (P,)): a gait name/file/Gait, or a Course (its first
+    segment's gait and parameters time the pushes; the course's schedule and terrain run)."""
+    from .course import Course
+
+    if isinstance(gait_or_course, Course):
+        return gait_or_course, gait_or_course.gait, gait_or_course.segments[0].params
+    g = load_gait(gait_or_course)
+    return g, g, g.params.default
+
+
 def push_start(gait, params, phase, settle: float) -> np.ndarray:
     """Push start times [s] at gait phase(s) `phase` (fractions of the cycle) of the first
     gait cycle that begins after `settle` [s] (the gait phase is a clock: phi = t / T mod 1).
@@ -107,11 +118,14 @@ def push_cases(gait, params, link, direction, phase, force, cfg: SweepConfig) ->
     direction the link faces, +y its left), starting at phase[i] (fraction of the cycle)
     of the first gait cycle after cfg.settle, force[i] [N] held cfg.duration. Judged at
     the end of the recovery: no fall before it, and the mean forward speed over its last
-    cfg.speed_window within cfg.speed_tol of the target."""
-    gait = load_gait(gait)
+    cfg.speed_window within cfg.speed_tol of the target. gait may be a Course (see task_of)."""
+    task, gait, p0 = task_of(gait)
     force = np.atleast_1d(np.asarray(force, dtype=float))
     n = force.size
-    P = gait.params.batch(params, n)
+    if task is gait:
+        P = gait.params.batch(params, n)
+    else:  # a course's parameters are its segments' (speeds beyond a gait's search bounds included)
+        P = np.tile(p0 if params is None else np.asarray(params, dtype=float).reshape(-1, len(p0))[0], (n, 1))
     t_push = push_start(gait, P, phase, cfg.settle)
     t_end = t_push + cfg.duration + cfg.recover
     d = np.broadcast_to(np.asarray(direction, dtype=float), (n, 3))
@@ -129,11 +143,12 @@ def push_cases(gait, params, link, direction, phase, force, cfg: SweepConfig) ->
     return batch, t_end
 
 
-def judge(res, t_end, target: float, cfg: SweepConfig):
+def judge(res, t_end, target: float, cfg: SweepConfig, *, along_path: bool = False):
     """The survival criterion per case (CaseResults, judge times (n,) [s]): (survived,
-    fell before the judge time, mean forward speed [m/s] over the end window)."""
+    fell before the judge time, mean speed [m/s] over the end window: forward, or along
+    the pelvis's path for a course, which may turn)."""
     fell = res.fallen & (res.fall_time < t_end)
-    speed = res.speed
+    speed = res.path_speed if along_path else res.speed
     ok = ~fell & np.isfinite(speed) & (np.abs(speed - target) <= cfg.speed_tol * target)
     return ok, fell, speed
 
@@ -160,7 +175,6 @@ def run_cases(
 
     Returns per case: survived, fallen (within the recovery time), speed [m/s] over the
     end window, fall_time [s] (-1: none), push_start [s]; and "seconds" simulated."""
-    gait = load_gait(gait)
     push = np.atleast_1d(np.asarray(push, dtype=int))
     links = np.array([dog.link_index(LEG_FRAMES[PUSHES[k][0]]) for k in push])
     dirs = np.array([DIRECTIONS[PUSHES[k][1]] for k in push], dtype=float)
@@ -176,14 +190,16 @@ def run_cases(
 
 
 def _run(dog, gait, batch, t_end, cfg, *, threads, device, runner) -> dict:
+    task, g, _ = task_of(gait)
     own = runner is None
-    runner = runner or LocalRunner(dog, gait, threads=threads, device=device)
+    runner = runner or LocalRunner(dog, task, threads=threads, device=device)
     try:
         res = runner.run(batch)
     finally:
         if own:
             runner.close()
-    ok, fell, speed = judge(res, t_end, gait.target_speed, cfg)
+    target = batch.params[:, g.params.index("speed")] if task is not g else g.target_speed
+    ok, fell, speed = judge(res, t_end, target, cfg, along_path=task is not g)
     return {
         "survived": ok,
         "fallen": fell,
@@ -199,9 +215,10 @@ class _Batch:
     """One controller's push cases, run batch by batch, with the work counted."""
 
     def __init__(self, dog: Morphology, gait, params, cfg: SweepConfig, *, threads=None, device="cpu", runner=None):
-        self.dog, self.gait, self.cfg = dog, load_gait(gait), cfg
+        self.task, self.gait, p0 = task_of(gait)
+        self.dog, self.cfg = dog, cfg
         self.runner = runner
-        self.params = self.gait.params.batch(params, 1)[0]
+        self.params = self.gait.params.batch(params, 1)[0] if self.task is self.gait else p0
         self.phases = np.arange(cfg.phases) / cfg.phases
         self.starts = push_start(self.gait, self.params, self.phases, cfg.settle)
         self.threads, self.device = threads, device
@@ -213,7 +230,7 @@ class _Batch:
         """Cases: push index, phase index (into self.phases), force [N]."""
         out = run_cases(
             self.dog,
-            self.gait,
+            self.task,
             self.params,
             push,
             self.phases[phase],
@@ -497,7 +514,7 @@ def random_pushes(
 
     cfg = config or SweepConfig()
     cfg.check()
-    g = load_gait(gait)
+    task, g, _ = task_of(gait)
     if n < 1:
         raise WarpquadError(f"random pushes: n must be >= 1, got {n}")
     force = GAIT_PUSH_LEVEL.get(g.name, 100.0) if force is None else float(force)
@@ -511,8 +528,8 @@ def random_pushes(
     links = np.array([dog.link_index(x) for x in names])
     out = _run(
         dog,
-        g,
-        *push_cases(g, params, links, dirs, phase, np.full(n, force), cfg),
+        task,
+        *push_cases(task, params, links, dirs, phase, np.full(n, force), cfg),
         cfg,
         threads=threads,
         device=device,
@@ -522,7 +539,7 @@ def random_pushes(
     edges = np.linspace(0.0, 360.0, 17)
     b = np.clip(np.digitize(deg, edges) - 1, 0, 15)
     return {
-        "gait": g.name,
+        "gait": getattr(task, "name", g.name),
         "force_n": force,
         "duration_s": cfg.duration,
         "n": n,
