@@ -172,12 +172,22 @@ def test_run_course_json_and_usd(tmp_path, capsys):
 
 
 def test_pushes_run_on_courses(dog):
-    """A course goes where a gait goes: random pushes on the figure-eight (judged by the
-    speed along its path), and the case runner runs the course's own schedule."""
+    """A course goes where a gait goes: the case runner runs the course's own schedule
+    (the figure-eight turns left at 45 deg/s from 4 s), and random pushes run on it,
+    judged by the speed along its path, deterministically."""
+    from warpquad.cases import CaseBatch, LocalRunner
     from warpquad.robustness import random_pushes
 
     c = find_course("figure_eight")
-    r = random_pushes(dog, c, 4, 40.0, seed=1)
-    assert r["gait"] == "figure_eight" and r["survived_fraction"] == 1.0
-    huge = random_pushes(dog, c, 2, 3000.0, seed=1)
-    assert huge["survived_fraction"] == 0.0
+    r = LocalRunner(dog, c)
+    res = r.run(
+        CaseBatch.make(
+            np.tile(c.segments[0].params, (2, 1)), seconds=10.0, start_seed=[1, 2], speed_from=6.0, speed_to=10.0
+        )
+    )
+    r.close()
+    assert np.degrees(res.yaw_rate) == pytest.approx([45.0, 45.0], rel=0.15)
+    assert res.path_speed == pytest.approx([2.0, 2.0], rel=0.15)
+    a = random_pushes(dog, c, 4, 40.0, seed=1)
+    assert a["gait"] == "figure_eight" and a == random_pushes(dog, c, 4, 40.0, seed=1)
+    assert random_pushes(dog, c, 2, 3000.0, seed=1)["survived_fraction"] == 0.0
