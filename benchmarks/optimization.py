@@ -1,11 +1,14 @@
-"""Hand-set vs optimized, for each gait: the optimization results table.
+"""Re-optimize the gaits with the default robust search and report hand-set vs optimized.
 
-For each gait: `warpquad optimize` (greedy search) from the gait file's defaults, then both
-parameter sets evaluated on the same 20-s rollouts (4 start perturbations): f_obj and its
-terms over the measured window, speed, footfall and duty-factor match. Writes
-scenes/gaits/optimized/<gait>.toml and results/optimization.{md,json}.
+For each gait: `warpquad optimize --gait G` with its default settings (greedy search on
+the robust evaluator: 4 starts + 4 pushes at the gait's level, 12 s, feasibility first),
+writing scenes/gaits/optimized/<gait>.toml; then both parameter sets scored on
+- the search's own trials (score, feasible, f_obj);
+- 16 starts x 20 s (falls, mean speed, f_obj and its terms), as `warpquad bench` does;
+- for trot and canter, f_d against a clip window the search did not use (HELD_OUT).
+Writes results/optimization.{md,json}.
 
-    python benchmarks/optimization.py [--iterations 40] [--population 128] [--seconds 6] [--gaits ...]
+    python benchmarks/optimization.py [--gaits ...] [--out results]
 """
 
 import argparse
@@ -16,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import warp as wp
 
 wp.config.log_level = 30
@@ -23,114 +27,125 @@ wp.config.log_level = 30
 import warpquad as wq  # noqa: E402
 from warpquad.bench.machine import machine_info  # noqa: E402
 from warpquad.bench.suite import evaluate_controller  # noqa: E402
-from warpquad.control.gait import load_params_file  # noqa: E402
+from warpquad.control.gait import gaits_dir, load_params_file  # noqa: E402
+from warpquad.evaluate import Evaluator  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
+from warpquad.mocap import load_clip  # noqa: E402
+from warpquad.objective import objective_terms  # noqa: E402
+from warpquad.reference import build_from_clip  # noqa: E402
+from warpquad.search import SearchConfig  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+# clip windows the references (scenes/reference, and so the searches) did not use:
+# the trot reference is dog_trot (all), the canter's dog_run00 430:459
+HELD_OUT = {"trot": ("dog_walk03", 448, 481), "canter": ("dog_run00", 400, 429)}
 
 
-def evaluate(dog, gait, params, seconds=20.0, worlds=4):
-    """f_obj, its terms and the gait figures on the 20-s scoring rollouts (seed 7)."""
-    r = evaluate_controller(dog, gait, params, seconds=seconds, worlds=worlds, after=5.0, seed=7)
-    return r | {"fallen": r["fallen_worlds"], "speed": r["mean_speed"]}
+def held_out_f_d(dog, gait, params, worlds=8, seconds=12.0):
+    """Mean f_d of a controller against the held-out clip window's reference."""
+    clip_name, a, b = HELD_OUT[gait.name]
+    ref = build_from_clip(load_clip(clip_name).window(a, b), gait.name, dog)
+    tr = wq.rollout(dog, gait, seconds, params=params, worlds=worlds, seed=11, record_hz=0, features_from=4.0)
+    t = objective_terms(
+        tr.features, ref, target_speed=gait.target_speed, fallen=tr.fallen, fall_time=tr.fall_time, seconds=seconds
+    )
+    return float(np.mean(t["f_d"])), f"{clip_name} {a}:{b}"
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--gaits", nargs="+", default=list(wq.GAITS))
-    ap.add_argument("--iterations", type=int, default=40)
-    ap.add_argument("--population", type=int, default=128)
-    ap.add_argument("--seconds", type=float, default=6.0)
+    ap.add_argument("--out", default=str(ROOT / "results"))
+    ap.add_argument("--skip-search", action="store_true", help="only re-evaluate the committed optimized files")
     a = ap.parse_args()
     dog = wq.load_dog()
     rows = []
     for name in a.gaits:
         gait = wq.load_gait(name)
         out = ROOT / "out" / f"optimize-{name}"
-        cmd = [
-            "warpquad",
-            "optimize",
-            "--gait",
-            name,
-            "--iterations",
-            str(a.iterations),
-            "--population",
-            str(a.population),
-            "--seconds",
-            str(a.seconds),
-            "--seed",
-            "0",
-            "--out",
-            str(out),
-        ]
-        print(" ".join(cmd), flush=True)
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:]], check=True)
-        wall = time.perf_counter() - t0
-        opt_dir = ROOT / "scenes" / "gaits" / "optimized"
-        opt_dir.mkdir(parents=True, exist_ok=True)
-        shutil.copy(out / "best.toml", opt_dir / f"{name}.toml")
-        best = load_params_file(opt_dir / f"{name}.toml", gait)
-        rows.append(
-            {
-                "gait": name,
-                "command": " ".join(cmd),
-                "search_wall_s": wall,
-                "hand_set": evaluate(dog, gait, None),
-                "optimized": evaluate(dog, gait, best),
-            }
-        )
-        print(json.dumps(rows[-1]), flush=True)
-    # a run over some gaits keeps the other gaits' rows from the last run (same settings)
-    old_path = ROOT / "results" / "optimization.json"
-    if old_path.exists():
-        old = json.loads(old_path.read_text())
-        if (old.get("iterations"), old.get("population"), old.get("search_seconds")) == (
-            a.iterations,
-            a.population,
-            a.seconds,
-        ):
-            done = {r["gait"] for r in rows}
-            rows = [r for r in old["gaits"] if r["gait"] not in done] + rows
-            rows.sort(key=lambda r: list(wq.GAITS).index(r["gait"]))
-    res = {
-        "machine": machine_info(),
-        "iterations": a.iterations,
-        "population": a.population,
-        "search_seconds": a.seconds,
-        "evaluation": "20-s rollouts, 4 start perturbations (seed 7), measured after 5 s",
-        "gaits": rows,
-    }
-    atomic_write_text(ROOT / "results" / "optimization.json", json.dumps(res, indent=1) + "\n")
+        cmd = ["warpquad", "optimize", "--gait", name, "--out", str(out)]
+        wall = None
+        if not a.skip_search:
+            print(" ".join(cmd), flush=True)
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:]], check=True)
+            wall = time.perf_counter() - t0
+            opt_dir = gaits_dir() / "optimized"
+            opt_dir.mkdir(parents=True, exist_ok=True)
+            shutil.copy(out / "best.toml", opt_dir / f"{name}.toml")
+        best = load_params_file(gaits_dir() / "optimized" / f"{name}.toml", gait)
+        ck = json.loads((out / "checkpoint.json").read_text())
+        cfg = SearchConfig.from_dict(ck["config"])
+        ev = Evaluator(dog, gait, cfg.trials)
+        s = ev(np.stack([gait.params.default, best]))
+        ev.close()
+        row = {
+            "gait": name,
+            "command": " ".join(cmd),
+            "settings": ck["config"],
+            "search_wall_s": wall if wall is not None else ck["history"][-1]["seconds"],
+            "cases": ck["history"][-1]["cases"] + ev.trials_per_candidate,  # + the start point's
+            "trials": {"hand_set": s.row(0), "optimized": s.row(1)},
+            "hand_set": evaluate_controller(dog, gait, None, seconds=20.0, worlds=16, after=5.0),
+            "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
+        }
+        if name in HELD_OUT:
+            hs, win = held_out_f_d(dog, gait, None)
+            op, _ = held_out_f_d(dog, gait, best)
+            row["held_out"] = {"window": win, "f_d_hand_set": hs, "f_d_optimized": op}
+        rows.append(row)
+        print(json.dumps({k: v for k, v in row.items() if k != "settings"}), flush=True)
+    old_path = Path(a.out) / "optimization.json"
+    if old_path.exists():  # a run over some gaits keeps the others' rows
+        done = {r["gait"] for r in rows}
+        rows = [r for r in json.loads(old_path.read_text())["gaits"] if r["gait"] not in done] + rows
+        rows.sort(key=lambda r: list(wq.GAITS).index(r["gait"]))
+    res = {"machine": machine_info(), "gaits": rows}
+    atomic_write_text(old_path, json.dumps(res, indent=2) + "\n")
+    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+
+
+def report(res) -> str:
     m = res["machine"]
-    lines = [
-        "# Hand-set vs optimized controllers",
+    s0 = res["gaits"][0]["settings"]
+    t = s0["trials"]
+    out = [
+        "# Optimization: hand-set vs optimized",
         "",
-        f"Machine: {m['cpu']} ({m['cores']} cores), warp {m['warp']}, commit {m['commit']}. Made by "
-        f"`python benchmarks/optimization.py --iterations {a.iterations} --population {a.population} "
-        f"--seconds {a.seconds:g}`; each search's command is in optimization.json. Both parameter sets are "
-        f"then scored on the same {res['evaluation']}. Weights w_d 100, w_v 5, w_h 0.5, w_r 5.",
+        f"Machine: {m['cpu']} ({m['cores']} cores), warp {m['warp']}, commit {m['commit']}. "
+        "`python benchmarks/optimization.py`: for each gait `warpquad optimize --gait G` with the default settings "
+        f"({s0['method']} search, {s0['iterations']} iterations x {s0['population']} candidates, each on "
+        f"{t['starts']} starts + {t['pushes']} pushes at the gait's level of {t['seconds']:g} s; feasible = no "
+        f"fall and speed within {100 * t['speed_tol']:.0f}% in every trial; f_obj ({t['statistic']} over the "
+        "unpushed trials) decides among feasible ones), then both parameter sets on 16 starts x 20 s.",
         "",
-        "| gait | params | fell | f_obj | f_d [m] | f_v [m/s] | f_h [m/s^2] | f_r [deg] | speed [m/s] (target) "
-        "| footfall err | duty err | search [s] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| gait | search wall [min] | cases | trials: hand-set f_obj (feasible) | optimized f_obj (feasible) "
+        "| 20 s: fell hand-set / optimized | speed [m/s] hand-set / optimized (target) | f_obj hand-set / optimized "
+        "| ratio |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for r in rows:
-        tgt = wq.load_gait(r["gait"]).target_speed
-        for label in ("hand_set", "optimized"):
-            e = r[label]
-            lines.append(
-                f"| {r['gait']} | {label.replace('_', '-')} | {e['fallen']}/4 | {e['f_obj']:.2f} | "
-                f"{e['f_d']:.3f} | {e['f_v']:.3f} | {e['f_h']:.2f} | {e['f_r']:.2f} | {e['speed']:.2f} ({tgt:g}) | "
-                f"{e['footfall_phase_error']:.3f} | {e['duty_factor_error']:.3f} | "
-                f"{r['search_wall_s']:.0f} |"
-                if label == "optimized"
-                else f"| {r['gait']} | hand-set | {e['fallen']}/4 | {e['f_obj']:.2f} | {e['f_d']:.3f} | "
-                f"{e['f_v']:.3f} | "
-                f"{e['f_h']:.2f} | {e['f_r']:.2f} | {e['speed']:.2f} ({tgt:g}) | {e['footfall_phase_error']:.3f} | "
-                f"{e['duty_factor_error']:.3f} | |"
-            )
-    atomic_write_text(ROOT / "results" / "optimization.md", "\n".join(lines) + "\n")
+    for r in res["gaits"]:
+        h, o = r["hand_set"], r["optimized"]
+        th, to = r["trials"]["hand_set"], r["trials"]["optimized"]
+        out.append(
+            f"| {r['gait']} | {r['search_wall_s'] / 60:.1f} | {r['cases']} | {th['f_obj']:.1f} "
+            f"({'yes' if th['feasible'] else 'no'}) | {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
+            f"{h['fallen_worlds']}/16 / {o['fallen_worlds']}/16 | {h['mean_speed']:.2f} / {o['mean_speed']:.2f} "
+            f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} |"
+        )
+    held = [r for r in res["gaits"] if "held_out" in r]
+    if held:
+        out += [
+            "",
+            "f_d against a clip window the search did not use (its reference was built from another):",
+            "",
+            "| gait | held-out window | f_d hand-set | f_d optimized |",
+            "| --- | --- | --- | --- |",
+        ]
+        for r in held:
+            x = r["held_out"]
+            out.append(f"| {r['gait']} | {x['window']} | {x['f_d_hand_set']:.4f} | {x['f_d_optimized']:.4f} |")
+    return "\n".join(out) + "\n"
 
 
 if __name__ == "__main__":

@@ -1,0 +1,148 @@
+"""The greedy search against CMA-ES at equal rollout budgets, on trot and pace.
+
+Both run on the same robust evaluator (the default trials) with the same population and
+iterations, so they spend the same cases. Writes results/search_comparison.{md,json,png}:
+the best feasible f_obj against the cases used, per gait and method.
+
+    python benchmarks/search_comparison.py [--gaits trot pace] [--iterations 24] [--population 32]
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+wp.config.log_level = 30
+
+import warpquad as wq  # noqa: E402
+from warpquad.bench.machine import machine_info  # noqa: E402
+from warpquad.io import atomic_write_text  # noqa: E402
+from warpquad.search import SearchConfig, optimize  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--gaits", nargs="+", default=["trot", "pace"])
+    ap.add_argument("--iterations", type=int, default=24)
+    ap.add_argument("--population", type=int, default=32)
+    ap.add_argument("--out", default=str(ROOT / "results"))
+    a = ap.parse_args()
+    dog = wq.load_dog()
+    runs = []
+    for g in a.gaits:
+        for method in ("greedy", "cma"):
+            cfg = SearchConfig(gait=g, method=method, iterations=a.iterations, population=a.population)
+            out = ROOT / "out" / f"compare-{method}-{g}"
+            print(f"{g} {method}: {a.iterations} x {a.population} ...", file=sys.stderr, flush=True)
+            res = optimize(
+                dog,
+                cfg,
+                out_dir=out,
+                resume=(out / "checkpoint.json").exists(),
+                progress=lambda it, c, row, rate, imp, eta: print(
+                    f"  [{it + 1}/{c.iterations}] {row['score']:.3f}", file=sys.stderr, flush=True
+                ),
+            )
+            curve = [
+                {
+                    "cases": h["cases"],
+                    "best_feasible_f_obj": h["best_f_obj"] if h["best_feasible"] else None,
+                    "best_score": h["best_score"],
+                }
+                for h in res["history"]
+            ]
+            runs.append(
+                {
+                    "gait": g,
+                    "method": method,
+                    "settings": cfg.as_dict(),
+                    "wall_s": res["wall_s"],
+                    "curve": curve,
+                    "final": res["best_row"],
+                }
+            )
+    out = Path(a.out)
+    res = {"machine": machine_info(), "runs": runs}
+    atomic_write_text(out / "search_comparison.json", json.dumps(res, indent=2) + "\n")
+    plot(res, out / "search_comparison.png")
+    atomic_write_text(out / "search_comparison.md", report(res))
+
+
+def plot(res, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    gaits = sorted({r["gait"] for r in res["runs"]}, key=[r["gait"] for r in res["runs"]].index)
+    fig, axes = plt.subplots(1, len(gaits), figsize=(5 * len(gaits), 3.6), squeeze=False)
+    for ax, g in zip(axes[0], gaits):
+        for r in (x for x in res["runs"] if x["gait"] == g):
+            xs = [c["cases"] for c in r["curve"] if c["best_feasible_f_obj"] is not None]
+            ys = [c["best_feasible_f_obj"] for c in r["curve"] if c["best_feasible_f_obj"] is not None]
+            ax.step(xs, ys, where="post", label=r["method"])
+        ax.set_title(f"{g}: best feasible f_obj", fontsize=9)
+        ax.set_xlabel("cases (rollouts) used", fontsize=8)
+        ax.set_ylabel("f_obj", fontsize=8)
+        ax.legend(fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def report(res) -> str:
+    m = res["machine"]
+    r0 = res["runs"][0]["settings"]
+    lines = [
+        "# Greedy search vs CMA-ES at equal budgets",
+        "",
+        f"Machine: {m['cpu']} ({m['cores']} cores), commit {m['commit']}. `python benchmarks/search_comparison.py`: "
+        f"{r0['iterations']} iterations x {r0['population']} candidates, each on the default trials "
+        f"({r0['trials']['starts']} starts + {r0['trials']['pushes']} pushes, {r0['trials']['seconds']:g} s), for "
+        "both methods: the same cases.",
+        "",
+        "| gait | method | best feasible f_obj | cases to reach within 2% of it | wall [min] |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for r in res["runs"]:
+        f = r["final"]
+        best = f["f_obj"] if f["feasible"] else None
+        reach = None
+        if best is not None:
+            reach = next(
+                c["cases"]
+                for c in r["curve"]
+                if c["best_feasible_f_obj"] is not None and c["best_feasible_f_obj"] <= 1.02 * best
+            )
+        lines.append(
+            f"| {r['gait']} | {r['method']} | {'-' if best is None else f'{best:.2f}'} | "
+            f"{'-' if reach is None else reach} | {r['wall_s'] / 60:.1f} |"
+        )
+    lines += ["", "![best feasible f_obj against cases used](search_comparison.png)"]
+    by = {}
+    for r in res["runs"]:
+        by.setdefault(r["gait"], {})[r["method"]] = r["final"]["f_obj"] if r["final"]["feasible"] else np.inf
+    lines.append("")
+    for g, d in by.items():
+        if len(d) == 2:
+            gr, cm = d["greedy"], d["cma"]
+            win = "greedy" if gr < cm else "cma"
+            lines.append(
+                f"- {g}: {win} ends lower, by {abs(gr - cm):.2f} ({abs(gr - cm) / max(min(gr, cm), 1e-9) * 100:.0f}"
+                "% of the better)."
+                if np.isfinite(gr) and np.isfinite(cm)
+                else f"- {g}: only one method found a feasible controller."
+            )
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    main()
