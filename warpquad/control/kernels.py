@@ -54,6 +54,9 @@ IK_MAX_REACH = wp.constant(0.995)
 MIN_RAMP_TIME = wp.constant(1.0e-3)
 # Rotations smaller than this [rad] count as none (spine split: axis undefined).
 TINY_ANGLE = wp.constant(1.0e-6)
+# The roll torque needs stance feet spread sideways: below this spread [m^2] (one foot, or
+# feet in line) a frame gets none (1 cm apart: 5e-5 m^2).
+ROLL_MIN_SPREAD = wp.constant(5.0e-5)
 # Turning: the chest's heading leads the pelvis's by the heading change over the distance
 # between them, turn rate x distance / speed; below this speed [m/s] the speed is taken
 # as this, so a dog turning on the spot does not fold its spine ...
@@ -405,8 +408,11 @@ def control(
     # -- 3./4. legs -----------------------------------------------------------------
     n_stance_front = int(0)
     n_stance_rear = int(0)
-    # the stance feet's sideways spread about each leg frame (sum of squared offsets [m^2]),
-    # which the roll torque divides by
+    # each leg frame's stance feet: their mean sideways offset [m] and spread about it
+    # (sum of squared deviations [m^2]); the roll torque is shared in proportion to the
+    # deviation, so it changes no frame's net vertical force (a frame on one foot: none)
+    y_front = float(0.0)
+    y_rear = float(0.0)
     yy_front = float(0.0)
     yy_rear = float(0.0)
     for leg in range(4):
@@ -414,10 +420,18 @@ def control(
             y = wp.dot(foot_position(m, sc, cm, w, leg) - sc.p[w, cm.leg_frame[leg]], lateral)
             if cm.leg_front[leg] != 0:
                 n_stance_front = n_stance_front + 1
+                y_front = y_front + y
                 yy_front = yy_front + y * y
             else:
                 n_stance_rear = n_stance_rear + 1
+                y_rear = y_rear + y
                 yy_rear = yy_rear + y * y
+    if n_stance_front > 0:
+        y_front = y_front / float(n_stance_front)
+        yy_front = yy_front - float(n_stance_front) * y_front * y_front
+    if n_stance_rear > 0:
+        y_rear = y_rear / float(n_stance_rear)
+        yy_rear = yy_rear - float(n_stance_rear) * y_rear * y_rear
     for leg in range(4):
         front = cm.leg_front[leg]
         lf = cm.leg_frame[leg]
@@ -501,10 +515,12 @@ def control(
                 pd_hinge(m, st, q, qd, w, cm.leg_links[leg, k + 1], th[k + 1], p[w, L.P_STANCE_GAIN])
             # virtual forces on the leg frame, shared by its stance legs
             n = n_stance_rear
+            ym = y_rear
             yy = yy_rear
             troll = roll_rear
             if front != 0:
                 n = n_stance_front
+                ym = y_front
                 yy = yy_front
                 troll = roll_front
             fn = float(n)
@@ -531,9 +547,10 @@ def control(
                 + frame_param(p, w, front, L.P_FD1_FRONT, L.P_FD1_REAR) * Dfwd
             )
             # roll: a torque troll about the heading from the feet's vertical forces, each
-            # in proportion to its sideways offset (least squares over the frame's feet)
-            if yy > TINY_ANGLE:
-                F = F + wp.vec3(0.0, 0.0, troll * wp.dot(foot - p_lf, lateral) / yy)
+            # in proportion to its sideways deviation from the frame's mean foot (least
+            # squares, zero net force)
+            if yy > ROLL_MIN_SPREAD:
+                F = F + wp.vec3(0.0, 0.0, troll * (wp.dot(foot - p_lf, lateral) - ym) / yy)
             # the ground must push the foot with F: keep it inside the friction cone
             F = inside_friction_cone(F, ground_normal(m, w, foot[0], foot[1]), FRICTION_MARGIN * m.mu)
             # the foot pushes the ground with -F: tau = J^T (-F) over leg frame -> foot
