@@ -43,7 +43,7 @@ def main():
             params.append(load_params_file(opt, gait))
             labels.append("optimized")
         traj = wq.rollout(dog, gait, a.seconds, params=np.array(params), worlds=len(params), seed=0, record_hz=60)
-        stage = export(traj, dog, stages / f"{name}.usdc", worlds=range(len(params)), labels=labels)
+        stage = export(traj, dog, stages / f"{name}.usdc", worlds=range(len(params)), labels=labels, fps=60)
         render(stage, out / f"{name}.png", camera="follow", size=(900, 500), progress=False)
         if name == "trot":
             render(stage, out / "trot.gif", fps=12, camera="follow", size=(420, 236), progress=False)

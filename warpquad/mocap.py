@@ -11,11 +11,18 @@ Features are the ones the objective compares with a rollout: stride period, spee
 factors and footfall phases (from toe height and speed), each foot's path relative to its
 hip or shoulder over the normalized cycle, the pelvis, chest and head heights over the
 cycle, all in warpquad's frame (z up, x forward) and scaled to warpquad's dog.
+
+The clip skeleton is rigid: every bone of BONES keeps its length to 0.1 mm over every
+shipped clip (bone_lengths), which is what lets the comparison with the simulated dog
+scale it by bone lengths and draw it as rigid capsules (warpquad.usd.add_skeleton).
+write_clip writes positions in the same file format (a simulated dog's motion on the clip
+skeleton, warpquad.skeleton, can be compared with itself).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +67,37 @@ FOOT_JOINTS = (
     ("RightFootSite", "RightUpLeg"),
 )
 MOCAP_HIP_HEIGHT = 0.45  # m, the clips' pelvis (Hips) height standing (README)
+# each leg's chain from the hip/shoulder joint to the toe tip, LF, RF, LH, RH
+LEG_CHAINS = (
+    ("LeftArm", "LeftForeArm", "LeftHand", "LeftHandSite"),
+    ("RightArm", "RightForeArm", "RightHand", "RightHandSite"),
+    ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftFootSite"),
+    ("RightUpLeg", "RightLeg", "RightFoot", "RightFootSite"),
+)
+# the skeleton's bones (parent joint, child joint): the joint pairs of the shipped clips
+# whose distance never changes (Hips and Spine coincide; the shoulder blades hang from
+# Spine1, the thorax; the hips and the tail from Hips). A tree rooted at Hips, each bone
+# after the one that reaches its parent joint.
+BONES = (
+    ("Hips", "Spine"),
+    ("Spine", "Spine1"),
+    ("Spine1", "Neck"),
+    ("Neck", "Head"),
+    ("Head", "HeadSite"),
+    ("Spine1", "LeftShoulder"),
+    ("LeftShoulder", "LeftArm"),
+    ("Spine1", "RightShoulder"),
+    ("RightShoulder", "RightArm"),
+    ("Hips", "LeftUpLeg"),
+    ("Hips", "RightUpLeg"),
+    *(pair for chain in LEG_CHAINS for pair in pairwise(chain)),
+    ("Hips", "Tail"),
+    ("Tail", "Tail1"),
+    ("Tail1", "Tail1Site"),
+)
+# the mocap dog's leg bones [m] (README; bone_lengths of every shipped clip to 0.1 mm):
+# upper arm, forearm, paw; thigh, shank, metatarsus + toe
+MOCAP_LEG_BONES = ((0.152, 0.178, 0.072), (0.152, 0.178, 0.072), (0.160, 0.180, 0.108), (0.160, 0.180, 0.108))
 
 
 class MocapError(WarpquadError):
@@ -133,6 +171,13 @@ def load_clip(path) -> Clip:
     p = np.array(rows).reshape(-1, 27, 3)
     # y-up -> z-up: (x, y, z) -> (x, -z, y) keeps the frame right-handed
     p = np.stack([p[..., 0], -p[..., 2], p[..., 1]], axis=-1)
+    return Clip(path, face_forward(p))
+
+
+def face_forward(p: np.ndarray) -> np.ndarray:
+    """Positions (F, 27, 3) [m] (z up) turned about the vertical through the origin so that
+    the Hips' travel from the first frame to the last is along +x (standing still: the
+    mean Hips -> Neck direction)."""
     hips = p[:, 0]
     travel = hips[-1, :2] - hips[0, :2]
     if np.linalg.norm(travel) < 1e-6:  # standing still: face along the spine instead
@@ -140,8 +185,41 @@ def load_clip(path) -> Clip:
     yaw = np.arctan2(travel[1], travel[0])
     c, s = np.cos(-yaw), np.sin(-yaw)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    p = p @ R.T
-    return Clip(path, p)
+    return p @ R.T
+
+
+def write_clip(path, positions) -> Path:
+    """Write positions (F, 27, 3) [m] in warpquad's frame (z up, travelling along +x) as a
+    clip file of the shipped format: y up, travelling along -x, one frame per line, 81
+    numbers separated by a comma and a tab, 0.01 mm resolution (load_clip reads it back to
+    the same positions, up to the turn about the vertical that faces its travel along +x)."""
+    from .io import atomic_write_text
+
+    p = np.asarray(positions, dtype=float)
+    if p.ndim != 3 or p.shape[1:] != (27, 3) or p.shape[0] < 2 or not np.all(np.isfinite(p)):
+        raise MocapError(f"{path}: write_clip needs (frames >= 2, 27, 3) finite positions, got {p.shape}")
+    # half a turn about z (+x travel -> -x), then z up -> y up: (x, y, z) -> (-x, z, y),
+    # the inverse of load_clip's (x, y, z) -> (x, -z, y) after the turn
+    q = np.stack([-p[..., 0], p[..., 2], p[..., 1]], axis=-1)
+    lines = [",\t".join(f"{v:.5f}" for v in frame.ravel()) for frame in q]
+    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def bone_lengths(clip: Clip) -> np.ndarray:
+    """(len(BONES),) median length of each bone over the clip's frames [m]."""
+    i = np.array([[JOINTS.index(a), JOINTS.index(b)] for a, b in BONES])
+    d = np.linalg.norm(clip.positions[:, i[:, 1]] - clip.positions[:, i[:, 0]], axis=-1)
+    return np.median(d, axis=0)
+
+
+def leg_bone_lengths(clip: Clip) -> np.ndarray:
+    """(4, 3) median lengths [m] of each leg's three bones (LEG_CHAINS), LF, RF, LH, RH."""
+    out = np.zeros((4, 3))
+    for k, chain in enumerate(LEG_CHAINS):
+        for b in range(3):
+            d = np.linalg.norm(clip.joint(chain[b + 1]) - clip.joint(chain[b]), axis=-1)
+            out[k, b] = np.median(d)
+    return out
 
 
 def foot_contacts(

@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import SceneError
 from .io import atomic_write_text, number, read_toml, table
-from .mocap import MOCAP_HIP_HEIGHT, Clip, gait_features
+from .mocap import MOCAP_HIP_HEIGHT, MOCAP_LEG_BONES, Clip, MocapError, gait_features, leg_bone_lengths
 from .resources import scenes_dir
 
 MOCAP_CREDIT = (
@@ -28,7 +28,59 @@ MOCAP_CREDIT = (
     "CC BY-NC 4.0."
 )
 # the mocap dog's leg lengths (README bone lengths): fore 0.152+0.178+0.072, hind 0.160+0.180+0.108 [m]
-MOCAP_LEG = {"front": 0.402, "rear": 0.448}
+MOCAP_LEG = {"front": sum(MOCAP_LEG_BONES[0]), "rear": sum(MOCAP_LEG_BONES[2])}
+SCALE_MODES = ("auto", "mocap", "none")
+BONE_MATCH = 0.005  # [m] a clip's thigh/shank bones within this of a skeleton's are that skeleton's
+
+
+@dataclass(frozen=True)
+class ClipScale:
+    """Factors from a clip's lengths to warpquad's dog.
+
+    leg (4,): each foot's path relative to its hip/shoulder (LF, RF, LH, RH): the ratio of
+    leg lengths. height: heights, speeds, stride lengths and accelerations: the ratio of
+    standing hip heights. mode: "mocap" (the shipped clips' dog) or "none" (the clip is
+    already at warpquad's dog's size, e.g. written from a rollout by warpquad.skeleton).
+    """
+
+    leg: np.ndarray
+    height: float
+    mode: str
+
+
+def clip_scale(clip: Clip, dog, mode: str = "auto") -> ClipScale:
+    """How `clip` is scaled to `dog` (ClipScale).
+
+    mode "mocap": the clip is of the motion-capture dog of data/mocap: foot paths by the
+    ratio of leg lengths (hip/shoulder to foot centre, the controller's segment lengths,
+    over MOCAP_LEG; fore and hind separately), everything else by the ratio of standing
+    hip heights (dog.stand_height / MOCAP_HIP_HEIGHT). "none": factors 1. "auto": "mocap"
+    when the clip's upper and lower leg bones (rigid in both skeletons) are the mocap
+    dog's to BONE_MATCH, "none" when they are this dog's (warpquad.skeleton), otherwise a
+    MocapError naming the clip.
+    """
+    if mode not in SCALE_MODES:
+        raise MocapError(f"{clip.path}: clip scale must be one of {', '.join(SCALE_MODES)}, got {mode!r}")
+    if mode == "auto":
+        from .skeleton import standing_leg_bones
+
+        bones = leg_bone_lengths(clip)[:, :2]
+        if np.all(np.abs(bones - np.asarray(MOCAP_LEG_BONES)[:, :2]) < BONE_MATCH):
+            mode = "mocap"
+        elif np.all(np.abs(bones - standing_leg_bones(dog)[:, :2]) < BONE_MATCH):
+            mode = "none"
+        else:
+            raise MocapError(
+                f"{clip.path}: leg bones {np.round(bones[[0, 2]].ravel(), 3).tolist()} m (fore, hind) are "
+                "neither the mocap dog's nor this dog's: say how to scale it (mocap or none)"
+            )
+    if mode == "none":
+        return ClipScale(np.ones(4), 1.0, "none")
+    from .control.model import leg_geometry
+
+    _, seg_len, _, _ = leg_geometry(dog)
+    leg = np.array([seg_len[k].sum() / MOCAP_LEG["front" if k < 2 else "rear"] for k in range(4)])
+    return ClipScale(leg, float(dog.stand_height / MOCAP_HIP_HEIGHT), "mocap")
 
 
 @dataclass
@@ -110,11 +162,8 @@ def build_from_clip(clip: Clip, gait: str, dog, *, bins: int = 20, source: str =
     """A Reference from a clip window, scaled to `dog`: foot paths by the ratio of leg
     lengths (fore and hind separately), heights by the ratio of standing hip heights."""
     f = gait_features(clip, scale=1.0, bins=bins)
-    height_scale = dog.stand_height / MOCAP_HIP_HEIGHT
-    from .control.model import leg_geometry
-
-    _, seg_len, _, _ = leg_geometry(dog)
-    leg_scale = np.array([seg_len[k].sum() / MOCAP_LEG["front" if k < 2 else "rear"] for k in range(4)])
+    sc = clip_scale(clip, dog, "mocap")
+    height_scale, leg_scale = sc.height, sc.leg
     foot_path = f["foot_path"] * leg_scale[:, None, None]
     return Reference(
         gait=gait,

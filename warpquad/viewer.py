@@ -2,10 +2,12 @@
 
 The stage is read with pxr (warpquad.usd's layout): each Capsule and Sphere becomes one
 pyvista mesh built once; every frame only sets each actor's 4x4 transform from the
-stage's world transforms at that time. Around the dogs: a ground grid (0.5 m cells), the
-path the root link travelled so far, and footprints where the feet touched down (from
-the `warpquad:footContact` samples). Offscreen rendering works without a display through
-VTK's EGL (or OSMesa) render window.
+stage's world transforms at that time. The simulated dogs (warpquad:dog prims) and the
+real dog's clip skeleton (warpquad:mocap prims, `warpquad compare --usd`) are read the
+same way: shapes under the prim, its root joint, its feet and foot contacts. Around the
+dogs: a ground grid (0.5 m cells), the path the root link travelled so far, and
+footprints where the feet touched down (from the `warpquad:footContact` samples).
+Offscreen rendering works without a display through VTK's EGL (or OSMesa) render window.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ class DogTrack:
     feet: np.ndarray
     contact: np.ndarray
     fallen: bool = False
+    mocap: bool = False  # a clip skeleton (the real dog), not a simulated dog
 
 
 @dataclass
@@ -85,9 +88,9 @@ def load_scene(path, fps: float | None = None, times=None) -> Scene:
         ) from None
     if stage is None:
         raise WarpquadError(f"{path}: not a USD stage")
-    from .usd import dog_prims
+    from .usd import dog_prims, mocap_prims
 
-    dogs = dog_prims(stage)
+    dogs = dog_prims(stage) + mocap_prims(stage)
     if not dogs:
         raise WarpquadError(f"{path}: no warpquad dog under the default prim (export it with warpquad.usd.export)")
     tcps = stage.GetTimeCodesPerSecond()
@@ -166,6 +169,7 @@ def load_scene(path, fps: float | None = None, times=None) -> Scene:
                 feet=feet,
                 contact=contact,
                 fallen=bool(d.GetCustomDataByKey("warpquad:fallen")),
+                mocap=bool(d.GetCustomDataByKey("warpquad:mocap")),
             )
         )
     return scene
@@ -265,7 +269,8 @@ def _plotter(n_views: int, size, off_screen: bool):
 def _title(scene: Scene) -> str:
     parts = []
     for d in scene.dogs:
-        parts.append(f"{d.label}: {d.gait}" + (" (fell)" if d.fallen else ""))
+        kind = " (motion capture)" if d.mocap else ""
+        parts.append(f"{d.label}: {d.gait}{kind}" + (" (fell)" if d.fallen else ""))
     return f"{scene.path.name}  " + ", ".join(parts)
 
 
