@@ -147,6 +147,7 @@ class Rollout:
             st.yaw_d = wp.zeros(worlds, dtype=float)
             st.path = wp.zeros(worlds, dtype=wp.vec3)
             st.v_int = wp.zeros(worlds, dtype=float)
+            st.stance_t = wp.zeros((worlds, 4), dtype=float)
             st.tau = wp.zeros((worlds, dog.nv), dtype=float)
             self.state = st
             self._params = wp.zeros((worlds, self.gait.params.size), dtype=float)
@@ -203,6 +204,7 @@ class Rollout:
         st.yaw_d.zero_()
         st.path.zero_()
         st.v_int.zero_()
+        st.stance_t.zero_()
         falls.reset(self.falls)
 
     def run(

@@ -54,6 +54,9 @@ IK_MAX_REACH = wp.constant(0.995)
 MIN_RAMP_TIME = wp.constant(1.0e-3)
 # Rotations smaller than this [rad] count as none (spine split: axis undefined).
 TINY_ANGLE = wp.constant(1.0e-6)
+# Load sharing (load_ramp): the smallest share weight of a stance leg, so that a frame
+# whose every stance leg is at the start or end of its stance still divides its load.
+LOAD_MIN_WEIGHT = wp.constant(0.05)
 # The roll torque needs stance feet spread sideways: below this spread [m^2] (one foot, or
 # feet in line) a frame gets none (1 cm apart: 5e-5 m^2).
 ROLL_MIN_SPREAD = wp.constant(5.0e-5)
@@ -121,6 +124,7 @@ class ControlState:
     yaw_d: wp.array(dtype=float)  # desired heading [rad] (turns at the commanded rate)
     path: wp.array(dtype=wp.vec3)  # the point on the desired path the dog is abreast of (world) [m]
     v_int: wp.array(dtype=float)  # integrated forward speed error [m] (speed_ki)
+    stance_t: wp.array2d(dtype=float)  # [W, 4] time since the foot touched down [s] (load_ramp)
 
 
 @wp.func
@@ -128,6 +132,17 @@ def foot_position(m: Model, sc: Scratch, cm: ControlModel, w: int, leg: int):
     """Centre of the leg's foot sphere in world coordinates [m] (from this step's kinematics)."""
     toe = cm.leg_links[leg, 3]
     return sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+
+
+@wp.func
+def load_weight(p: wp.array2d(dtype=float), w: int, leg: int, t_stance: float, t_to_lo: float):
+    """A stance leg's load-sharing weight in [LOAD_MIN_WEIGHT, 1]: ramps up over load_ramp
+    [s] after touch-down (t_stance) and down over load_ramp before lift-off (t_to_lo);
+    load_ramp = 0: 1 (an even split)."""
+    r = p[w, L.P_LOAD_RAMP]
+    if r <= 0.0:
+        return 1.0
+    return wp.clamp(wp.min(t_stance, t_to_lo) / r, LOAD_MIN_WEIGHT, 1.0)
 
 
 @wp.func
@@ -340,10 +355,13 @@ def control(
         if st.swing[w, leg] != 0:
             if (not in_window) or (phi_sw > EARLY_STRIKE and foot_down):
                 st.swing[w, leg] = 0
+                st.stance_t[w, leg] = 0.0
         else:
             if in_window and phi_sw < EARLY_STRIKE:
                 st.swing[w, leg] = 1
                 st.liftoff_pos[w, leg] = foot_position(m, sc, cm, w, leg)
+            else:
+                st.stance_t[w, leg] = st.stance_t[w, leg] + dt
 
     # -- 2. leg frames: desired orientation, PD -> tau_LF (world) ---------------------
     # the chest's heading leads the pelvis's through a turn (the spine bends), and both
@@ -415,14 +433,24 @@ def control(
     y_rear = float(0.0)
     yy_front = float(0.0)
     yy_rear = float(0.0)
+    # load sharing: a stance leg takes its share of the frame's virtual force and of
+    # tau_LF in proportion to a weight that ramps up over load_ramp after touch-down and
+    # down over load_ramp before lift-off; on firm ground a share that jumps when the
+    # other leg of the frame lands or lifts unloads or slams the foot (walk: the planted
+    # paw left the ground for 20-40 ms at each contralateral strike)
+    wsum_front = float(0.0)
+    wsum_rear = float(0.0)
     for leg in range(4):
         if st.swing[w, leg] == 0:
             y = wp.dot(foot_position(m, sc, cm, w, leg) - sc.p[w, cm.leg_frame[leg]], lateral)
+            wl = load_weight(p, w, leg, st.stance_t[w, leg], frac(p[w, L.P_LIFTOFF + leg] - phi) * T)
             if cm.leg_front[leg] != 0:
+                wsum_front = wsum_front + wl
                 n_stance_front = n_stance_front + 1
                 y_front = y_front + y
                 yy_front = yy_front + y * y
             else:
+                wsum_rear = wsum_rear + wl
                 n_stance_rear = n_stance_rear + 1
                 y_rear = y_rear + y
                 yy_rear = yy_rear + y * y
@@ -523,7 +551,11 @@ def control(
                 ym = y_front
                 yy = yy_front
                 troll = roll_front
-            fn = float(n)
+            # this leg's share of the frame's load is 1 / fn (load sharing, above)
+            wsum = wsum_rear
+            if front != 0:
+                wsum = wsum_front
+            fn = wsum / load_weight(p, w, leg, st.stance_t[w, leg], t_to_lo)
             h = p_lf[2] - gz
             fh = (
                 -cm.frame_mass[1 - front] * g[2]
@@ -598,9 +630,13 @@ def control(
             else:
                 other = other + joint_torque_world(m, sc, st, w, cm.spine[0])
                 other = other + joint_torque_world(m, sc, st, w, cm.tail[0])
-            share = (-tlf - other) / float(n)
+            wsum = wsum_front
+            if fr == 1:
+                wsum = wsum_rear
             for leg in range(4):
                 if cm.leg_front[leg] == front and st.swing[w, leg] == 0:
+                    t_to_lo = frac(p[w, L.P_LIFTOFF + leg] - phi) * T
+                    share = (-tlf - other) / (wsum / load_weight(p, w, leg, st.stance_t[w, leg], t_to_lo))
                     up = cm.leg_links[leg, 0]
                     d0 = m.dstart[up]
                     foot = foot_position(m, sc, cm, w, leg)
