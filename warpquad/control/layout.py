@@ -70,9 +70,7 @@ P_SPEED_KI = wp.constant(59)  # [N/m] integral speed feedback: F_v grows by spee
 P_SWING_RETRACT = wp.constant(60)  # [-] last fraction of the swing in which the foot comes straight down (retraction)
 P_STANCE_WIDEN = wp.constant(61)  # [s] sideways foot placement away from the body per m/s of sideways speed
 P_TURN_SPINE = wp.constant(62)  # [-] fraction of a turn's geometric spine bend (chest heading ahead of the pelvis's)
-P_LOAD_RAMP = wp.constant(
-    63
-)  # [s] a stance leg's share of its frame's load ramps up over this time after touch-down, down before lift-off
+P_LOAD_RAMP = wp.constant(63)  # [s] a stance leg's load share ramps up over this after touch-down, down before lift-off
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)

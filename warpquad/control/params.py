@@ -62,10 +62,7 @@ PARAMS: dict[str, tuple[str, str]] = {
     "swing_retract": ("-", "last fraction of the swing in which the foot comes straight down (retraction)"),
     "stance_widen": ("s", "sideways foot placement away from the body per m/s of sideways speed"),
     "turn_spine": ("-", "fraction of a turn's geometric spine bend (chest heading ahead of the pelvis's)"),
-    "load_ramp": (
-        "s",
-        "a stance leg's share of its frame's load ramps up over this time after touch-down, down before lift-off",
-    ),
+    "load_ramp": ("s", "a stance leg's load share ramps up over this after touch-down, down before lift-off"),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
