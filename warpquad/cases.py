@@ -238,6 +238,11 @@ class LocalRunner:
             wall_s=time.perf_counter() - t0,
         )
 
+    def for_gait(self, gait) -> LocalRunner:
+        """A runner of another gait with this one's dog, threads and device (close it
+        too; RayRunner.for_gait shares its actors the same way)."""
+        return LocalRunner(self.dog, gait, threads=self.threads, device=self.device)
+
     def close(self):
         """Stop the worker threads."""
         if self._rollout is not None:

@@ -35,43 +35,72 @@ def run_gait(
     device="cpu",
     progress=None,
     steps: bool = False,
+    runner=None,
 ) -> dict:
-    """Push sweeps (and, with steps, step sweeps) of one gait for each of its controllers."""
+    """Push sweeps (and, with steps, step sweeps) of one gait for each of its controllers.
+
+    runner: a CaseBatch runner of any gait (its for_gait runs this one), e.g. a
+    warpquad.distributed.RayRunner; None runs in-process. The step sweeps always do.
+    """
     g = load_gait(gait)
     res = {"gait": g.name, "target_speed": g.target_speed, "controllers": []}
-    for label, source, params in controllers(g, params_file, compare):
-        t0 = time.perf_counter()
-
-        def prog(rnd, width, rollouts, label=label, t0=t0):
-            if progress:
-                progress(
-                    f"{g.name} {label}: round {rnd}, widest bracket {width:.0f} N, {rollouts} rollouts, "
-                    f"{time.perf_counter() - t0:.0f} s"
-                )
-
-        s = sweep(dog, g, params, config=cfg, threads=threads, device=device, progress=prog)
-        s.update(
-            label=label,
-            source=source,
-            wall_s=time.perf_counter() - t0,
-            min_force=min(p["max_force"] for p in s["pushes"]),
-        )
-        if steps:
-            if progress:
-                progress(f"{g.name} {label}: step sweep ...")
-            s["steps"] = step_sweep(dog, g, params, config=cfg, threads=threads, device=device)
-        res["controllers"].append(s)
+    mine = runner.for_gait(g) if runner is not None else None
+    try:
+        for label, source, params in controllers(g, params_file, compare):
+            res["controllers"].append(
+                _controller(dog, g, label, source, params, cfg, threads, device, progress, steps, mine)
+            )
+    finally:
+        if mine is not None:
+            mine.close()
     return res
 
 
-def run(
-    *, gaits=GAITS, cfg: SweepConfig | None = None, threads=None, device="cpu", progress=None, steps: bool = True
-) -> dict:
-    """Push and step sweeps of the given gaits (hand-set and optimized)."""
-    cfg = cfg or SweepConfig()
-    dog = load_dog()
+def _controller(dog, g, label, source, params, cfg, threads, device, progress, steps, runner) -> dict:
+    """The push (and, with steps, step) sweep of one controller of gait g."""
     t0 = time.perf_counter()
-    rows = [run_gait(dog, g, cfg, threads=threads, device=device, progress=progress, steps=steps) for g in gaits]
+
+    def prog(rnd, width, rollouts):
+        if progress:
+            progress(
+                f"{g.name} {label}: round {rnd}, widest bracket {width:.0f} N, {rollouts} rollouts, "
+                f"{time.perf_counter() - t0:.0f} s"
+            )
+
+    s = sweep(dog, g, params, config=cfg, threads=threads, device=device, progress=prog, runner=runner)
+    s.update(
+        label=label,
+        source=source,
+        wall_s=time.perf_counter() - t0,
+        min_force=min(p["max_force"] for p in s["pushes"]),
+    )
+    if steps:
+        if progress:
+            progress(f"{g.name} {label}: step sweep ...")
+        s["steps"] = step_sweep(dog, g, params, config=cfg, threads=threads, device=device)
+    return s
+
+
+def run(
+    *,
+    gaits=GAITS,
+    cfg: SweepConfig | None = None,
+    threads=None,
+    device="cpu",
+    progress=None,
+    steps: bool = True,
+    dog=None,
+    runner=None,
+) -> dict:
+    """Push and step sweeps of the given gaits (hand-set and optimized); dog: default the
+    bundled one; runner: see run_gait."""
+    cfg = cfg or SweepConfig()
+    dog = dog if dog is not None else load_dog()
+    t0 = time.perf_counter()
+    rows = [
+        run_gait(dog, g, cfg, threads=threads, device=device, progress=progress, steps=steps, runner=runner)
+        for g in gaits
+    ]
     return {
         "benchmark": "robustness",
         "machine": machine_info(device),

@@ -94,9 +94,25 @@ def cmd_bench_push(args) -> int:
     """Push sweeps of several gaits, hand-set vs optimized: results/robustness.*"""
     quiet_warp()
     from ..bench import robustness as R
+    from ..morphology import load_dog
+    from . import distributed_runner
 
     cfg = sweep_config(args)
-    res = R.run(gaits=args.gaits, cfg=cfg, threads=args.threads, device=args.device, progress=say(args.json))
+    dog = load_dog()
+    runner = distributed_runner(args, dog, args.gaits[0])  # run_gait moves it to each gait (for_gait)
+    try:
+        res = R.run(
+            gaits=args.gaits,
+            cfg=cfg,
+            threads=args.threads,
+            device=args.device,
+            progress=say(args.json),
+            dog=dog,
+            runner=runner,
+        )
+    finally:
+        if runner is not None:
+            runner.close()
     if args.out:
         paths = R.write_results(res, Path(args.out))
         if not args.json:
@@ -105,15 +121,40 @@ def cmd_bench_push(args) -> int:
     return 0
 
 
+def cmd_bench_distributed(args) -> int:
+    """In-process vs Ray actors on one search batch: throughput and overhead per batch."""
+    quiet_warp()
+    from ..bench import distributed as D
+
+    res = D.run(
+        gait=args.gait,
+        population=args.population,
+        starts=args.starts,
+        pushes=args.pushes,
+        seconds=args.seconds,
+        repeats=args.repeats,
+        actors=args.actors,
+        address=args.ray,
+        progress=say(args.json),
+    )
+    if args.out:
+        paths = D.write_results(res, Path(args.out))
+        if not args.json:
+            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    print(json.dumps(res, indent=2) if args.json else D.format_report(res))
+    return 0 if res["identical"] else 1
+
+
 def add_parsers(sub):
     """bench and its subcommands."""
     from ..control.gait import GAITS
+    from . import ray_options
 
     # The suite's own options keep dest names of their own (bench_*): argparse lets a
     # subcommand's defaults overwrite its parent's parsed values of the same name.
     b = sub.add_parser(
         "bench",
-        help="the six-gait benchmark (or one part: throughput, gaits, search, push)",
+        help="the six-gait benchmark (or one part: throughput, gaits, search, push, distributed)",
         description="Without a subcommand: each gait, hand-set and optimized (fell, speed, footfalls, "
         "f_obj and its terms, max push, throughput) and the throughput against MuJoCo.",
     )
@@ -154,6 +195,7 @@ def add_parsers(sub):
     bp.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
     bp.add_argument("--out", default=None, help="folder for robustness.json, .md and .png")
     push_options(bp)
+    ray_options(bp)
     bp.set_defaults(func=cmd_bench_push)
 
     sb = bsub.add_parser(
@@ -163,3 +205,19 @@ def add_parsers(sub):
     sb.add_argument("--population", type=positive_int, default=None, help="default: the default search's")
     sb.add_argument("--out", default=None)
     sb.set_defaults(func=cmd_bench_search)
+
+    bd = bsub.add_parser(
+        "distributed",
+        parents=[common(threads=False, device=False, dog=False)],
+        help="one search batch in-process vs on Ray actors: throughput, overhead per batch (needs the ray extra)",
+    )
+    bd.add_argument("--gait", default="trot", choices=GAITS)
+    bd.add_argument("--population", type=positive_int, default=16)
+    bd.add_argument("--starts", type=positive_int, default=2)
+    bd.add_argument("--pushes", type=int, default=2)
+    bd.add_argument("--seconds", type=positive_float, default=4.0, help="horizon of each case [s]")
+    bd.add_argument("--repeats", type=positive_int, default=3, help="timed batches per runner (after a warm-up)")
+    bd.add_argument("--actors", type=positive_int, nargs="+", default=[1, 2], help="actor counts to time")
+    bd.add_argument("--ray", default="local", metavar="ADDRESS", help='"local" (default) or a running cluster')
+    bd.add_argument("--out", default=None, help="folder for distributed.json and distributed.md")
+    bd.set_defaults(func=cmd_bench_distributed)

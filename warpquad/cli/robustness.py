@@ -41,20 +41,27 @@ def cmd_push(args) -> int:
     from ..bench import robustness as R
     from ..control.gait import load_gait
     from ..morphology import load_dog
+    from . import distributed_runner
 
     cfg = sweep_config(args)
     dog = load_dog(args.dog)
     gait = load_gait(args.gait)
-    res = R.run_gait(
-        dog,
-        gait,
-        cfg,
-        params_file=args.params,
-        compare=not args.no_compare,
-        threads=args.threads,
-        device=args.device,
-        progress=say(args.json),
-    )
+    runner = distributed_runner(args, dog, gait)
+    try:
+        res = R.run_gait(
+            dog,
+            gait,
+            cfg,
+            params_file=args.params,
+            compare=not args.no_compare,
+            threads=args.threads,
+            device=args.device,
+            progress=say(args.json),
+            runner=runner,
+        )
+    finally:
+        if runner is not None:
+            runner.close()
     if args.out:
         from ..io import atomic_write_text
 
@@ -113,6 +120,8 @@ def cmd_steps(args) -> int:
 
 def add_parsers(sub):
     """push, steps."""
+    from . import ray_options
+
     pu = sub.add_parser(
         "push", parents=[common()], help="push sweep: the largest force survived on each leg frame from 4 directions"
     )
@@ -121,6 +130,7 @@ def add_parsers(sub):
     pu.add_argument("--no-compare", action="store_true", help="hand-set only, even where optimized params exist")
     pu.add_argument("--out", default=None, help="folder for robustness_<gait>.json")
     push_options(pu)
+    ray_options(pu)
     pu.set_defaults(func=cmd_push)
 
     st = sub.add_parser(
