@@ -13,6 +13,7 @@ Every runner must give the same results bit for bit; the report says whether the
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shlex
 import statistics
@@ -50,37 +51,47 @@ def _same(a, b) -> bool:
     return all(np.array_equal(a.features[k], b.features[k], equal_nan=True) for k in a.features)
 
 
-def _time(runner, batch, repeats: int):
-    """(results, warm-up wall, median wall of the repeats) [s]."""
-    t0 = time.perf_counter()
-    res = runner.run(batch)
-    warm = time.perf_counter() - t0
-    walls = []
-    for _ in range(repeats):
+class _Timed:
+    """One runner under test and its timings [s]."""
+
+    def __init__(self, label, runner, actors, threads, start_s=None):
+        self.label, self.runner, self.actors, self.threads, self.start_s = label, runner, actors, threads, start_s
+        self.walls: list[float] = []
+        self.warm = self.res = None
+
+    def once(self, batch):
         t0 = time.perf_counter()
-        runner.run(batch)
-        walls.append(time.perf_counter() - t0)
-    return res, warm, statistics.median(walls)
+        res = self.runner.run(batch)
+        wall = time.perf_counter() - t0
+        if self.res is None:
+            self.res, self.warm = res, wall
+        else:
+            self.walls.append(wall)
+        return res
 
-
-def _row(label, kind, actors, threads, batch, wall, warm, start_s=None, overhead=None, tiny=None):
-    cases = len(batch)
-    return {
-        "runner": label,
-        "kind": kind,
-        "actors": actors,
-        "threads": threads,
-        "cores": actors * threads,
-        "cases": cases,
-        "start_s": start_s,
-        "warmup_s": warm,
-        "batch_s": wall,
-        "cases_per_s": cases / wall,
-        "dog_s_per_s": cases * batch.seconds / wall,
-        "core_s_per_case": wall * actors * threads / cases,
-        "overhead_ms": overhead,
-        "tiny_overhead_ms": tiny,
-    }
+    def row(self, batch, tiny_ms=None) -> dict:
+        cases, wall = len(batch), statistics.median(self.walls)
+        st = getattr(self.runner, "stats", [])[1 : 1 + len(self.walls)]  # a RayRunner's, warm-up left out
+        med = (lambda f: 1e3 * statistics.median(f(s) for s in st)) if st else (lambda f: None)
+        return {
+            "runner": self.label,
+            "actors": self.actors,
+            "threads": self.threads,
+            "cores": self.actors * self.threads,
+            "cases": cases,
+            "start_s": self.start_s,
+            "warmup_s": self.warm,
+            "batch_s": wall,
+            "batch_s_min": min(self.walls),
+            "batch_s_max": max(self.walls),
+            "cases_per_s": cases / wall,
+            "dog_s_per_s": cases * batch.seconds / wall,
+            "core_s_per_case": wall * self.actors * self.threads / cases,
+            "overhead_ms": med(lambda s: s.overhead_s),
+            "actor_max_ms": med(lambda s: s.actor_max_s),
+            "actor_mean_ms": med(lambda s: s.actor_mean_s),
+            "tiny_overhead_ms": tiny_ms,
+        }
 
 
 def run(
@@ -90,53 +101,60 @@ def run(
     starts: int = 2,
     pushes: int = 2,
     seconds: float = 4.0,
-    repeats: int = 3,
+    repeats: int = 5,
     tiny_repeats: int = 20,
     actors=(1, 2),
     address: str = "local",
     progress=None,
 ) -> dict:
-    """In-process (1 thread, and as many as actors' largest count) vs RayRunner with each
-    count of 1-thread actors on the same batch. Returns the JSON of results/distributed."""
-    from ..distributed import RayRunner
+    """In-process (1 thread, and as many as the largest actor count) vs RayRunner with
+    each count of 1-thread actors, on the same batch. All runners stay up and take turns,
+    batch after batch, so that a load that drifts (a shared machine) weighs on each
+    alike. Returns the JSON of results/distributed."""
+    from ..distributed import RayRunner, import_ray
 
     say = progress or (lambda s: None)
+    ray = import_ray()
     dog = load_dog()
     g = load_gait(gait)
     batch = search_batch(dog, g, population=population, starts=starts, pushes=pushes, seconds=seconds)
-    rows, ref, identical = [], None, True
-    for threads in sorted({1, max(actors)}):
-        say(f"in-process, {threads} thread(s) ...")
-        r = LocalRunner(dog, g, threads=threads)
-        try:
-            res, warm, wall = _time(r, batch, repeats)
-        finally:
-            r.close()
-        if ref is None:
-            ref = res
-        identical &= _same(ref, res)
-        rows.append(_row("in-process", "local", 1, threads, batch, wall, warm))
-    for k in actors:
-        say(f"Ray ({address}), {k} actor(s) x 1 thread ...")
-        t0 = time.perf_counter()
-        rr = RayRunner(dog, g, address=address, workers=k, threads=1)
-        start = time.perf_counter() - t0
-        try:
-            res, warm, wall = _time(rr, batch, repeats)
-            over = statistics.median(s.overhead_s for s in rr.stats[1:]) * 1e3
-            tiny = CaseBatch.make(np.tile(g.params.default, (k, 1)), seconds=0.01)
-            n0 = len(rr.stats)
-            for _ in range(tiny_repeats):
-                rr.run(tiny)
-            tiny_ms = statistics.median(s.overhead_s for s in rr.stats[n0:]) * 1e3
-        finally:
-            rr.close()
-        identical &= _same(ref, res)
-        rows.append(_row(f"Ray, {k} actor(s)", "ray", k, 1, batch, wall, warm, start, over, tiny_ms))
+    own = address == "local" and not ray.is_initialized()
+    if own:  # one local cluster for every actor count (RayRunner then uses it)
+        ray.init(num_cpus=sum(actors), include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+    timed: list[_Timed] = []
+    load0 = os.getloadavg()[0]
+    try:
+        for threads in sorted({1, max(actors)}):
+            timed.append(_Timed("in-process", LocalRunner(dog, g, threads=threads), 1, threads))
+        for k in actors:
+            say(f"starting {k} Ray actor(s) ...")
+            t0 = time.perf_counter()
+            rr = RayRunner(dog, g, address=address, workers=k, threads=1)
+            timed.append(_Timed(f"Ray, {k} actor{'s' if k > 1 else ''}", rr, k, 1, time.perf_counter() - t0))
+        for rep in range(repeats + 1):
+            say(f"batch {rep} of {repeats} (0: warm-up), {len(timed)} runners ...")
+            for t in timed:
+                t.once(batch)
+        identical = all(_same(timed[0].res, t.res) for t in timed)
+        rows = []
+        for t in timed:
+            tiny_ms = None
+            if isinstance(t.runner, RayRunner):
+                tiny = CaseBatch.make(np.tile(g.params.default, (t.actors, 1)), seconds=0.01)
+                n0 = len(t.runner.stats)
+                for _ in range(tiny_repeats):
+                    t.runner.run(tiny)
+                tiny_ms = 1e3 * statistics.median(s.overhead_s for s in t.runner.stats[n0:])
+            rows.append(t.row(batch, tiny_ms))
+    finally:
+        for t in timed:
+            t.runner.close()
+        if own:
+            ray.shutdown()
     return {
         "benchmark": "distributed",
         "machine": machine_info("cpu"),
-        "load_average": list(os.getloadavg()),
+        "load_average": [load0, os.getloadavg()[0]],  # 1-min load at the start and the end
         "batch": {
             "gait": g.name,
             "population": population,
@@ -147,6 +165,7 @@ def run(
             "tiny_repeats": tiny_repeats,
         },
         "address": address,
+        "ray": ray.__version__,
         "identical": bool(identical),
         "rows": rows,
     }
@@ -159,25 +178,28 @@ def format_report(res: dict, command: str | None = None) -> str:
     if command:
         out += [f"Made by: `{command}`", ""]
     out += [
-        f"Machine: {m['cpu']} ({m['cores']} cores), Python {m['python']}, warp {m['warp']}, commit {m['commit']}; "
-        f"load average at the start {res['load_average'][0]:.2f} (the machine is shared).",
+        f"Machine: {m['cpu']} ({m['cores']} cores), Python {m['python']}, warp {m['warp']}, Ray {res['ray']}, "
+        f"commit {m['commit']}; 1-min load average {res['load_average'][0]:.2f} at the start, "
+        f"{res['load_average'][1]:.2f} at the end (the machine is shared: other work ran meanwhile).",
         "",
         f"Batch: one search evaluation of {b['gait']}: {b['population']} candidates x {b['trials']} trials = "
-        f"{b['cases']} cases of {b['seconds']:g} s; median of {b['repeats']} runs after a warm-up. Ray overhead: "
-        f"driver wall time less the slowest actor's own, median over the timed batches, and over "
-        f"{b['tiny_repeats']} tiny batches (one 0.01-s case per actor).",
+        f"{b['cases']} cases of {b['seconds']:g} s. Every runner ran it once to warm up, then the runners took "
+        f"turns, {b['repeats']} batches each; the table gives the median (and the range). Ray overhead per batch: "
+        "the driver's wall time less the slowest actor's own time on its chunk (split, serialize, send, schedule, "
+        f"receive, gather), median over the timed batches and over {b['tiny_repeats']} tiny batches (one 0.01-s "
+        "case per actor).",
         "",
-        "| runner | CPU cores | batch [s] | cases/s | dog-s/s | core-s per case | overhead / batch [ms] | "
-        "tiny-batch overhead [ms] | start [s] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| runner | CPU cores | batch [s] (range) | cases/s | dog-s/s | core-s per case | slowest / mean actor [s] "
+        "| overhead / batch [ms] | tiny-batch overhead [ms] | start [s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["rows"]:
-        ms = "-" if r["overhead_ms"] is None else f"{r['overhead_ms']:.1f}"
-        tiny = "-" if r["tiny_overhead_ms"] is None else f"{r['tiny_overhead_ms']:.1f}"
-        start = "-" if r["start_s"] is None else f"{r['start_s']:.1f}"
+        fmt = lambda v, f: "-" if v is None else format(v, f)
+        actor = "-" if r["actor_max_ms"] is None else f"{r['actor_max_ms'] / 1e3:.3f} / {r['actor_mean_ms'] / 1e3:.3f}"
         out.append(
-            f"| {r['runner']} | {r['cores']} | {r['batch_s']:.3f} | {r['cases_per_s']:.1f} | {r['dog_s_per_s']:.0f} | "
-            f"{r['core_s_per_case']:.4f} | {ms} | {tiny} | {start} |"
+            f"| {r['runner']} | {r['cores']} | {r['batch_s']:.3f} ({r['batch_s_min']:.3f}-{r['batch_s_max']:.3f}) "
+            f"| {r['cases_per_s']:.1f} | {r['dog_s_per_s']:.0f} | {r['core_s_per_case']:.4f} | {actor} "
+            f"| {fmt(r['overhead_ms'], '.1f')} | {fmt(r['tiny_overhead_ms'], '.1f')} | {fmt(r['start_s'], '.1f')} |"
         )
     out += ["", f"Results bit-identical across all runners: {'yes' if res['identical'] else 'NO'}."]
     return "\n".join(out) + "\n"
