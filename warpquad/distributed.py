@@ -138,6 +138,9 @@ class BatchStats:
             on their chunk (LocalRunner.run).
         overhead_s: driver_s - actor_max_s: splitting, serializing, sending, scheduling,
             receiving and gathering, i.e. what Ray adds on the critical path.
+        submit_s: of which the driver spent splitting the batch and sending the chunks
+            (serial in the driver: it grows with the number of chunks).
+        gather_s: of which the driver spent concatenating the parts.
         retries: chunks run again after their actor died.
     """
 
@@ -147,6 +150,8 @@ class BatchStats:
     actor_max_s: float
     actor_mean_s: float
     overhead_s: float
+    submit_s: float
+    gather_s: float
     retries: int
 
 
@@ -378,6 +383,7 @@ class RayRunner:
 
         for i, actor in enumerate(pool.live[: len(chunks)]):
             submit(i, actor)
+        t_sent = time.perf_counter()
         if self.after_submit is not None:
             self.after_submit([a for _, a in pending.values()])
         parts: list = [None] * len(chunks)
@@ -399,6 +405,7 @@ class RayRunner:
                     ) from e
                 pool.lost(actor)
                 submit(i, pool.pick(load))
+        t_got = time.perf_counter()
         res = CaseResults.concat(parts)
         driver = time.perf_counter() - t0
         walls = [p.wall_s for p in parts]
@@ -410,6 +417,8 @@ class RayRunner:
                 actor_max_s=max(walls),
                 actor_mean_s=float(np.mean(walls)),
                 overhead_s=driver - max(walls),
+                submit_s=t_sent - t0,
+                gather_s=t0 + driver - t_got,
                 retries=retries,
             )
         )

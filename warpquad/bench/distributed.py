@@ -104,13 +104,16 @@ def run(
     repeats: int = 5,
     tiny_repeats: int = 20,
     actors=(1, 2),
+    scan=(1, 2, 4, 8),
     address: str = "local",
     progress=None,
 ) -> dict:
     """In-process (1 thread, and as many as the largest actor count) vs RayRunner with
     each count of 1-thread actors, on the same batch. All runners stay up and take turns,
     batch after batch, so that a load that drifts (a shared machine) weighs on each
-    alike. Returns the JSON of results/distributed."""
+    alike. Then the tiny batch's overhead for each actor count of `scan` (more actors
+    than cores is fine: a tiny batch barely computes). Returns the JSON of
+    results/distributed."""
     from ..distributed import RayRunner, import_ray
 
     say = progress or (lambda s: None)
@@ -120,7 +123,8 @@ def run(
     batch = search_batch(dog, g, population=population, starts=starts, pushes=pushes, seconds=seconds)
     own = address == "local" and not ray.is_initialized()
     if own:  # one local cluster for every actor count (RayRunner then uses it)
-        ray.init(num_cpus=sum(actors), include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+        cpus = max(sum(actors), max(scan, default=1))
+        ray.init(num_cpus=cpus, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
     timed: list[_Timed] = []
     load0 = os.getloadavg()[0]
     try:
@@ -146,6 +150,10 @@ def run(
                     t.runner.run(tiny)
                 tiny_ms = 1e3 * statistics.median(s.overhead_s for s in t.runner.stats[n0:])
             rows.append(t.row(batch, tiny_ms))
+        for t in timed:
+            t.runner.close()
+        timed = []
+        overhead = [_tiny_overhead(dog, g, k, address, tiny_repeats, say) for k in scan]
     finally:
         for t in timed:
             t.runner.close()
@@ -168,6 +176,31 @@ def run(
         "ray": ray.__version__,
         "identical": bool(identical),
         "rows": rows,
+        "overhead_by_actors": overhead,
+    }
+
+
+def _tiny_overhead(dog, g, k: int, address: str, repeats: int, say) -> dict:
+    """Ray's overhead on a batch of one 0.01-s case per actor, k actors [ms]."""
+    from ..distributed import RayRunner
+
+    say(f"overhead of a tiny batch on {k} actor(s) ...")
+    rr = RayRunner(dog, g, address=address, workers=k, threads=1)
+    try:
+        tiny = CaseBatch.make(np.tile(g.params.default, (k, 1)), seconds=0.01)
+        rr.run(tiny)  # warm-up: the arrays for this chunk size
+        for _ in range(repeats):
+            rr.run(tiny)
+    finally:
+        rr.close()
+    st = rr.stats[1:]
+    med = lambda f: 1e3 * statistics.median(f(s) for s in st)
+    return {
+        "actors": k,
+        "overhead_ms": med(lambda s: s.overhead_s),
+        "submit_ms": med(lambda s: s.submit_s),
+        "gather_ms": med(lambda s: s.gather_s),
+        "driver_ms": med(lambda s: s.driver_s),
     }
 
 
@@ -202,6 +235,21 @@ def format_report(res: dict, command: str | None = None) -> str:
             f"| {fmt(r['overhead_ms'], '.1f')} | {fmt(r['tiny_overhead_ms'], '.1f')} | {fmt(r['start_s'], '.1f')} |"
         )
     out += ["", f"Results bit-identical across all runners: {'yes' if res['identical'] else 'NO'}."]
+    scan = res.get("overhead_by_actors") or []
+    if scan:
+        out += [
+            "",
+            f"Overhead of a tiny batch (one 0.01-s case per actor) against the number of 1-thread actors, median of "
+            f"{b['tiny_repeats']} (more actors than cores: an upper bound, they share the 2 cores with the driver):",
+            "",
+            "| actors | overhead / batch [ms] | of which split + send [ms] | gather [ms] | driver wall [ms] |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        out += [
+            f"| {o['actors']} | {o['overhead_ms']:.1f} | {o['submit_ms']:.2f} | {o['gather_ms']:.2f} | "
+            f"{o['driver_ms']:.1f} |"
+            for o in scan
+        ]
     return "\n".join(out) + "\n"
 
 

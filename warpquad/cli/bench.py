@@ -134,6 +134,7 @@ def cmd_bench_distributed(args) -> int:
         seconds=args.seconds,
         repeats=args.repeats,
         actors=args.actors,
+        scan=args.scan,
         address=args.ray,
         progress=say(args.json),
     )
@@ -216,8 +217,11 @@ def add_parsers(sub):
     bd.add_argument("--starts", type=positive_int, default=2)
     bd.add_argument("--pushes", type=int, default=2)
     bd.add_argument("--seconds", type=positive_float, default=4.0, help="horizon of each case [s]")
-    bd.add_argument("--repeats", type=positive_int, default=3, help="timed batches per runner (after a warm-up)")
+    bd.add_argument("--repeats", type=positive_int, default=5, help="timed batches per runner (after a warm-up)")
     bd.add_argument("--actors", type=positive_int, nargs="+", default=[1, 2], help="actor counts to time")
+    bd.add_argument(
+        "--scan", type=positive_int, nargs="*", default=[1, 2, 4, 8], help="actor counts of the tiny-batch scan"
+    )
     bd.add_argument("--ray", default="local", metavar="ADDRESS", help='"local" (default) or a running cluster')
     bd.add_argument("--out", default=None, help="folder for distributed.json and distributed.md")
     bd.set_defaults(func=cmd_bench_distributed)
