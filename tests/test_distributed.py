@@ -11,10 +11,12 @@ import json
 import logging
 import sys
 
+import numpy as np
 import pytest
 
 import warpquad as wq
 from warpquad import distributed
+from warpquad.cases import CaseBatch
 from warpquad.cli import main
 from warpquad.distributed import RayRunner, split
 from warpquad.evaluate import TrialConfig
@@ -38,7 +40,7 @@ def cluster():
     """A local Ray cluster for the file (RayRunner then uses it and leaves it running)."""
     if ray is None:
         pytest.skip("ray is not installed (pip install -e '.[ray]')")
-    ray.init(num_cpus=4, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+    ray.init(address="local", num_cpus=4, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
     yield
     ray.shutdown()
 
@@ -106,6 +108,16 @@ def test_push_sweep_table_is_the_same_with_ray(cluster, capsys):
     assert len(set(forces)) > 2 and min(forces) > 0  # a table worth comparing: not all zeros or all censored
     assert here["pushes"] == there["pushes"] and here["min_force"] == there["min_force"]
     assert here["rollouts"] == there["rollouts"]
+
+
+def test_an_error_in_an_actor_is_the_one_line_error(dog, cluster):
+    g = wq.load_gait("trot")
+    rr = RayRunner(dog, g, address="local", workers=1)
+    try:
+        with pytest.raises(wq.ShapeError, match=r"^params: expected shape"):
+            rr.run(CaseBatch.make(np.zeros((2, g.params.size - 1)), seconds=0.05))  # one parameter short
+    finally:
+        rr.close()
 
 
 def test_an_actor_with_other_code_is_refused(dog, cluster, monkeypatch):

@@ -170,8 +170,8 @@ class _Pool:
         if not ray.is_initialized():
             kw = dict(include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
             try:
-                if address == "local":
-                    ray.init(num_cpus=workers * threads, **kw)
+                if address == "local":  # a new cluster, even if one is running here already
+                    ray.init(address="local", num_cpus=workers * threads, **kw)
                 else:
                     ray.init(address=address, **kw)
             except (ConnectionError, RuntimeError, ValueError) as e:
@@ -395,6 +395,10 @@ class RayRunner:
             load[id(actor)] -= 1
             try:
                 parts[i] = ray.get(ref)
+            except ray.exceptions.RayTaskError as e:  # the actor's code raised: not a fault of the cluster
+                if isinstance(e.cause, WarpquadError):
+                    raise e.cause from e  # its one-line message, not the remote traceback
+                raise
             except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError) as e:
                 tries[i] += 1
                 retries += 1

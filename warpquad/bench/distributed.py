@@ -124,7 +124,9 @@ def run(
     own = address == "local" and not ray.is_initialized()
     if own:  # one local cluster for every actor count (RayRunner then uses it)
         cpus = max(sum(actors), max(scan, default=1))
-        ray.init(num_cpus=cpus, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+        ray.init(
+            address="local", num_cpus=cpus, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False
+        )
     timed: list[_Timed] = []
     load0 = os.getloadavg()[0]
     try:
