@@ -116,9 +116,12 @@ class CaseActor:
         r.run(CaseBatch.make(r.gait.params.default, seconds=WARMUP_SECONDS))
         return {"pid": os.getpid(), "host": socket.gethostname(), **environment()}
 
-    def run(self, token: str, gait, batch: CaseBatch) -> CaseResults:
-        """Run one chunk of a batch (its wall_s is the time this actor spent on it)."""
-        return self._runner(token, gait).run(batch)
+    def run(self, token: str, gait, batch: CaseBatch) -> tuple[CaseResults, float]:
+        """Run one chunk of a batch: its results (their wall_s: this actor's wall time on
+        it) and the CPU time this process spent on it [s] (all its threads)."""
+        c0 = time.process_time()
+        res = self._runner(token, gait).run(batch)
+        return res, time.process_time() - c0
 
     def close(self):
         """Stop the worker threads."""
@@ -136,6 +139,8 @@ class BatchStats:
         driver_s: the driver's wall time from the call to the gathered results.
         actor_max_s, actor_mean_s: the longest and the mean of the actors' own wall time
             on their chunk (LocalRunner.run).
+        actor_cpu_s: the CPU time the actors' processes spent on their chunks, summed (on
+            a machine shared with other work, wall time exceeds it).
         overhead_s: driver_s - actor_max_s: splitting, serializing, sending, scheduling,
             receiving and gathering, i.e. what Ray adds on the critical path.
         submit_s: of which the driver spent splitting the batch and sending the chunks
@@ -149,6 +154,7 @@ class BatchStats:
     driver_s: float
     actor_max_s: float
     actor_mean_s: float
+    actor_cpu_s: float
     overhead_s: float
     submit_s: float
     gather_s: float
@@ -387,6 +393,7 @@ class RayRunner:
         if self.after_submit is not None:
             self.after_submit([a for _, a in pending.values()])
         parts: list = [None] * len(chunks)
+        cpu: list = [0.0] * len(chunks)
         tries = [0] * len(chunks)
         retries = 0
         while pending:
@@ -394,7 +401,7 @@ class RayRunner:
             i, actor = pending.pop(ref)
             load[id(actor)] -= 1
             try:
-                parts[i] = ray.get(ref)
+                parts[i], cpu[i] = ray.get(ref)
             except ray.exceptions.RayTaskError as e:  # the actor's code raised: not a fault of the cluster
                 if isinstance(e.cause, WarpquadError):
                     raise e.cause from e  # its one-line message, not the remote traceback
@@ -420,6 +427,7 @@ class RayRunner:
                 driver_s=driver,
                 actor_max_s=max(walls),
                 actor_mean_s=float(np.mean(walls)),
+                actor_cpu_s=float(sum(cpu)),
                 overhead_s=driver - max(walls),
                 submit_s=t_sent - t0,
                 gather_s=t0 + driver - t_got,

@@ -57,16 +57,20 @@ class _Timed:
     def __init__(self, label, runner, actors, threads, start_s=None):
         self.label, self.runner, self.actors, self.threads, self.start_s = label, runner, actors, threads, start_s
         self.walls: list[float] = []
+        self.cpus: list[float] = []  # CPU time of the processes that simulated [s]
         self.warm = self.res = None
 
     def once(self, batch):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = self.runner.run(batch)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if hasattr(self.runner, "stats"):  # Ray: the actors' CPU time, not the driver's
+            cpu = self.runner.stats[-1].actor_cpu_s
         if self.res is None:
             self.res, self.warm = res, wall
         else:
             self.walls.append(wall)
+            self.cpus.append(cpu)
         return res
 
     def row(self, batch, tiny_ms=None) -> dict:
@@ -87,6 +91,7 @@ class _Timed:
             "cases_per_s": cases / wall,
             "dog_s_per_s": cases * batch.seconds / wall,
             "core_s_per_case": wall * self.actors * self.threads / cases,
+            "cpu_s_per_case": statistics.median(self.cpus) / cases,
             "overhead_ms": med(lambda s: s.overhead_s),
             "actor_max_ms": med(lambda s: s.actor_max_s),
             "actor_mean_ms": med(lambda s: s.actor_mean_s),
@@ -222,18 +227,21 @@ def format_report(res: dict, command: str | None = None) -> str:
         f"turns, {b['repeats']} batches each; the table gives the median (and the range). Ray overhead per batch: "
         "the driver's wall time less the slowest actor's own time on its chunk (split, serialize, send, schedule, "
         f"receive, gather), median over the timed batches and over {b['tiny_repeats']} tiny batches (one 0.01-s "
-        "case per actor).",
+        "case per actor). CPU per case: the CPU time of the simulating processes (in-process: this one; Ray: the "
+        "actors) per case; on a machine shared with other work it is the cost a free core would have, where the "
+        "wall time is not.",
         "",
-        "| runner | CPU cores | batch [s] (range) | cases/s | dog-s/s | core-s per case | slowest / mean actor [s] "
-        "| overhead / batch [ms] | tiny-batch overhead [ms] | start [s] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| runner | CPU cores | batch [s] (range) | cases/s | dog-s/s | wall x cores per case [s] | CPU per case [s] "
+        "| slowest / mean actor [s] | overhead / batch [ms] | tiny-batch overhead [ms] | start [s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["rows"]:
         fmt = lambda v, f: "-" if v is None else format(v, f)
         actor = "-" if r["actor_max_ms"] is None else f"{r['actor_max_ms'] / 1e3:.3f} / {r['actor_mean_ms'] / 1e3:.3f}"
         out.append(
             f"| {r['runner']} | {r['cores']} | {r['batch_s']:.3f} ({r['batch_s_min']:.3f}-{r['batch_s_max']:.3f}) "
-            f"| {r['cases_per_s']:.1f} | {r['dog_s_per_s']:.0f} | {r['core_s_per_case']:.4f} | {actor} "
+            f"| {r['cases_per_s']:.1f} | {r['dog_s_per_s']:.0f} | {r['core_s_per_case']:.4f} | "
+            f"{r['cpu_s_per_case']:.4f} | {actor} "
             f"| {fmt(r['overhead_ms'], '.1f')} | {fmt(r['tiny_overhead_ms'], '.1f')} | {fmt(r['start_s'], '.1f')} |"
         )
     out += ["", f"Results bit-identical across all runners: {'yes' if res['identical'] else 'NO'}."]
