@@ -112,9 +112,11 @@ class CaseActor:
         import os
         import socket
 
+        from .bench.machine import cpu_model
+
         r = self._runner(token, gait)
         r.run(CaseBatch.make(r.gait.params.default, seconds=WARMUP_SECONDS))
-        return {"pid": os.getpid(), "host": socket.gethostname(), **environment()}
+        return {"pid": os.getpid(), "host": socket.gethostname(), "cpu": cpu_model(), **environment()}
 
     def run(self, token: str, gait, batch: CaseBatch) -> tuple[CaseResults, float]:
         """Run one chunk of a batch: its results (their wall_s: this actor's wall time on
@@ -185,8 +187,11 @@ class _Pool:
             self.owns_ray = True
         try:
             have = ray.cluster_resources().get("CPU", 0.0)
-            if have < threads:
-                raise WarpquadError(f"--ray {address}: the cluster has {have:g} CPUs, an actor needs {threads}")
+            if have < workers * threads:  # fail now rather than wait for actors that cannot be placed
+                raise WarpquadError(
+                    f"--ray {address}: the cluster has {have:g} CPUs; {workers} actors x {threads} threads need "
+                    f"{workers * threads} (add nodes, or lower --ray-workers / --ray-threads)"
+                )
             gpu = device.startswith("cuda")
             # Ray gives each actor its own GPU as its only visible one: it is cuda:0 there
             self.actor_cls = ray.remote(num_cpus=threads, num_gpus=1 if gpu else 0, max_restarts=0)(CaseActor)
@@ -194,6 +199,7 @@ class _Pool:
             self.dog_ref = ray.put(dog)
             self.warm = (token, ray.put(gait))  # what an actor warms up with
             self.live: list = []
+            self.infos: list[dict] = []  # every actor admitted, replacements included
             self.starting: dict = {}  # ready ref -> actor being started
             for _ in range(workers):
                 self._start()
@@ -224,6 +230,7 @@ class _Pool:
                 continue
             self._check(info)
             self.live.append(a)
+            self.infos.append(info)
 
     def _await(self, timeout: float, *, every: bool = False):
         """Admit started actors: those ready now (timeout 0), or wait up to timeout for
@@ -352,6 +359,13 @@ class RayRunner:
     def workers(self) -> int:
         """Actors alive now."""
         return len(self._pool.live)
+
+    @property
+    def actors(self) -> list[dict]:
+        """Every actor started so far (replacements too): pid, host, CPU model, versions.
+        Warp compiles CPU kernels for each node's own CPU (-march=native): bit-identity
+        across actors holds where they share a CPU type."""
+        return list(self._pool.infos)
 
     @property
     def restarts(self) -> int:
