@@ -161,6 +161,8 @@ def run(
             t.runner.close()
         timed = []
         overhead = [_tiny_overhead(dog, g, k, address, tiny_repeats, say) for k in scan]
+        say("the search driver's own work per iteration ...")
+        driver = [_driver_work(dog, g, pop) for pop in (32, 128)]
     finally:
         for t in timed:
             t.runner.close()
@@ -184,6 +186,46 @@ def run(
         "identical": bool(identical),
         "rows": rows,
         "overhead_by_actors": overhead,
+        "driver_work": driver,
+    }
+
+
+class _TimedLocal(LocalRunner):
+    """A LocalRunner that keeps the wall time of each batch [s]."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.spent: list[float] = []
+
+    def run(self, batch):
+        t0 = time.perf_counter()
+        res = super().run(batch)
+        self.spent.append(time.perf_counter() - t0)
+        return res
+
+
+def _driver_work(dog, g, population: int, iterations: int = 12) -> dict:
+    """What a greedy search does per iteration besides running its batch [ms]: draw the
+    candidates, build the batch, score, checkpoint (best.toml, history.json,
+    checkpoint.json). 8 trials of 0.3 s keep the simulation short; the driver's work does
+    not depend on the horizon."""
+    import tempfile
+
+    from ..search import SearchConfig, optimize
+
+    trials = TrialConfig(starts=4, pushes=4, seconds=0.3, speed_window=0.1, settle=0.1)
+    cfg = SearchConfig(gait=g.name, iterations=iterations, population=population, seed=0, trials=trials)
+    r = _TimedLocal(dog, g, threads=1)
+    with tempfile.TemporaryDirectory() as tmp:
+        res = optimize(dog, cfg, out_dir=tmp, runner=r)
+    ends = [h["seconds"] for h in res["history"]]
+    per_it = np.diff(ends)  # iteration k's whole time, its checkpoint included (the first has no start)
+    driver = per_it - np.array(r.spent[2:])  # spent[0]: the start point; spent[1]: the first iteration
+    return {
+        "population": population,
+        "cases": population * trials.starts + population * trials.pushes,
+        "driver_ms_median": 1e3 * float(np.median(driver)),
+        "driver_ms_max": 1e3 * float(np.max(driver)),
     }
 
 
@@ -260,6 +302,12 @@ def format_report(res: dict, command: str | None = None) -> str:
             f"{o['driver_ms']:.1f} |"
             for o in scan
         ]
+    for d in res.get("driver_work") or []:
+        out.append(
+            f"\nThe search driver's own work per iteration (candidates, batch, scores, checkpoint; population "
+            f"{d['population']}, {d['cases']} cases): {d['driver_ms_median']:.1f} ms median, "
+            f"{d['driver_ms_max']:.1f} ms max."
+        )
     return "\n".join(out) + "\n"
 
 
