@@ -1,7 +1,8 @@
 """Ray (warpquad.distributed): a search on local actors writes the in-process best.toml
-and history, an actor killed with its chunk in flight changes nothing, a push sweep's
-table is the same with and without --ray, actors running other code are refused, and
---ray without Ray installed is one line and exit 2.
+and history, an actor killed with its chunk in flight changes nothing, a driver killed
+with -9 resumes, a push sweep's table is the same with and without --ray, an error in an
+actor is its one-line error, actors running other code are refused, and --ray without
+Ray installed is one line and exit 2.
 
 One local cluster (4 logical CPUs) serves the whole file; the Ray tests skip when ray is
 not installed (the `ray` extra), the missing-Ray test runs either way."""
@@ -9,7 +10,11 @@ not installed (the `ray` extra), the missing-Ray test runs either way."""
 import itertools
 import json
 import logging
+import os
+import signal
+import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -97,6 +102,30 @@ def test_actor_killed_mid_batch_loses_nothing(dog, cluster, in_process, tmp_path
     assert killed, "the kill hook never ran"
     assert [s.retries for s in rr.stats] == [0, 1, 0]
     _same_search(in_process, tmp_path)
+
+
+def test_driver_killed_with_9_resumes_on_a_new_cluster(cluster, tmp_path):
+    """kill -9 of an `optimize --ray local` driver mid-run; --resume on a fresh local
+    cluster ends with the uninterrupted in-process best.toml and history."""
+    cmd = [sys.executable, "-m", "warpquad", "optimize", "--gait", "pace", "--iterations", "5", "--population", "2"]
+    cmd += ["--starts", "1", "--pushes", "1", "--seconds", "1.2", "--seed", "2"]
+    ray_args = ["--ray", "local", "--ray-workers", "2"]
+    out, ck = tmp_path / "k", tmp_path / "k" / "checkpoint.json"
+    p = subprocess.Popen(cmd + ["--out", str(out)] + ray_args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.time()
+    while not (ck.exists() and json.loads(ck.read_text())["iteration"] >= 1):
+        assert p.poll() is None, "the search ended before it could be killed"
+        assert time.time() - t0 < 120, "no checkpoint after 120 s"
+        time.sleep(0.05)
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    assert json.loads(ck.read_text())["iteration"] < 4
+    r = subprocess.run(cmd + ["--out", str(out), "--resume"] + ray_args, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    ref = subprocess.run(cmd + ["--out", str(tmp_path / "ref")], capture_output=True, text=True, timeout=300)
+    assert ref.returncode == 0, ref.stderr
+    assert json.loads(ck.read_text())["iteration"] == 4
+    _same_search(tmp_path / "ref", out)
 
 
 def test_push_sweep_table_is_the_same_with_ray(cluster, capsys):
