@@ -11,6 +11,7 @@ import itertools
 import json
 import logging
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -132,7 +133,10 @@ def test_push_sweep_table_is_the_same_with_ray(cluster, capsys):
     assert main(PUSH_ARGS) == 0
     here = json.loads(capsys.readouterr().out)
     assert main(PUSH_ARGS + ["--ray", "local", "--ray-workers", "3"]) == 0
-    there = json.loads(capsys.readouterr().out)
+    cap = capsys.readouterr()
+    there = json.loads(cap.out)
+    # every round ran on Ray (the gait's runner shares the actors and the stats)
+    assert re.search(r"^ray: [1-9]\d* batches, overhead .* 0 chunks re-run", cap.err, re.M), cap.err
     forces = [p["max_force"] for p in here["pushes"]]
     assert len(set(forces)) > 2 and min(forces) > 0  # a table worth comparing: not all zeros or all censored
     assert here["pushes"] == there["pushes"] and here["min_force"] == there["min_force"]

@@ -312,7 +312,8 @@ class RayRunner:
         start_timeout_s: how long the actors may take to start [s].
 
     Attributes:
-        stats: a BatchStats per batch run (overhead() summarises them).
+        stats: a BatchStats per batch run (overhead() summarises them); for_gait's
+            runners add theirs to the same list.
         after_submit: None or callback(actors) right after a batch's chunks went out
             (tests kill an actor there, with its chunk in flight).
     """
@@ -377,7 +378,7 @@ class RayRunner:
         the actors to this runner)."""
         view = object.__new__(RayRunner)
         view.dog, view.gait, view.max_retries = self.dog, load_gait(gait), self.max_retries
-        view._owner, view._pool, view.stats, view.after_submit = False, self._pool, [], None
+        view._owner, view._pool, view.stats, view.after_submit = False, self._pool, self.stats, None
         view._token = _token(view.gait)
         view._gait_ref = self._pool.ray.put(view.gait)
         return view

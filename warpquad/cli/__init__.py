@@ -44,6 +44,18 @@ def distributed_runner(args, dog, gait):
     )
 
 
+def report_distributed(runner):
+    """One line on stderr after a --ray run: batches, Ray's overhead per batch, re-runs."""
+    if runner is None or not runner.stats:
+        return
+    o = runner.overhead()
+    print(
+        f"ray: {o['batches']} batches, overhead {o['median_ms']:.1f} ms per batch (median; {100 * o['share']:.1f}% "
+        f"of their time), {o['retries']} chunks re-run after an actor died",
+        file=sys.stderr,
+    )
+
+
 from . import bench, data, robustness, search, sim, view  # noqa: E402  (they use the helpers above)
 
 

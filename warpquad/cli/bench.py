@@ -95,7 +95,7 @@ def cmd_bench_push(args) -> int:
     quiet_warp()
     from ..bench import robustness as R
     from ..morphology import load_dog
-    from . import distributed_runner
+    from . import distributed_runner, report_distributed
 
     cfg = sweep_config(args)
     dog = load_dog()
@@ -113,6 +113,7 @@ def cmd_bench_push(args) -> int:
     finally:
         if runner is not None:
             runner.close()
+    report_distributed(runner)
     if args.out:
         paths = R.write_results(res, Path(args.out))
         if not args.json:

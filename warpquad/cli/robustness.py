@@ -41,7 +41,7 @@ def cmd_push(args) -> int:
     from ..bench import robustness as R
     from ..control.gait import load_gait
     from ..morphology import load_dog
-    from . import distributed_runner
+    from . import distributed_runner, report_distributed
 
     cfg = sweep_config(args)
     dog = load_dog(args.dog)
@@ -62,6 +62,7 @@ def cmd_push(args) -> int:
     finally:
         if runner is not None:
             runner.close()
+    report_distributed(runner)
     if args.out:
         from ..io import atomic_write_text
 

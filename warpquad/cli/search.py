@@ -93,7 +93,7 @@ def cmd_optimize(args) -> int:
         from ..usd import check_path
 
         check_path(args.usd)
-    from . import distributed_runner
+    from . import distributed_runner, report_distributed
 
     runner = distributed_runner(args, dog, gait)
 
@@ -127,6 +127,7 @@ def cmd_optimize(args) -> int:
     print(
         f"best {row_text(res['best_row'])} -> {out / 'best.toml'} ({res['wall_s'] / 60:.1f} min, {res['cases']} cases)"
     )
+    report_distributed(runner)
     if args.usd:
         from ..rollout import rollout
         from ..usd import export
@@ -157,7 +158,7 @@ def cmd_sensitivity(args) -> int:
     gait = load_gait(args.gait)
     params = load_params_file(args.params, gait) if args.params else gait.params.default
     out = Path(args.out or f"out/sensitivity-{gait.name}")
-    from . import distributed_runner
+    from . import distributed_runner, report_distributed
 
     runner = distributed_runner(args, dog, gait)
 
@@ -186,6 +187,7 @@ def cmd_sensitivity(args) -> int:
     for c in res["correlations"][:3]:
         print(f"correlated: {c['a']} ~ {c['b']} (r = {c['r']:+.2f})")
     print(f"wrote {out}/sensitivity.md, sensitivity.json, sensitivity.png, chain.h5", file=sys.stderr)
+    report_distributed(runner)
     return 0
 
 
