@@ -22,7 +22,7 @@ import pytest
 
 import warpquad as wq
 from warpquad import distributed
-from warpquad.cases import CaseBatch
+from warpquad.cases import CaseBatch, LocalRunner
 from warpquad.cli import main
 from warpquad.distributed import RayRunner, split
 from warpquad.evaluate import TrialConfig
@@ -102,7 +102,29 @@ def test_actor_killed_mid_batch_loses_nothing(dog, cluster, in_process, tmp_path
     optimize(dog, CFG, out_dir=tmp_path, runner=rr)
     assert killed, "the kill hook never ran"
     assert [s.retries for s in rr.stats] == [0, 1, 0]
+    assert rr.restarts == 1  # a replacement was started for the dead actor
     _same_search(in_process, tmp_path)
+
+
+def test_the_only_actor_killed_its_chunk_runs_on_a_replacement(dog, cluster):
+    g = wq.load_gait("trot")
+    batch = CaseBatch.make(np.tile(g.params.default, (3, 1)), seconds=0.5, start_seed=[1, 2, 3], features_from=0.2)
+    local = LocalRunner(dog, g, threads=1)
+    try:
+        want = local.run(batch)
+    finally:
+        local.close()
+    rr = RayRunner(dog, g, address="local", workers=1)
+    rr.after_submit = lambda actors: ray.kill(actors[0])
+    try:
+        got = rr.run(batch)
+    finally:
+        rr.close()
+    assert rr.restarts == 1 and rr.stats[-1].retries == 1
+    for k in ("fallen", "fall_time", "speed", "simulated_s"):
+        np.testing.assert_array_equal(getattr(got, k), getattr(want, k))
+    for k in want.features:
+        np.testing.assert_array_equal(got.features[k], want.features[k])
 
 
 def test_driver_killed_with_9_resumes_on_a_new_cluster(cluster, tmp_path):

@@ -169,6 +169,7 @@ class _Pool:
     def __init__(self, dog, gait, token, *, address, workers, threads, device, max_restarts, start_timeout_s):
         ray = import_ray()
         self.ray = ray
+        self.closed = False
         self.workers, self.threads, self.device = workers, threads, device
         self.start_timeout_s = start_timeout_s
         self.max_restarts = max_restarts
@@ -289,6 +290,7 @@ class _Pool:
         if self.owns_ray and self.ray.is_initialized():
             self.ray.shutdown()
         self.owns_ray = False
+        self.closed = True
 
 
 def _token(gait) -> str:
@@ -337,6 +339,7 @@ class RayRunner:
         self.gait = load_gait(gait)
         self.max_retries = max_retries
         self._owner = True
+        self._closed = False
         self._pool = None
         self._gait_ref = None
         self.stats: list[BatchStats] = []
@@ -358,8 +361,8 @@ class RayRunner:
 
     @property
     def workers(self) -> int:
-        """Actors alive now."""
-        return len(self._pool.live)
+        """Actors alive now (0 once closed)."""
+        return 0 if self._closed or self._pool.closed else len(self._pool.live)
 
     @property
     def actors(self) -> list[dict]:
@@ -379,12 +382,15 @@ class RayRunner:
         view = object.__new__(RayRunner)
         view.dog, view.gait, view.max_retries = self.dog, load_gait(gait), self.max_retries
         view._owner, view._pool, view.stats, view.after_submit = False, self._pool, self.stats, None
+        view._closed = False
         view._token = _token(view.gait)
         view._gait_ref = self._pool.ray.put(view.gait)
         return view
 
     def run(self, batch: CaseBatch) -> CaseResults:
         """Simulate every case of the batch on the actors; the results in case order."""
+        if self._closed or self._pool.closed:
+            raise WarpquadError("RayRunner: run after close")
         n = len(batch)
         if n == 0:
             return _empty_results()
@@ -469,7 +475,7 @@ class RayRunner:
 
     def close(self):
         """Stop the actors (and the local cluster if this runner started it); a
-        for_gait runner releases nothing."""
-        if self._pool is not None and self._owner:
+        for_gait runner releases nothing. stats, actors and restarts stay readable."""
+        if not self._closed and self._owner:
             self._pool.close()
-        self._pool = None
+        self._closed = True
