@@ -40,26 +40,29 @@ def cmd_push_random(args, dog, gait, cfg) -> int:
     """N random pushes (direction, trunk link, phase) of one force: the fraction survived."""
     from ..control.gait import controllers
     from ..robustness import plot_random, random_pushes
-    from . import distributed_runner
+    from . import distributed_runner, report_distributed
 
     runner = distributed_runner(args, dog, gait)
     rows = []
-    for label, source, params in controllers(gait, args.params, compare=not args.no_compare):
-        r = random_pushes(
-            dog,
-            gait,
-            args.random,
-            args.force,
-            params,
-            seed=args.seed,
-            config=cfg,
-            threads=args.threads,
-            device=args.device,
-            runner=runner,
-        )
-        rows.append(dict(r, label=label, params=source))
-    if runner is not None:
-        runner.close()
+    try:
+        for label, source, params in controllers(gait, args.params, compare=not args.no_compare):
+            r = random_pushes(
+                dog,
+                gait,
+                args.random,
+                args.force,
+                params,
+                seed=args.seed,
+                config=cfg,
+                threads=args.threads,
+                device=args.device,
+                runner=runner,
+            )
+            rows.append(dict(r, label=label, params=source))
+    finally:
+        if runner is not None:
+            runner.close()
+    report_distributed(runner)
     if args.out:
         from ..io import atomic_write_text
 
@@ -91,6 +94,7 @@ def cmd_push(args) -> int:
     from ..bench import robustness as R
     from ..control.gait import load_gait
     from ..morphology import load_dog
+    from . import distributed_runner, report_distributed
 
     cfg = sweep_config(args)
     dog = load_dog(args.dog)
@@ -101,22 +105,23 @@ def cmd_push(args) -> int:
         return cmd_push_random(args, dog, gait, cfg)
     if args.force is not None:
         raise WarpquadError("--force is for --random (the sweep searches the force)")
-    from . import distributed_runner
-
     runner = distributed_runner(args, dog, gait)
-    res = R.run_gait(
-        dog,
-        gait,
-        cfg,
-        params_file=args.params,
-        compare=not args.no_compare,
-        threads=args.threads,
-        device=args.device,
-        progress=say(args.json),
-        runner=runner,
-    )
-    if runner is not None:
-        runner.close()
+    try:
+        res = R.run_gait(
+            dog,
+            gait,
+            cfg,
+            params_file=args.params,
+            compare=not args.no_compare,
+            threads=args.threads,
+            device=args.device,
+            progress=say(args.json),
+            runner=runner,
+        )
+    finally:
+        if runner is not None:
+            runner.close()
+    report_distributed(runner)
     if args.out:
         from ..io import atomic_write_text
 
@@ -175,6 +180,8 @@ def cmd_steps(args) -> int:
 
 def add_parsers(sub):
     """push, steps."""
+    from . import ray_options
+
     pu = sub.add_parser(
         "push", parents=[common()], help="push sweep: the largest force survived on each leg frame from 4 directions"
     )
@@ -197,8 +204,6 @@ def add_parsers(sub):
     )
     pu.add_argument("--seed", type=int, default=0, help="--random: seed of the draws")
     push_options(pu)
-    from . import ray_options
-
     ray_options(pu)
     pu.set_defaults(func=cmd_push)
 
