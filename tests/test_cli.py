@@ -71,5 +71,5 @@ def test_link_quaternions_match_rotations(dog):
 
 def test_bench_search_smoke(tmp_path):
     out = json.loads(_cli("bench", "search", "--population", "4", "--seconds", "0.3", "--json", "--out", str(tmp_path)))
-    assert out["rollouts_per_s"] > 0 and out["projected_100x128_search_minutes"] > 0
+    assert out["cases_per_s"] > 0 and out["default_search_minutes"] > 0 and out["trials"]["seconds"] == 0.3
     assert json.loads((tmp_path / "search_speed.json").read_text())["population"] == 4

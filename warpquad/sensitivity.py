@@ -40,15 +40,23 @@ TAU_EVERY = 50  # steps between autocorrelation estimates in the progress report
 
 def autocorrelation(chain: np.ndarray) -> np.ndarray | None:
     """emcee's integrated autocorrelation time per parameter [steps] of a (steps, walkers,
-    ndim) chain, or None while the chain is too short for an estimate."""
+    ndim) chain, or None while the chain is too short for an estimate. A parameter whose
+    walkers never moved (every proposal rejected: a constant chain) gets inf: no estimate,
+    and certainly not mixed."""
     import emcee
 
     if chain.shape[0] < 10:
         return None
     try:
-        return emcee.autocorr.integrated_time(chain, tol=0, quiet=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.asarray(emcee.autocorr.integrated_time(chain, tol=0, quiet=True), dtype=float)
     except Exception:  # emcee raises on degenerate (constant) chains
         return None
+    return np.where(np.isfinite(t), t, np.inf)
+
+
+def _finite_or_none(x):
+    return float(x) if np.isfinite(x) else None
 
 
 def run_sensitivity(
@@ -180,6 +188,9 @@ def run_sensitivity(
     ]
     if tau_int is None:
         verdict = f"NOT MIXED: {n_steps} steps are too few for even an autocorrelation estimate."
+    elif not np.isfinite(tau_max):
+        stuck = [space.names[free[i]] for i in np.flatnonzero(~np.isfinite(tau_int))]
+        verdict = f"NOT MIXED: the walkers never moved in {', '.join(stuck)} (every proposal rejected)"
     elif mixed:
         verdict = (
             f"mixed: {n_steps} steps = {n_steps / tau_max:.0f} x the largest autocorrelation time "
@@ -201,8 +212,9 @@ def run_sensitivity(
         "feasible_start": bool(s0.feasible[0]),
         "acceptance": float(np.mean(sampler.acceptance_fraction)),
         "mixing": {
-            "autocorrelation_time": None if tau_int is None else [float(x) for x in tau_int],
-            "autocorrelation_time_max": tau_max,
+            # null: no estimate (a parameter whose walkers never moved)
+            "autocorrelation_time": None if tau_int is None else [_finite_or_none(x) for x in tau_int],
+            "autocorrelation_time_max": _finite_or_none(tau_max),
             "mix_factor_needed": MIX_FACTOR,
             "mixed": mixed,
             "burn_in": burn,
@@ -215,7 +227,7 @@ def run_sensitivity(
                 "mean": float(samples[:, i].mean()),
                 "std": float(samples[:, i].std()),
                 "spread": float(spread[i]),
-                "autocorrelation_time": None if tau_int is None else float(tau_int[i]),
+                "autocorrelation_time": None if tau_int is None else _finite_or_none(tau_int[i]),
             }
             for i in order
         ],

@@ -63,7 +63,17 @@ def cmd_bench_search(args) -> int:
     quiet_warp()
     from ..bench import search_speed as S
 
-    r = S.run(gait=args.gait, population=args.population, threads=args.threads, device=args.device)
+    trials = None
+    if args.seconds is not None:
+        from ..evaluate import TrialConfig
+
+        d = TrialConfig()
+        trials = TrialConfig(
+            seconds=args.seconds,
+            settle=min(d.settle, args.seconds / 2),
+            speed_window=min(d.speed_window, args.seconds / 2),
+        )
+    r = S.run(gait=args.gait, population=args.population, trials=trials, threads=args.threads, device=args.device)
     if args.out:
         S.write_results(r, Path(args.out))
     print(json.dumps(r, indent=2) if args.json else S.format_report(r))
@@ -233,6 +243,12 @@ def add_parsers(sub):
     )
     sb.add_argument("--gait", default="trot", choices=GAITS)
     sb.add_argument("--population", type=positive_int, default=None, help="default: the default search's")
+    sb.add_argument(
+        "--seconds",
+        type=positive_float,
+        default=None,
+        help="trial horizon [s] (default the search's 12; shorter: the settle and speed window shrink to half)",
+    )
     sb.add_argument("--out", default=None)
     sb.set_defaults(func=cmd_bench_search)
 
