@@ -21,7 +21,7 @@ Score = 100 x (misses of the unpushed and skill trials) + (pushes not survived) 
 The gait graph (lift-off phases, swing fractions) and the speed stay fixed; every other
 free parameter may move. Checkpoints every iteration; --resume continues.
 
-    python tools/tune_defaults.py --gait trot [--iterations 30] [--population 24] [--pushes 12]
+    python tools/tune_defaults.py --gait trot [--iterations 30] [--population 24] [--pushes 12] [--sweep-phases 2]
         [--out out/tune-trot] [--resume] [--write]
 """
 
@@ -69,13 +69,28 @@ TURN_TOL = 0.15  # relative
 SKILL_SPEED_TOL = 0.15  # relative
 
 
-def trials(dog, g, *, starts, pushes, level, seed, skills=True):
+def trials(dog, g, *, starts, pushes, level, seed, skills=True, sweep_phases=0):
     """The tuner's trials: dicts with kind (gait, push, turn, slope, rough), start_seed and
-    the push, turn or terrain of each."""
+    the push, turn or terrain of each. sweep_phases > 0 adds the push sweep's 8 pushes
+    (chest and pelvis, from the front, back, left and right) at the level, each at that
+    many evenly spread phases: the cases behind the target "all 8 at every phase"."""
+    from warpquad.robustness import DIRECTIONS, LEG_FRAMES
     from warpquad.terrain import Terrain
 
     rng = np.random.default_rng([seed, 911])
     out = [{"kind": "gait", "start_seed": int(rng.integers(0, 2**31 - 1))} for _ in range(starts)]
+    for link in LEG_FRAMES.values():
+        for d in DIRECTIONS.values():
+            for k in range(sweep_phases):
+                out.append(
+                    {
+                        "kind": "push",
+                        "start_seed": int(rng.integers(0, 2**31 - 1)),
+                        "link": dog.link_index(link),
+                        "force": np.array(d) * level,
+                        "phase": k / sweep_phases,
+                    }
+                )
     for _ in range(pushes):
         ang = rng.uniform(0, 2 * np.pi)
         out.append(
@@ -204,7 +219,8 @@ def main():
     ap.add_argument("--iterations", type=int, default=30)
     ap.add_argument("--population", type=int, default=24)
     ap.add_argument("--starts", type=int, default=2)
-    ap.add_argument("--pushes", type=int, default=12)
+    ap.add_argument("--pushes", type=int, default=12, help="random pushes (direction, trunk link, phase)")
+    ap.add_argument("--sweep-phases", type=int, default=0, help="add the sweep's 8 pushes at this many phases each")
     ap.add_argument("--seconds", type=float, default=14.0)
     ap.add_argument("--level", type=float, default=None, help="push force [N] (default the gait's level)")
     ap.add_argument("--seed", type=int, default=0)
@@ -245,7 +261,17 @@ def main():
         best, best_score, hist, it0 = np.array(c["best"]), c["best_score"], c["history"], c["iteration"] + 1
         rng.bit_generator.state = c["rng"]
     runner = LocalRunner(dog, g)
-    trial_list = trials(dog, g, starts=a.starts, pushes=a.pushes, level=level, seed=a.seed, skills=not a.no_skills)
+    trial_list = trials(
+        dog,
+        g,
+        starts=a.starts,
+        pushes=a.pushes,
+        level=level,
+        seed=a.seed,
+        skills=not a.no_skills,
+        sweep_phases=a.sweep_phases,
+    )
+    n_push = sum(t["kind"] == "push" for t in trial_list)
     print(
         f"{g.name}: {len(trial_list)} trials per candidate ({', '.join(sorted({t['kind'] for t in trial_list}))}), "
         f"push level {level:g} N",
@@ -262,7 +288,7 @@ def main():
         s, mi, su, fo = evaluate(best[None])
         best_score = float(s[0])
         print(
-            f"start: score {best_score:.3f} (misses {mi[0]:.2f}, pushes survived {su[0]}/{a.pushes}, "
+            f"start: score {best_score:.3f} (misses {mi[0]:.2f}, pushes survived {su[0]}/{n_push}, "
             f"f_obj {fo[0]:.1f}) [{time.time() - t0:.0f} s]",
             flush=True,
         )
@@ -298,7 +324,7 @@ def main():
         )
         print(
             f"[{it + 1}/{a.iterations}]{'*' if improved else ' '} best {best_score:.3f}  (this round: misses "
-            f"{mi[i]:.2f}, survived {su[i]}/{a.pushes}, f_obj {fo[i]:.1f})  {time.time() - t1:.0f} s",
+            f"{mi[i]:.2f}, survived {su[i]}/{n_push}, f_obj {fo[i]:.1f})  {time.time() - t1:.0f} s",
             flush=True,
         )
     atomic_write_text(out / "best.toml", params_toml(g, best, header=f"tune_defaults {g.name}: score {best_score:.3f}"))
