@@ -45,8 +45,11 @@ def test_quick_bench_table_shape_and_finite(quick, capsys):
             "duty_factor_error",
             "env_steps_per_s",
             "sim_s_per_wall_s",
+            "step_up_m",
+            "step_down_m",
         ):
             assert k in r, k
+        assert r["step_up_m"] in (0.0, 0.05) and r["step_down_m"] in (0.0, 0.05)  # quick: one 5 cm step
         assert isinstance(r["fallen"], bool)
         assert r["f_obj"] >= 0 and r["max_push_n"] >= 0 and len(r["max_push_by_direction"]) == 8
     assert finite_figures(res) == []

@@ -7,8 +7,11 @@ For each gait, with its hand-set parameters and (where present) the optimizer's:
     throughput (env-steps/s, simulated seconds per wall second);
   - a push sweep (warpquad.robustness; coarse in quick mode): the weakest of the 8
     pushes survived [N, 0.2 s];
-and, in the same run, the physics throughput against MuJoCo on the same model
-(warpquad.bench.throughput).
+  - random pushes at the gait's level (direction, trunk link, phase): fraction survived;
+  - a step sweep: the highest step up and down [m] run over at every edge position;
+  - footing: peak penetration and median stance slip, from a 1 kHz recording;
+then the courses (scenes/courses) with the hand-set controllers, and, in the same run,
+the physics throughput against MuJoCo on the same model (warpquad.bench.throughput).
 
 --quick is the smoke test (under 3 minutes on 2 cores); the full run is the record
 (results/BENCH.md states its wall time).
@@ -31,7 +34,7 @@ from ..io import atomic_write_text
 from ..morphology import load_dog
 from ..objective import objective_terms
 from ..reference import load_reference
-from ..robustness import SweepConfig, random_pushes, sweep
+from ..robustness import SweepConfig, random_pushes, step_sweep, sweep
 from ..rollout import rollout
 from . import throughput as TP
 from .gaits import graph_errors
@@ -50,6 +53,8 @@ class Settings:
     throughput_seconds: float = 2.0
     push: SweepConfig = field(default_factory=SweepConfig)
     random_pushes: int = 256  # random pushes at the gait's level (warpquad push --random)
+    step_heights: tuple = (0.02, 0.04, 0.05, 0.06, 0.08, 0.10)  # step sweep, up and down [m]
+    step_offsets: int = 4  # edge positions per height (a quarter stride apart)
     footing_worlds: int = 4  # footing: these many starts recorded at 1 kHz ...
     footing_seconds: float = 10.0  # ... for this long
     course_worlds: int = 16  # starts per course
@@ -65,6 +70,8 @@ QUICK = Settings(
     throughput_seconds=0.5,
     push=SweepConfig(phases=1, max_force=600.0, tol=50.0, forces_per_round=3),
     random_pushes=16,
+    step_heights=(0.05,),
+    step_offsets=2,
     footing_worlds=2,
     footing_seconds=4.0,
     course_worlds=2,
@@ -207,6 +214,19 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
             rp = random_pushes(dog, gait, s.random_pushes, params=params, config=s.push, threads=threads, device=device)
             row["random_push_n"] = rp["force_n"]
             row["random_push_survived"] = rp["survived_fraction"]
+            say(f"{gait.name} ({label}): step sweep ...")
+            st = step_sweep(
+                dog,
+                gait,
+                params,
+                heights=s.step_heights,
+                offsets=s.step_offsets,
+                config=s.push,
+                threads=threads,
+                device=device,
+            )
+            row["step_up_m"] = st["up"]["max_height"]
+            row["step_down_m"] = st["down"]["max_height"]
             say(f"{gait.name} ({label}): footing ...")
             row["footing"] = footing_figures(
                 dog, gait, params, worlds=s.footing_worlds, seconds=s.footing_seconds, threads=threads, device=device
@@ -293,9 +313,9 @@ def format_report(res: dict, command: str | None = None) -> str:
         f"rollout. Throughput columns are those rollouts' own ({s['worlds']} worlds: a small batch).",
         "",
         "| gait | params | fell | speed [m/s] (target) | phase err | duty err | f_obj | f_d [m] | f_v [m/s] "
-        "| f_h [m/s^2] | f_r [deg] | max push [N] | random pushes survived | max pen. [mm] | slip [m/s] "
-        "| env-steps/s | sim s / wall s |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| f_h [m/s^2] | f_r [deg] | max push [N] | random pushes survived | steps up / down [cm] "
+        "| max pen. [mm] | slip [m/s] | env-steps/s | sim s / wall s |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         push = (
@@ -308,7 +328,8 @@ def format_report(res: dict, command: str | None = None) -> str:
             f"{r['mean_speed']:.2f} ({r['target_speed']:g}) | {r['footfall_phase_error']:.3f} | "
             f"{r['duty_factor_error']:.3f} | {r['f_obj']:.2f} | {r['f_d']:.3f} | {r['f_v']:.3f} | "
             f"{r['f_h']:.2f} | {r['f_r']:.2f} | {push} | {100 * r['random_push_survived']:.0f}% at "
-            f"{r['random_push_n']:g} N | {_num(r['footing']['max_penetration_m'], 1e3, '.1f')} | "
+            f"{r['random_push_n']:g} N | {100 * r['step_up_m']:.0f} / {100 * r['step_down_m']:.0f} | "
+            f"{_num(r['footing']['max_penetration_m'], 1e3, '.1f')} | "
             f"{_num(r['footing']['stance_slip_median_worst'], 1.0, '.3f')} | {r['env_steps_per_s']:,.0f} | "
             f"{r['sim_s_per_wall_s']:.0f} |"
         )
