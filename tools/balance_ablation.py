@@ -32,6 +32,7 @@ MECHANISMS = {
     "swing-leg retraction": ("swing_retract",),
     "wider steps after a shove": ("stance_widen",),
     "lateral foot placement (sfp_lateral)": ("sfp_lateral",),
+    "load sharing (load_ramp)": ("load_ramp",),
 }
 
 
