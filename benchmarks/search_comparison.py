@@ -1,10 +1,13 @@
 """The greedy search against CMA-ES at equal rollout budgets, on trot and pace.
 
 Both run on the same robust evaluator (the default trials) with the same population and
-iterations, so they spend the same cases. Writes results/search_comparison.{md,json,png}:
-the best feasible f_obj against the cases used, per gait and method.
+iterations, so they spend the same cases. At the default settings the greedy run is the
+default search that benchmarks/optimization.py runs (out/optimize-<gait>): a finished
+one is read back from its checkpoint, not run again. Writes
+results/search_comparison.{md,json,png}: the best feasible f_obj against the cases used,
+per gait and method.
 
-    python benchmarks/search_comparison.py [--gaits trot pace] [--iterations 24] [--population 32]
+    python benchmarks/search_comparison.py [--gaits trot pace] [--iterations 40] [--population 32]
 """
 
 import argparse
@@ -28,8 +31,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--gaits", nargs="+", default=["trot", "pace"])
-    ap.add_argument("--iterations", type=int, default=24)
-    ap.add_argument("--population", type=int, default=32)
+    default = SearchConfig(gait="trot")
+    ap.add_argument("--iterations", type=int, default=default.iterations)
+    ap.add_argument("--population", type=int, default=default.population)
     ap.add_argument("--out", default=str(ROOT / "results"))
     a = ap.parse_args()
     dog = wq.load_dog()
@@ -38,6 +42,8 @@ def main():
         for method in ("greedy", "cma"):
             cfg = SearchConfig(gait=g, method=method, iterations=a.iterations, population=a.population)
             out = ROOT / "out" / f"compare-{method}-{g}"
+            if method == "greedy" and (a.iterations, a.population) == (default.iterations, default.population):
+                out = ROOT / "out" / f"optimize-{g}"  # the default search (benchmarks/optimization.py)
             print(f"{g} {method}: {a.iterations} x {a.population} ...", file=sys.stderr, flush=True)
             res = optimize(
                 dog,
