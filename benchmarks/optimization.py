@@ -5,7 +5,7 @@ the robust evaluator: 4 starts + 4 pushes at the gait's level, 12 s, feasibility
 writing scenes/gaits/optimized/<gait>.toml; then both parameter sets scored on
 - the search's own trials (score, feasible, f_obj);
 - 16 starts x 20 s (falls, mean speed, f_obj and its terms), as `warpquad bench` does;
-- for trot and canter, f_d against a clip window the search did not use (HELD_OUT).
+- for trot, pace and canter, f_d against a clip window the search did not use (HELD_OUT).
 Writes results/optimization.{md,json}.
 
     python benchmarks/optimization.py [--gaits ...] [--out results]
@@ -27,6 +27,7 @@ wp.config.log_level = 30
 import warpquad as wq  # noqa: E402
 from warpquad.bench.machine import machine_info  # noqa: E402
 from warpquad.bench.suite import evaluate_controller  # noqa: E402
+from warpquad.compare import WINDOWS  # noqa: E402
 from warpquad.control.gait import gaits_dir, load_params_file  # noqa: E402
 from warpquad.evaluate import Evaluator  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
@@ -36,9 +37,9 @@ from warpquad.reference import build_from_clip  # noqa: E402
 from warpquad.search import SearchConfig  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-# clip windows the references (scenes/reference, and so the searches) did not use:
-# the trot reference is dog_trot (all), the canter's dog_run00 430:459
-HELD_OUT = {"trot": ("dog_walk03", 448, 481), "canter": ("dog_run00", 400, 429)}
+# clip windows the references (scenes/reference, and so the searches) did not use: the
+# comparison's (warpquad.compare.WINDOWS, where each is justified)
+HELD_OUT = {g: (clip, a, b) for g, (clip, (a, b), _why) in WINDOWS.items()}
 
 
 def held_out_f_d(dog, gait, params, worlds=8, seconds=12.0):
