@@ -55,7 +55,11 @@ def test_quick_bench_table_shape_and_finite(quick, capsys):
     assert finite_figures(res) == []
     md = (out / "BENCH_quick.md").read_text()
     assert res["machine"]["cpu"] in md and res["machine"]["commit"] in md
-    assert md.count("\n| ") == 2 + len(res["gaits"])  # header, rule, one line per row
+    # the gait and skills tables (header, rule, a line per row), the course table (header, rule, a line per course)
+    assert md.count("\n| ") == 2 * (2 + len(res["gaits"])) + 2 + len(res["courses"])
+    for r in res["gaits"]:
+        assert {t["name"] for t in r["skills"]} >= {"turn left", "turn right", "rough"}
+    assert len(res["courses"]) == 1 and res["courses"][0]["course"] == "figure_eight"
 
 
 def test_finite_figures_flags_nan():

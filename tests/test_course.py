@@ -191,3 +191,33 @@ def test_pushes_run_on_courses(dog):
     a = random_pushes(dog, c, 4, 40.0, seed=1)
     assert a["gait"] == "figure_eight" and a == random_pushes(dog, c, 4, 40.0, seed=1)
     assert random_pushes(dog, c, 2, 3000.0, seed=1)["survived_fraction"] == 0.0
+
+
+def test_turn_starts_when_asked_and_skills_report(dog):
+    from warpquad.cases import CaseBatch, LocalRunner
+    from warpquad.skills import run_skills
+
+    g = wq.load_gait("trot")
+    rate = np.radians(45.0)
+    # the same case measured before and after its turn starts (3 s)
+    b = CaseBatch.make(
+        np.tile(g.params.default, (2, 1)),
+        seconds=6.0,
+        start_seed=[5, 5],
+        speed_from=[1.0, 4.5],
+        speed_to=[3.0, 6.0],
+        turn_rate=rate,
+        turn_start=3.0,
+    )
+    r = LocalRunner(dog, g)
+    res = r.run(b)
+    r.close()
+    assert not res.fallen.any()
+    assert abs(res.yaw_rate[0]) < 0.1 * rate  # straight before
+    assert res.yaw_rate[1] == pytest.approx(rate, rel=0.2)  # turning after
+    s = run_skills(dog, "trot", starts=1, seconds=6.0)
+    names = [t["name"] for t in s["trials"]]
+    assert names == ["turn left", "turn right", "slope up", "slope down", "rough"]
+    left = s["trials"][0]
+    assert left["turn_rate_target_deg"] == pytest.approx(45.0) and left["starts"] == 1
+    assert left["fell"] + (left["turn_rate_deg"] is not None) == 1

@@ -12,9 +12,10 @@ the batched case runner (warpquad.cases), feasibility first:
 - K pushed trials, drawn once: a uniformly random direction, a random trunk link, a
   random phase of the first cycle after 4 s, the gait's push level held 0.2 s (the
   sweep's survival criterion: no fall within 5 s, speed over the last 2 s within 20%);
-- skill trials (issue 13's targets): turning left and right at the gait's rate (no fall,
-  measured rate within 15%, path speed within 15%), slopes of +-8 degrees (walk, trot,
-  pace) and rough ground (2 cm RMS for walk, trot, pace, 1 cm for the others): no fall.
+- skill trials (issue 13's targets, warpquad.skills): turning left and right at the
+  gait's rate after 4 s straight (no fall, measured rate within 15%, path speed within
+  15%), slopes of +-8 degrees (walk, trot, pace) and rough ground (2 cm RMS for walk,
+  trot, pace, 1 cm for the others): no fall.
 
 Score = 100 x (misses of the unpushed and skill trials) + (pushes not survived) +
 1e-3 f_obj: lower is better.
@@ -51,6 +52,8 @@ from warpquad.io import atomic_write_text  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import load_reference  # noqa: E402
 from warpquad.search import params_toml, perturb  # noqa: E402
+from warpquad.skills import PATH_SPEED_TOL, TURN_TOL  # noqa: E402
+from warpquad.skills import trials as skill_trials  # noqa: E402
 from warpquad.trajectory import phase_distance  # noqa: E402
 
 SPEED_TOL = 0.04  # relative (the target is 5%)
@@ -60,22 +63,12 @@ MEASURE_FROM = 5.0  # [s]
 FIXED = ("speed",) + tuple(f"liftoff_{leg}" for leg in LEGS) + tuple(f"swing_{leg}" for leg in LEGS)
 
 
-# the skills each gait must keep (issue 13): turn rate [deg/s], slopes [deg], rough RMS [m]
-TURN = {"walk": 60.0, "trot": 45.0, "pace": 45.0, "canter": 30.0, "transverse_gallop": 20.0, "rotary_gallop": 20.0}
-SLOPES = {"walk": (8.0, -8.0), "trot": (8.0, -8.0), "pace": (8.0, -8.0)}
-ROUGH = {"walk": 0.02, "trot": 0.02, "pace": 0.02}
-ROUGH_OTHER = 0.01
-TURN_TOL = 0.15  # relative
-SKILL_SPEED_TOL = 0.15  # relative
-
-
 def trials(dog, g, *, starts, pushes, level, seed, skills=True, sweep_phases=0):
     """The tuner's trials: dicts with kind (gait, push, turn, slope, rough), start_seed and
     the push, turn or terrain of each. sweep_phases > 0 adds the push sweep's 8 pushes
     (chest and pelvis, from the front, back, left and right) at the level, each at that
     many evenly spread phases: the cases behind the target "all 8 at every phase"."""
     from warpquad.robustness import DIRECTIONS, LEG_FRAMES
-    from warpquad.terrain import Terrain
 
     rng = np.random.default_rng([seed, 911])
     out = [{"kind": "gait", "start_seed": int(rng.integers(0, 2**31 - 1))} for _ in range(starts)]
@@ -103,25 +96,8 @@ def trials(dog, g, *, starts, pushes, level, seed, skills=True, sweep_phases=0):
             }
         )
     if skills:
-        for sgn in (1.0, -1.0):
-            out.append(
-                {"kind": "turn", "start_seed": int(rng.integers(0, 2**31 - 1)), "turn": sgn * np.radians(TURN[g.name])}
-            )
-        for ang in SLOPES.get(g.name, ()):
-            out.append(
-                {
-                    "kind": "slope",
-                    "start_seed": int(rng.integers(0, 2**31 - 1)),
-                    "terrain": Terrain(kind="slope", angle_deg=ang),
-                }
-            )
-        out.append(
-            {
-                "kind": "rough",
-                "start_seed": int(rng.integers(0, 2**31 - 1)),
-                "terrain": Terrain(kind="rough", rms=ROUGH.get(g.name, ROUGH_OTHER), wavelength=0.4, seed=1),
-            }
-        )
+        for t in skill_trials(g):
+            out.append({**t, "start_seed": int(rng.integers(0, 2**31 - 1))})
     return out
 
 
@@ -139,6 +115,10 @@ def trial_batch(dog, g, cands, trial_list, *, seconds):
     t_push = np.ceil(4.0 / T - 1e-9) * T + phase * T
     t_end = np.where(pushed, t_push + 0.2 + 5.0, seconds)
     horizon = float(max(seconds, t_end.max()))
+    turn = np.array([trial_list[k].get("turn", 0.0) for k in tr])
+    turn_start = np.array([trial_list[k].get("turn_start", 0.0) for k in tr])
+    # turns: measured over the turn's second half (warpquad.skills)
+    turn_from = turn_start + 0.5 * (seconds - turn_start)
     batch = CaseBatch.make(
         P,
         seconds=horizon,
@@ -147,10 +127,11 @@ def trial_batch(dog, g, cands, trial_list, *, seconds):
         push_force=[trial_list[k].get("force", np.zeros(3)) for k in tr],
         push_start=np.where(pushed, t_push, 0.0),
         push_duration=np.where(pushed, 0.2, 0.0),
-        speed_from=np.where(pushed, t_end - 2.0, MEASURE_FROM),
+        speed_from=np.where(pushed, t_end - 2.0, np.where(turn != 0, turn_from, MEASURE_FROM)),
         speed_to=t_end,
         features_from=MEASURE_FROM,
-        turn_rate=[trial_list[k].get("turn", 0.0) for k in tr],
+        turn_rate=turn,
+        turn_start=turn_start,
         terrain=[trial_list[k].get("terrain", Terrain()) for k in tr],
     )
     return batch, kinds, t_end
@@ -179,9 +160,7 @@ def score(g, ref, cands, res, kinds, t_end, trial_list, seconds):
     turn_err = np.where(np.isfinite(turn_err), turn_err, 1.0)
     pspeed = np.abs(res.path_speed / tgt - 1.0)
     pspeed = np.where(np.isfinite(pspeed), pspeed, 1.0)
-    skill_miss = (
-        np.maximum(turn_err - TURN_TOL, 0) / TURN_TOL + np.maximum(pspeed - SKILL_SPEED_TOL, 0) / SKILL_SPEED_TOL
-    )
+    skill_miss = np.maximum(turn_err - TURN_TOL, 0) / TURN_TOL + np.maximum(pspeed - PATH_SPEED_TOL, 0) / PATH_SPEED_TOL
     miss = np.where(fell, 10.0, np.where(kinds == "gait", gait_miss, np.where(kinds == "push", 0.0, skill_miss)))
     survived = ~fell & (rel <= 0.2)
     terms = objective_terms(f, ref, target_speed=tgt, fallen=res.fallen, fall_time=res.fall_time, seconds=seconds)

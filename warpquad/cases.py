@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .control import schedule
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .morphology import Morphology
@@ -42,7 +43,9 @@ class CaseBatch:
         speed_from, speed_to: (n,) the window of the measured mean forward speed [s].
         seconds: the horizon every case runs (a fallen case stops early, and costs less).
         features_from: accumulate the objective's features from this time [s] (None: no).
-        turn_rate: (n,) commanded turn rate [rad/s] from the start (+ = to the left).
+        turn_rate: (n,) commanded turn rate [rad/s] (+ = to the left) ...
+        turn_start: (n,) ... from this time on [s] (0: from the start); the turn blends in
+            over a stride (control/schedule.py), as a course's turning segment does.
         terrain: None (flat), or one warpquad.terrain.Terrain per case.
     """
 
@@ -56,6 +59,7 @@ class CaseBatch:
     speed_to: np.ndarray
     turn_rate: np.ndarray
     seconds: float
+    turn_start: np.ndarray | None = None
     features_from: float | None = None
     terrain: tuple | None = None
 
@@ -69,7 +73,12 @@ class CaseBatch:
         "speed_from",
         "speed_to",
         "turn_rate",
+        "turn_start",
     )
+
+    def __post_init__(self):
+        if self.turn_start is None:
+            self.turn_start = np.zeros(len(self.start_seed))
 
     def __len__(self) -> int:
         return len(self.start_seed)
@@ -89,6 +98,7 @@ class CaseBatch:
         speed_to=None,
         features_from=None,
         turn_rate=0.0,
+        turn_start=0.0,
         terrain=None,
     ) -> CaseBatch:
         """A batch from per-case arrays or scalars (broadcast to the number of params rows).
@@ -112,6 +122,7 @@ class CaseBatch:
             speed_from=per(speed_from, float),
             speed_to=per(speed_to, float),
             turn_rate=per(turn_rate, float),
+            turn_start=per(turn_start, float),
             seconds=float(seconds),
             features_from=features_from,
             terrain=None if terrain is None else tuple(terrain),
@@ -250,7 +261,15 @@ class LocalRunner:
             r.reset(None, start_seeds=batch.start_seed)  # the course's schedule and terrain
         else:
             r.reset(batch.params, start_seeds=batch.start_seed)
-            if np.any(batch.turn_rate != 0):
+            ts = batch.turn_start
+            if np.any((batch.turn_rate != 0) & (ts > 0)):
+                # straight until turn_start, then the turn: a second segment of the same
+                # parameters (only the turn rate blends)
+                P2 = np.repeat(batch.params[:, None, :], 2, axis=1)
+                t0 = np.stack([np.zeros(n), np.maximum(ts, 0.0)], axis=1)
+                turn = np.stack([np.where(ts > 0, 0.0, batch.turn_rate), batch.turn_rate], axis=1)
+                r.schedule = schedule.build(t0, P2, turn, r.sim.device)
+            elif np.any(batch.turn_rate != 0):
                 r.schedule.turn.assign(batch.turn_rate.reshape(n, 1).astype(np.float32))
             r.sim.set_ground(list(batch.terrain) if batch.terrain is not None else Terrain())
         r.sim.clear_pushes()

@@ -36,6 +36,7 @@ from ..objective import objective_terms
 from ..reference import load_reference
 from ..robustness import SweepConfig, random_pushes, step_sweep, sweep
 from ..rollout import rollout
+from ..skills import run_skills
 from . import throughput as TP
 from .gaits import graph_errors
 from .machine import machine_info
@@ -55,6 +56,8 @@ class Settings:
     random_pushes: int = 256  # random pushes at the gait's level (warpquad push --random)
     step_heights: tuple = (0.02, 0.04, 0.05, 0.06, 0.08, 0.10)  # step sweep, up and down [m]
     step_offsets: int = 4  # edge positions per height (a quarter stride apart)
+    skill_starts: int = 4  # starts per skill trial (warpquad.skills: turning, slopes, rough ground)
+    skill_seconds: float = 20.0
     footing_worlds: int = 4  # footing: these many starts recorded at 1 kHz ...
     footing_seconds: float = 10.0  # ... for this long
     course_worlds: int = 16  # starts per course
@@ -72,6 +75,8 @@ QUICK = Settings(
     random_pushes=16,
     step_heights=(0.05,),
     step_offsets=2,
+    skill_starts=1,
+    skill_seconds=8.0,
     footing_worlds=2,
     footing_seconds=4.0,
     course_worlds=2,
@@ -227,6 +232,10 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
             )
             row["step_up_m"] = st["up"]["max_height"]
             row["step_down_m"] = st["down"]["max_height"]
+            say(f"{gait.name} ({label}): skills (turning, slopes, rough ground) ...")
+            row["skills"] = run_skills(
+                dog, gait, params, starts=s.skill_starts, seconds=s.skill_seconds, threads=threads, device=device
+            )["trials"]
             say(f"{gait.name} ({label}): footing ...")
             row["footing"] = footing_figures(
                 dog, gait, params, worlds=s.footing_worlds, seconds=s.footing_seconds, threads=threads, device=device
@@ -333,6 +342,35 @@ def format_report(res: dict, command: str | None = None) -> str:
             f"{_num(r['footing']['stance_slip_median_worst'], 1.0, '.3f')} | {r['env_steps_per_s']:,.0f} | "
             f"{r['sim_s_per_wall_s']:.0f} |"
         )
+    if any(r.get("skills") for r in res["gaits"]):
+        out += [
+            "",
+            f"Skills (warpquad.skills; {s['skill_starts']} starts x {s['skill_seconds']:g} s each): passed / starts. "
+            "Turning left and right at the gait's rate after 4 s straight (passed: no fall, heading rate within 15% "
+            "and speed along the path within 15% over the turn's second half; the measured rate in brackets); "
+            "slopes of +-8 degrees (walk, trot, pace) and rough ground (2 cm RMS walk, trot, pace; 1 cm the others): "
+            "passed = no fall.",
+            "",
+            "| gait | params | turn left [deg/s] | turn right [deg/s] | slope up | slope down | rough |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for r in res["gaits"]:
+            by = {t["name"]: t for t in r.get("skills", [])}
+
+            def cell(name, by=by):
+                t = by.get(name)
+                if t is None:
+                    return "-"
+                txt = f"{t['passed']}/{t['starts']}"
+                if t["kind"] == "turn":
+                    rate = "-" if t["turn_rate_deg"] is None else f"{t['turn_rate_deg']:.0f}"
+                    txt += f" ({rate} of {t['turn_rate_target_deg']:.0f})"
+                return txt
+
+            out.append(
+                f"| {r['gait']} | {r['params'].replace('_', '-')} | {cell('turn left')} | {cell('turn right')} | "
+                f"{cell('slope up')} | {cell('slope down')} | {cell('rough')} |"
+            )
     if res.get("courses"):
         out += [
             "",
