@@ -191,6 +191,7 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
     dog = load_dog()
     t_start = time.perf_counter()
     rows = []
+    robust = {}  # the sweeps as bench push writes them (results/robustness.*)
     for g in gaits:
         gait = load_gait(g)
         for label, source, params in controllers(gait):
@@ -232,6 +233,18 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
             )
             row["step_up_m"] = st["up"]["max_height"]
             row["step_down_m"] = st["down"]["max_height"]
+            robust.setdefault(gait.name, {"gait": gait.name, "target_speed": gait.target_speed, "controllers": []})[
+                "controllers"
+            ].append(
+                dict(
+                    sw,
+                    label=label,
+                    source=source,
+                    wall_s=time.perf_counter() - t0,
+                    min_force=row["max_push_n"],
+                    steps=st,
+                )
+            )
             say(f"{gait.name} ({label}): skills (turning, slopes, rough ground) ...")
             row["skills"] = run_skills(
                 dog, gait, params, starts=s.skill_starts, seconds=s.skill_seconds, threads=threads, device=device
@@ -274,6 +287,14 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
         "gaits": rows,
         "courses": course_rows,
         "wall_s": time.perf_counter() - t_start,
+        # the same sweeps in bench push's layout (write_results: results/robustness.*)
+        "robustness": {
+            "benchmark": "robustness",
+            "machine": machine_info(device),
+            "config": s.push.__dict__,
+            "gaits": list(robust.values()),
+            "wall_s": sum(c["wall_s"] for g in robust.values() for c in g["controllers"]),
+        },
     }
 
 
@@ -414,14 +435,23 @@ def format_report(res: dict, command: str | None = None) -> str:
 
 
 def write_results(res: dict, out_dir: Path, argv=None) -> list[Path]:
-    """results/BENCH.md and bench.json (quick runs: BENCH_quick.md, bench_quick.json)."""
+    """results/BENCH.md and bench.json (quick runs: BENCH_quick.md, bench_quick.json); a
+    full run also writes its push and step sweeps as results/robustness.{md,json,png}
+    (the layout of `warpquad bench push`), so that one run regenerates both."""
+    from . import robustness as R
+
     out_dir = Path(out_dir)
     command = "warpquad " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:]))
-    res = dict(res, command=command)
+    robust = res.get("robustness")
+    res = {k: v for k, v in res.items() if k != "robustness"}
+    res["command"] = command
     stem = "" if res["mode"] == "full" else "_quick"
-    return [
+    paths = [
         atomic_write_text(out_dir / f"bench{stem}.json", json.dumps(res, indent=2) + "\n"),
         atomic_write_text(
             out_dir / f"BENCH{stem}.md", "# warpquad bench: the six gaits\n\n" + format_report(res, command)
         ),
     ]
+    if res["mode"] == "full" and robust is not None:
+        paths += R.write_results(robust, out_dir, argv)
+    return paths
