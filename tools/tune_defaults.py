@@ -306,6 +306,9 @@ def main():
             f"{mi[i]:.2f}, survived {su[i]}/{n_push}, f_obj {fo[i]:.1f})  {time.time() - t1:.0f} s",
             flush=True,
         )
+        if best_score < 1.0:  # no miss and every push survived: only f_obj is left, the optimizer's job
+            print("clean: every trial passed; stopping", flush=True)
+            break
     atomic_write_text(out / "best.toml", params_toml(g, best, header=f"tune_defaults {g.name}: score {best_score:.3f}"))
     if a.write:
         write_defaults(g, best, "")
