@@ -5,10 +5,13 @@ the robust evaluator: 4 starts + 4 pushes at the gait's level, 12 s, feasibility
 writing scenes/gaits/optimized/<gait>.toml; then both parameter sets scored on
 - the search's own trials (score, feasible, f_obj);
 - 16 starts x 20 s (falls, mean speed, f_obj and its terms), as `warpquad bench` does;
+- 64 random pushes at the gait's push level (warpquad push --random: direction, trunk
+  link and phase drawn, 0.2 s), the fraction survived;
 - for trot, pace and canter, f_d against a clip window the search did not use (HELD_OUT).
-Writes results/optimization.{md,json}.
+"Beats hand-set" = no more falls, a speed error no larger (or within the 5% target), no
+fewer pushes survived, and a lower f_obj. Writes results/optimization.{md,json}.
 
-    python benchmarks/optimization.py [--gaits ...] [--out results]
+    python benchmarks/optimization.py [--gaits ...] [--iterations 40] [--resume] [--out results]
 """
 
 import argparse
@@ -16,7 +19,6 @@ import json
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +36,7 @@ from warpquad.io import atomic_write_text  # noqa: E402
 from warpquad.mocap import load_clip  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import build_from_clip  # noqa: E402
+from warpquad.robustness import random_pushes  # noqa: E402
 from warpquad.search import SearchConfig  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,24 +56,45 @@ def held_out_f_d(dog, gait, params, worlds=8, seconds=12.0):
     return float(np.mean(t["f_d"])), f"{clip_name} {a}:{b}"
 
 
+def gait_push_level(name: str) -> float:
+    from warpquad.evaluate import GAIT_PUSH_LEVEL
+
+    return GAIT_PUSH_LEVEL.get(name, 100.0)
+
+
+def beats(row) -> dict:
+    """Each measure of issue 11: optimized no worse than hand-set (speed: or within 5%)."""
+    h, o = row["hand_set"], row["optimized"]
+    p = row["random_pushes"]
+    out = {
+        "falls": o["fallen_worlds"] <= h["fallen_worlds"],
+        "speed": o["speed_error"] <= max(h["speed_error"], 0.05),
+        "pushes": p["optimized"] >= p["hand_set"],
+        "f_obj": o["f_obj"] < h["f_obj"],
+    }
+    out["all"] = all(out.values())
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--gaits", nargs="+", default=list(wq.GAITS))
     ap.add_argument("--out", default=str(ROOT / "results"))
     ap.add_argument("--skip-search", action="store_true", help="only re-evaluate the committed optimized files")
+    ap.add_argument("--iterations", type=int, default=40, help="search iterations (warpquad optimize's default)")
+    ap.add_argument("--resume", action="store_true", help="continue (or extend) out/optimize-<gait>")
+    ap.add_argument("--pushes", type=int, default=64, help="random pushes per controller at the gait's level")
     a = ap.parse_args()
     dog = wq.load_dog()
     rows = []
     for name in a.gaits:
         gait = wq.load_gait(name)
         out = ROOT / "out" / f"optimize-{name}"
-        cmd = ["warpquad", "optimize", "--gait", name, "--out", str(out)]
-        wall = None
+        cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), "--out", str(out)]
         if not a.skip_search:
             print(" ".join(cmd), flush=True)
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:]], check=True)
-            wall = time.perf_counter() - t0
+            resume = ["--resume"] if a.resume and (out / "checkpoint.json").exists() else []
+            subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:], *resume], check=True)
             opt_dir = gaits_dir() / "optimized"
             opt_dir.mkdir(parents=True, exist_ok=True)
             shutil.copy(out / "best.toml", opt_dir / f"{name}.toml")
@@ -84,12 +108,18 @@ def main():
             "gait": name,
             "command": " ".join(cmd),
             "settings": ck["config"],
-            "search_wall_s": wall if wall is not None else ck["history"][-1]["seconds"],
+            "search_wall_s": ck["history"][-1]["seconds"],  # over all of its runs (a resume adds up)
             "cases": ck["history"][-1]["cases"] + ev.trials_per_candidate,  # + the start point's
             "trials": {"hand_set": s.row(0), "optimized": s.row(1)},
             "hand_set": evaluate_controller(dog, gait, None, seconds=20.0, worlds=16, after=5.0),
             "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
         }
+        pushes = {
+            k: random_pushes(dog, gait, a.pushes, params=p, seed=5)["survived_fraction"]
+            for k, p in (("hand_set", None), ("optimized", best))
+        }
+        row["random_pushes"] = {"n": a.pushes, "force_n": float(gait_push_level(name)), **pushes}
+        row["beats_hand_set"] = beats(row)
         if name in HELD_OUT:
             hs, win = held_out_f_d(dog, gait, None)
             op, _ = held_out_f_d(dog, gait, best)
@@ -104,6 +134,22 @@ def main():
     res = {"machine": machine_info(), "gaits": rows}
     atomic_write_text(old_path, json.dumps(res, indent=2) + "\n")
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
+
+
+def push_cell(r) -> str:
+    p = r.get("random_pushes")
+    if p is None:
+        return "-"
+    return f"{100 * p['hand_set']:.0f}% / {100 * p['optimized']:.0f}% ({p['n']} x {p['force_n']:g} N)"
+
+
+def verdict(r) -> str:
+    b = r.get("beats_hand_set")
+    if b is None:
+        return "-"
+    if b["all"]:
+        return "yes"
+    return "no: " + ", ".join(k for k in ("falls", "speed", "pushes", "f_obj") if not b[k])
 
 
 def report(res) -> str:
@@ -122,8 +168,8 @@ def report(res) -> str:
         "",
         "| gait | search wall [min] | cases | trials: hand-set f_obj (feasible) | optimized f_obj (feasible) "
         "| 20 s: fell hand-set / optimized | speed [m/s] hand-set / optimized (target) | f_obj hand-set / optimized "
-        "| ratio |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| ratio | random pushes survived hand-set / optimized | beats hand-set on every measure |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         h, o = r["hand_set"], r["optimized"]
@@ -132,7 +178,8 @@ def report(res) -> str:
             f"| {r['gait']} | {r['search_wall_s'] / 60:.1f} | {r['cases']} | {th['f_obj']:.1f} "
             f"({'yes' if th['feasible'] else 'no'}) | {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
             f"{h['fallen_worlds']}/16 / {o['fallen_worlds']}/16 | {h['mean_speed']:.2f} / {o['mean_speed']:.2f} "
-            f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} |"
+            f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} | "
+            f"{push_cell(r)} | {verdict(r)} |"
         )
     held = [r for r in res["gaits"] if "held_out" in r]
     if held:
