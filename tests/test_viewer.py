@@ -96,3 +96,20 @@ def test_clear_errors(stage, tmp_path, capsys, monkeypatch):
         assert main(["view", str(stage), "--out", str(tmp_path / "x.mp4")]) == 2
         assert "imageio-ffmpeg" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_overview_frames_the_whole_path(dog, tmp_path):
+    """The overview camera is fixed above the whole path: a 3-s trot (about 6 m) fits in
+    the frame with margin, where a tracking camera shows only the last metre or two."""
+    traj = rollout(dog, "trot", 3.0, worlds=1, record_hz=30)
+    stage = export(traj, dog, tmp_path / "trot.usda")
+    out = tmp_path / "overview.png"
+    assert main(["view", str(stage), "--out", str(out), "--camera", "overview", "--size", "400x200", "--quiet"]) == 0
+    img = np.asarray(Image.open(out))[..., :3].astype(int)
+    # the path is drawn in blue (0.15, 0.35, 0.75)
+    path = (img[..., 2] > 150) & (img[..., 2] - img[..., 0] > 80)
+    cols = np.flatnonzero(path.any(axis=0))
+    assert cols.size, "no path drawn"
+    assert cols.min() > 4 and cols.max() < 396, "the path leaves the frame"
+    assert cols.max() - cols.min() > 0.5 * 400, "the path does not span the frame"
+    assert _coat_pixels(np.asarray(Image.open(out))).sum() > 20, "the dog is not in the frame"

@@ -23,7 +23,7 @@ import numpy as np
 from .constants import LEGS
 from .errors import WarpquadError
 
-CAMERAS = ("follow", "side", "top")
+CAMERAS = ("follow", "side", "top", "overview")
 OUTPUTS = (".png", ".gif", ".mp4")
 
 
@@ -273,7 +273,17 @@ class _View:
         centre = np.mean([dg.root[f] for dg in self.scene.dogs], axis=0)
         focal = np.array([centre[0], centre[1], 0.3])
         span = max(1.0, np.ptp([dg.root[f, 1] for dg in self.scene.dogs]) if len(self.scene.dogs) > 1 else 1.0)
-        if self.camera == "follow":
+        if self.camera == "overview":
+            # fixed, from above, framing every dog's whole path (a course's figure-eight)
+            xy = np.concatenate([dg.root[:, :2] for dg in self.scene.dogs])
+            lo, hi = xy.min(axis=0) - 0.8, xy.max(axis=0) + 0.8  # [m] margin: the dog's half-length
+            w, h = self.p.window_size
+            half = max(0.5 * (hi[1] - lo[1]), 0.5 * (hi[0] - lo[0]) * h / w)
+            c = 0.5 * (lo + hi)
+            focal = np.array([c[0], c[1], 0.0])
+            # VTK's default view angle is 30 degrees (vertical)
+            pos, up = focal + np.array([0.0, 0.0, half / np.tan(np.radians(15.0))]), (0, 1, 0)
+        elif self.camera == "follow":
             pos, up = focal + np.array([-1.8, -2.6, 1.3]) * span, (0, 0, 1)
         elif self.camera == "side":
             pos, up = focal + np.array([0.0, -3.2, 0.5]) * span, (0, 0, 1)
@@ -336,7 +346,8 @@ def render(
         out: None: play in a window (needs a display); .png: one frame (at `time`, default
             the end); .gif / .mp4: the whole run at `fps`.
         fps: frames per second of stage time for animations.
-        camera: "follow" (three-quarter view behind the dog), "side" or "top"; all track it.
+        camera: "follow" (three-quarter view behind the dog), "side" or "top", which track
+            it, or "overview": fixed, from above, framing the whole path.
         compare: a second stage, drawn side by side (e.g. hand-set vs optimized).
         size: image size (width, height) [px] (per view x number of views).
         footprints: mark where the feet touched down.
