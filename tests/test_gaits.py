@@ -89,3 +89,32 @@ def test_run_cli_bad_params_file(tmp_path):
     )
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert f"{f}: params.sfp: 99.0 outside bounds" in r.stderr
+
+
+def test_close_gaps_merges_only_short_dropouts():
+    """A touch-down after a gap of at most CONTACT_GAP_S (the motion capture's 2 frames
+    at 60 fps) is not a footfall; longer gaps and open ends stay."""
+    import numpy as np
+
+    from warpquad.constants import CONTACT_GAP_S
+    from warpquad.trajectory import close_gaps
+
+    t = np.arange(14) * 0.01
+    c = np.array([0, 1, 1, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0], bool)
+    out = close_gaps(c, CONTACT_GAP_S, t)
+    assert out.tolist() == [0, 1, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0]
+    assert not c[3], "the input is not modified"
+
+
+def test_footfalls_kernel_and_host_agree(dog):
+    """The rollout kernel's footfall phases (1 kHz, gait clock) and the recorded
+    trajectory's (100 Hz, LH touch-downs) count footfalls by the same rule."""
+    import numpy as np
+
+    from warpquad import rollout
+    from warpquad.trajectory import phase_distance
+
+    tr = rollout(dog, "walk", 10.0, worlds=2, seed=3, features_from=4.0)
+    host = tr.footfall_phase(4.0)
+    kern = tr.features["footfall_phase"]
+    assert np.all(np.abs(phase_distance(host, kern)) < 0.04), (host, kern)

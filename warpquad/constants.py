@@ -15,6 +15,15 @@ LEGS = ("LF", "RF", "LH", "RH")
 LEG_PREFIXES = tuple(leg.lower() for leg in LEGS)
 FRONT_LEGS = ("LF", "RF")
 
+# A footfall is a touch-down after the foot was off the ground for longer than this [s]:
+# shorter gaps inside a stance are closed, as the motion capture's contact rule closes
+# dropouts of up to 2 frames at its 60 fps (mocap.foot_contacts), so the simulated and the
+# real dog's footfalls are counted the same way. (On the firm ground a planted paw can
+# unload for a few ms when the diagonal paw strikes; that is not a step.)
+MOCAP_CONTACT_GAP_FRAMES = 2
+MOCAP_FPS = 60.0
+CONTACT_GAP_S = MOCAP_CONTACT_GAP_FRAMES / MOCAP_FPS
+
 
 class JointType(enum.IntEnum):
     """Joint of a link to its parent (MuJoCo's qpos/qvel layout)."""

@@ -3,7 +3,8 @@
 Copying hundreds of worlds x seconds x 30 links out of the kernel every step would cost
 more memory and time than the simulation; instead each world sums, from `t_start` on:
 - the pelvis displacement (mean velocity), time in contact per foot (duty factors) and
-  touch-down phases (circular sums, for footfall phases relative to LH);
+  touch-down phases (circular sums, for footfall phases relative to LH; a touch-down
+  after a gap of at most CONTACT_GAP_S is not a footfall, the motion capture's rule);
 - head acceleration (finite differences of the head's COM velocity every 10 ms);
 - the angle between each leg frame's forward axis and its desired one [deg];
 - over the normalized gait cycle (NB bins, bin 0 = the LH footfall of the gait graph):
@@ -15,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from .constants import CONTACT_GAP_S
 from .control import kernels as CK
 from .control import layout as L
 from .sim import kernels as K
@@ -23,6 +25,7 @@ wp.set_module_options({"enable_backward": False})
 
 NB = 20  # bins of the normalized cycle
 HEAD_DT_STEPS = 10  # head acceleration from velocity differences over 10 steps (10 ms)
+FOOTFALL_GAP = wp.constant(CONTACT_GAP_S)  # [s]
 
 
 @wp.struct
@@ -40,6 +43,7 @@ class Features:
     rot_n: wp.array(dtype=int)
     contact_n: wp.array2d(dtype=int)
     prev_contact: wp.array2d(dtype=int)
+    off_t: wp.array2d(dtype=float)  # time since each foot left the ground [s]
     td_cos: wp.array2d(dtype=float)
     td_sin: wp.array2d(dtype=float)
     td_n: wp.array2d(dtype=int)
@@ -87,10 +91,13 @@ def accumulate(
         c = contact_active[w, cm.foot_cp[leg]]
         if c != 0:
             fe.contact_n[w, leg] = fe.contact_n[w, leg] + 1
-            if fe.prev_contact[w, leg] == 0:
+            if fe.prev_contact[w, leg] == 0 and fe.off_t[w, leg] > FOOTFALL_GAP:
                 fe.td_cos[w, leg] = fe.td_cos[w, leg] + wp.cos(2.0 * CK.PI * rel)
                 fe.td_sin[w, leg] = fe.td_sin[w, leg] + wp.sin(2.0 * CK.PI * rel)
                 fe.td_n[w, leg] = fe.td_n[w, leg] + 1
+            fe.off_t[w, leg] = 0.0
+        else:
+            fe.off_t[w, leg] = fe.off_t[w, leg] + dt
         fe.prev_contact[w, leg] = c
     fe.pelvis_h[w, b] = fe.pelvis_h[w, b] + pel[2]
     fe.chest_h[w, b] = fe.chest_h[w, b] + sc.p[w, cm.chest][2]
@@ -132,6 +139,8 @@ def allocate(worlds: int, *, t_start: float, head: int, device) -> Features:
         fe.rot_n = wp.zeros(worlds, dtype=int)
         for name in ("contact_n", "prev_contact", "td_n"):
             setattr(fe, name, wp.zeros((worlds, 4), dtype=int))
+        # a foot already down when the sums start lands "after a long gap" (as before)
+        fe.off_t = wp.full((worlds, 4), 1.0e3, dtype=float)
         fe.td_cos = wp.zeros((worlds, 4), dtype=float)
         fe.td_sin = wp.zeros((worlds, 4), dtype=float)
         fe.foot_rel = wp.zeros((worlds, 4, NB), dtype=wp.vec3)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import MOCAP_CONTACT_GAP_FRAMES
 from .errors import WarpquadError
 
 FPS = 60.0
@@ -223,7 +224,7 @@ def leg_bone_lengths(clip: Clip) -> np.ndarray:
 
 
 def foot_contacts(
-    clip: Clip, *, height: float = 0.05, speed: float = 0.6, gap: int = 2, looped: bool = False
+    clip: Clip, *, height: float = 0.05, speed: float = 0.6, gap: int = MOCAP_CONTACT_GAP_FRAMES, looped: bool = False
 ) -> np.ndarray:
     """(F, 4) bool: a toe is down when it is within `height` [m] of its lowest level in
     the clip and slower than `speed` [m/s] (the README's rule); dropouts of up to `gap`

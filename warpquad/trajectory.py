@@ -13,7 +13,31 @@ from itertools import pairwise
 
 import numpy as np
 
-from .constants import LEGS  # noqa: F401  (the order of foot_contact's last axis)
+from .constants import (
+    CONTACT_GAP_S,
+    LEGS,  # noqa: F401  (the order of foot_contact's last axis)
+)
+
+
+def close_gaps(c: np.ndarray, gap_s: float, time: np.ndarray) -> np.ndarray:
+    """Copy of a (T,) bool contact series with the off-runs of at most gap_s [s] between
+    two contacts set True (time: the (T,) sample times [s], evenly spaced). An off-run at
+    either end stays (it is not known to be short)."""
+    c = np.asarray(c, dtype=bool).copy()
+    if len(c) < 3:
+        return c
+    dt = float(time[1] - time[0])
+    n_max = int(np.floor(gap_s / dt + 1e-9))
+    if n_max < 1:
+        return c
+    d = np.diff(c.astype(np.int8))
+    off = np.flatnonzero(d == -1) + 1  # first sample of each off-run
+    on = np.flatnonzero(d == 1) + 1  # first sample back on
+    for a in off:
+        k = np.searchsorted(on, a)
+        if k < len(on) and on[k] - a <= n_max:
+            c[a : on[k]] = True
+    return c
 
 
 def phase_distance(a, b):
@@ -105,8 +129,9 @@ class Trajectory:
         return np.abs(p[:, :, 1] - p[0, :, 1]).max(axis=0)
 
     def touchdowns(self, world: int, foot: int, after: float = 0.0) -> np.ndarray:
-        """Touch-down times [s] of one foot in one world (rising edges of contact)."""
-        c = self.foot_contact[:, world, foot]
+        """Footfall times [s] of one foot in one world: rising edges of contact, with gaps
+        of at most CONTACT_GAP_S inside a stance closed (the motion capture's rule)."""
+        c = close_gaps(self.foot_contact[:, world, foot], CONTACT_GAP_S, self.time)
         idx = np.flatnonzero(~c[:-1] & c[1:]) + 1
         t = self.time[idx]
         return t[t >= after]
