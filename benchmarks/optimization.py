@@ -160,22 +160,25 @@ def report(res) -> str:
         "# Optimization: hand-set vs optimized",
         "",
         f"Machine: {m['cpu']} ({m['cores']} cores), warp {m['warp']}, commit {m['commit']}. "
-        "`python benchmarks/optimization.py`: for each gait `warpquad optimize --gait G` with the default settings "
-        f"({s0['method']} search, {s0['iterations']} iterations x {s0['population']} candidates, each on "
-        f"{t['starts']} starts + {t['pushes']} pushes at the gait's level of {t['seconds']:g} s; feasible = no "
-        f"fall and speed within {100 * t['speed_tol']:.0f}% in every trial; f_obj ({t['statistic']} over the "
-        "unpushed trials) decides among feasible ones), then both parameter sets on 16 starts x 20 s.",
+        "`python benchmarks/optimization.py`: for each gait `warpquad optimize --gait G` "
+        f"({s0['method']} search of {s0['population']} candidates per iteration, the iterations per row; each "
+        f"candidate on {t['starts']} starts + {t['pushes']} pushes at the gait's level of {t['seconds']:g} s; "
+        f"feasible = no fall and speed within {100 * t['speed_tol']:.0f}% in every trial; f_obj "
+        f"({t['statistic']} over the unpushed trials) decides among feasible ones), then both parameter sets on "
+        "16 starts x 20 s and on random pushes at the gait's level.",
         "",
-        "| gait | search wall [min] | cases | trials: hand-set f_obj (feasible) | optimized f_obj (feasible) "
+        "| gait | iterations | search wall [min] | cases | trials: hand-set f_obj (feasible) "
+        "| optimized f_obj (feasible) "
         "| 20 s: fell hand-set / optimized | speed [m/s] hand-set / optimized (target) | f_obj hand-set / optimized "
         "| ratio | random pushes survived hand-set / optimized | beats hand-set on every measure |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         h, o = r["hand_set"], r["optimized"]
         th, to = r["trials"]["hand_set"], r["trials"]["optimized"]
         out.append(
-            f"| {r['gait']} | {r['search_wall_s'] / 60:.1f} | {r['cases']} | {th['f_obj']:.1f} "
+            f"| {r['gait']} | {r['settings']['iterations']} | {r['search_wall_s'] / 60:.1f} | {r['cases']} | "
+            f"{th['f_obj']:.1f} "
             f"({'yes' if th['feasible'] else 'no'}) | {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
             f"{h['fallen_worlds']}/16 / {o['fallen_worlds']}/16 | {h['mean_speed']:.2f} / {o['mean_speed']:.2f} "
             f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} | "

@@ -1,9 +1,10 @@
 """The greedy search against CMA-ES at equal rollout budgets, on trot and pace.
 
 Both run on the same robust evaluator (the default trials) with the same population and
-iterations, so they spend the same cases. At the default settings the greedy run is the
-default search that benchmarks/optimization.py runs (out/optimize-<gait>): a finished
-one is read back from its checkpoint, not run again. Writes
+iterations, so they spend the same cases. The greedy run is the search that
+benchmarks/optimization.py ran (out/optimize-<gait>) where its settings match: its first
+N iterations are read back from its checkpoint's history, not run again (a search extended
+by --resume equals an uninterrupted one, so that prefix is exactly an N-iteration run). Writes
 results/search_comparison.{md,json,png}: the best feasible f_obj against the cases used,
 per gait and method.
 
@@ -42,9 +43,11 @@ def main():
         for method in ("greedy", "cma"):
             cfg = SearchConfig(gait=g, method=method, iterations=a.iterations, population=a.population)
             out = ROOT / "out" / f"compare-{method}-{g}"
-            if method == "greedy" and (a.iterations, a.population) == (default.iterations, default.population):
-                out = ROOT / "out" / f"optimize-{g}"  # the default search (benchmarks/optimization.py)
             print(f"{g} {method}: {a.iterations} x {a.population} ...", file=sys.stderr, flush=True)
+            prefix = greedy_prefix(ROOT / "out" / f"optimize-{g}", cfg) if method == "greedy" else None
+            if prefix is not None:
+                runs.append({"gait": g, "method": method, "settings": cfg.as_dict(), **prefix})
+                continue
             res = optimize(
                 dog,
                 cfg,
@@ -77,6 +80,36 @@ def main():
     atomic_write_text(out / "search_comparison.json", json.dumps(res, indent=2) + "\n")
     plot(res, out / "search_comparison.png")
     atomic_write_text(out / "search_comparison.md", report(res))
+
+
+def greedy_prefix(out: Path, cfg: SearchConfig):
+    """wall_s, curve and final row of the first cfg.iterations iterations of the search in
+    `out`, if it was made with cfg's settings (but for a larger iteration count); else None."""
+    ck_path = out / "checkpoint.json"
+    if not ck_path.exists():
+        return None
+    ck = json.loads(ck_path.read_text())
+    mine = {k: v for k, v in cfg.as_dict().items() if k != "iterations"}
+    theirs = {k: v for k, v in ck["config"].items() if k != "iterations"}
+    hist = ck["history"]
+    if mine != theirs or len(hist) < cfg.iterations:
+        return None
+    hist = hist[: cfg.iterations]
+    last = hist[-1]
+    print(f"  read back from {ck_path} (its first {cfg.iterations} iterations)", file=sys.stderr, flush=True)
+    return {
+        "wall_s": last["seconds"],
+        "curve": [
+            {
+                "cases": h["cases"],
+                "best_feasible_f_obj": h["best_f_obj"] if h["best_feasible"] else None,
+                "best_score": h["best_score"],
+            }
+            for h in hist
+        ],
+        "final": {k[5:]: v for k, v in last.items() if k.startswith("best_")},
+        "read_back_from": str(out.relative_to(ROOT)),
+    }
 
 
 def plot(res, path):
