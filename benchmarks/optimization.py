@@ -129,7 +129,9 @@ def main():
     old_path = Path(a.out) / "optimization.json"
     if old_path.exists():  # a run over some gaits keeps the others' rows
         done = {r["gait"] for r in rows}
-        rows = [r for r in json.loads(old_path.read_text())["gaits"] if r["gait"] not in done] + rows
+        # (rows of an older format, without the settings and the random pushes, are dropped)
+        kept = [r for r in json.loads(old_path.read_text())["gaits"] if "random_pushes" in r]
+        rows = [r for r in kept if r["gait"] not in done] + rows
         rows.sort(key=lambda r: list(wq.GAITS).index(r["gait"]))
     res = {"machine": machine_info(), "gaits": rows}
     atomic_write_text(old_path, json.dumps(res, indent=2) + "\n")
