@@ -1,8 +1,9 @@
 """Re-optimize the gaits with the default robust search and report hand-set vs optimized.
 
 For each gait: `warpquad optimize --gait G` with its default settings (greedy search on
-the robust evaluator: 4 starts + 4 pushes at the gait's level, 12 s, feasibility first),
-writing scenes/gaits/optimized/<gait>.toml; then both parameter sets scored on
+the robust evaluator: 4 starts + 4 pushes at the gait's level, 12 s, feasibility first)
+into out/optimize-<gait>; then the acceptance gate (gate()), which writes
+scenes/gaits/optimized/<gait>.toml; then both parameter sets scored on
 - the search's own trials (score, feasible, f_obj);
 - 16 starts x 20 s (falls, mean speed, f_obj and its terms), as `warpquad bench` does;
 - 64 random pushes at the gait's push level (warpquad push --random: direction, trunk
@@ -11,12 +12,18 @@ writing scenes/gaits/optimized/<gait>.toml; then both parameter sets scored on
 "Beats hand-set" = no more falls, a speed error no larger (or within the 5% target), no
 fewer pushes survived, and a lower f_obj. Writes results/optimization.{md,json}.
 
-    python benchmarks/optimization.py [--gaits ...] [--iterations 40] [--resume] [--out results]
+The gate: the search scores 4 pushes of 0.5-1x the gait's level; users judge a gait on
+many pushes at the full level. So the shipped file is the point furthest along the segment
+from the hand-set defaults to the search's best (alpha = 1, 0.75, 0.5, 0.25; every point
+is within the bounds) that beats the hand-set on every measure over *other* draws than
+the report's (GATE_PUSHES random pushes with seed GATE_SEED, 8 starts x 20 s with seed
+GATE_START_SEED). Where none does, the search's best is shipped and the table says so.
+
+    python benchmarks/optimization.py [--gaits ...] [--iterations 40] [--resume] [--skip-search] [--out results]
 """
 
 import argparse
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -37,9 +44,13 @@ from warpquad.mocap import load_clip  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import build_from_clip  # noqa: E402
 from warpquad.robustness import random_pushes  # noqa: E402
-from warpquad.search import SearchConfig  # noqa: E402
+from warpquad.search import SearchConfig, params_toml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
+GATE_PUSHES = 128
+GATE_SEED = 6  # the report's random pushes use seed 5: selection and report draw apart
+GATE_START_SEED = 9  # the report's 16 x 20 s use evaluate_controller's seed 7
 # clip windows the references (scenes/reference, and so the searches) did not use: the
 # comparison's (warpquad.compare.WINDOWS, where each is justified)
 HELD_OUT = {g: (clip, a, b) for g, (clip, (a, b), _why) in WINDOWS.items()}
@@ -60,6 +71,36 @@ def gait_push_level(name: str) -> float:
     from warpquad.evaluate import GAIT_PUSH_LEVEL
 
     return GAIT_PUSH_LEVEL.get(name, 100.0)
+
+
+def _gate_measures(dog, gait, params) -> dict:
+    m = evaluate_controller(dog, gait, params, seconds=20.0, worlds=8, after=5.0, seed=GATE_START_SEED)
+    push = random_pushes(dog, gait, GATE_PUSHES, params=params, seed=GATE_SEED)["survived_fraction"]
+    keys = ("fallen_worlds", "speed_error", "f_obj")
+    return {**{k: m[k] for k in keys}, "pushes": push}
+
+
+def gate(dog, gait, searched: np.ndarray):
+    """(alpha, parameters, rows tried): the largest alpha in GATE_ALPHAS whose point
+    hand-set + alpha (searched - hand-set) beats the hand-set on falls, speed, pushes
+    and f_obj over the gate's own draws; alpha = 1 (the search's best) if none does."""
+    h = gait.params.default.copy()
+    ref = _gate_measures(dog, gait, None)
+    rows = [{"alpha": 0.0, **ref}]
+    for alpha in GATE_ALPHAS:
+        p = h + alpha * (searched - h)
+        m = _gate_measures(dog, gait, p)
+        ok = (
+            m["fallen_worlds"] <= ref["fallen_worlds"]
+            and m["speed_error"] <= max(ref["speed_error"], 0.05)
+            and m["pushes"] >= ref["pushes"]
+            and m["f_obj"] < ref["f_obj"]
+        )
+        rows.append({"alpha": alpha, **m, "beats": ok})
+        print(f"  gate {gait.name} alpha {alpha:g}: {m} -> {'pass' if ok else 'no'}", flush=True)
+        if ok:
+            return alpha, p, rows
+    return 1.0, searched.copy(), rows
 
 
 def beats(row) -> dict:
@@ -95,10 +136,15 @@ def main():
             print(" ".join(cmd), flush=True)
             resume = ["--resume"] if a.resume and (out / "checkpoint.json").exists() else []
             subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:], *resume], check=True)
-            opt_dir = gaits_dir() / "optimized"
-            opt_dir.mkdir(parents=True, exist_ok=True)
-            shutil.copy(out / "best.toml", opt_dir / f"{name}.toml")
-        best = load_params_file(gaits_dir() / "optimized" / f"{name}.toml", gait)
+        searched = load_params_file(out / "best.toml", gait)
+        alpha, best, gate_rows = gate(dog, gait, searched)
+        opt_dir = gaits_dir() / "optimized"
+        opt_dir.mkdir(parents=True, exist_ok=True)
+        header = (
+            f"benchmarks/optimization.py: {name}, the acceptance gate's alpha = {alpha:g} along hand-set -> "
+            f"the search's best ({out.relative_to(ROOT)}/best.toml)"
+        )
+        atomic_write_text(opt_dir / f"{name}.toml", params_toml(gait, best, header=header))
         ck = json.loads((out / "checkpoint.json").read_text())
         cfg = SearchConfig.from_dict(ck["config"])
         ev = Evaluator(dog, gait, cfg.trials)
@@ -119,6 +165,7 @@ def main():
             for k, p in (("hand_set", None), ("optimized", best))
         }
         row["random_pushes"] = {"n": a.pushes, "force_n": float(gait_push_level(name)), **pushes}
+        row["gate"] = {"alpha": alpha, "tried": gate_rows}
         row["beats_hand_set"] = beats(row)
         if name in HELD_OUT:
             hs, win = held_out_f_d(dog, gait, None)
@@ -143,6 +190,14 @@ def push_cell(r) -> str:
     if p is None:
         return "-"
     return f"{100 * p['hand_set']:.0f}% / {100 * p['optimized']:.0f}% ({p['n']} x {p['force_n']:g} N)"
+
+
+def gate_cell(r) -> str:
+    g = r.get("gate")
+    if g is None:
+        return "-"
+    passed = any(t.get("beats") for t in g["tried"])
+    return f"{g['alpha']:g}" + ("" if passed else " (none passed)")
 
 
 def verdict(r) -> str:
@@ -172,8 +227,8 @@ def report(res) -> str:
         "| gait | iterations | search wall [min] | cases | trials: hand-set f_obj (feasible) "
         "| optimized f_obj (feasible) "
         "| 20 s: fell hand-set / optimized | speed [m/s] hand-set / optimized (target) | f_obj hand-set / optimized "
-        "| ratio | random pushes survived hand-set / optimized | beats hand-set on every measure |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| ratio | random pushes survived hand-set / optimized | beats hand-set on every measure | gate alpha |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         h, o = r["hand_set"], r["optimized"]
@@ -184,10 +239,16 @@ def report(res) -> str:
             f"({'yes' if th['feasible'] else 'no'}) | {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
             f"{h['fallen_worlds']}/16 / {o['fallen_worlds']}/16 | {h['mean_speed']:.2f} / {o['mean_speed']:.2f} "
             f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} | "
-            f"{push_cell(r)} | {verdict(r)} |"
+            f"{push_cell(r)} | {verdict(r)} | {gate_cell(r)} |"
         )
     held = [r for r in res["gaits"] if "held_out" in r]
     if held:
+        out += [
+            "",
+            "Gate alpha: the shipped file is hand-set + alpha x (search's best - hand-set), the largest alpha of "
+            f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} that beat the hand-set on every measure over the gate's own "
+            f"draws ({GATE_PUSHES} random pushes, 8 starts x 20 s; not the ones above).",
+        ]
         out += [
             "",
             "f_d against a clip window the search did not use (its reference was built from another):",
