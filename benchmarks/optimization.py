@@ -125,6 +125,7 @@ def main():
     ap.add_argument("--iterations", type=int, default=40, help="search iterations (warpquad optimize's default)")
     ap.add_argument("--resume", action="store_true", help="continue (or extend) out/optimize-<gait>")
     ap.add_argument("--pushes", type=int, default=64, help="random pushes per controller at the gait's level")
+    ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
     a = ap.parse_args()
     dog = wq.load_dog()
     rows = []
@@ -137,7 +138,7 @@ def main():
             resume = ["--resume"] if a.resume and (out / "checkpoint.json").exists() else []
             subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:], *resume], check=True)
         searched = load_params_file(out / "best.toml", gait)
-        alpha, best, gate_rows = gate(dog, gait, searched)
+        alpha, best, gate_rows = (1.0, searched, None) if a.no_gate else gate(dog, gait, searched)
         opt_dir = gaits_dir() / "optimized"
         opt_dir.mkdir(parents=True, exist_ok=True)
         header = (
@@ -165,7 +166,7 @@ def main():
             for k, p in (("hand_set", None), ("optimized", best))
         }
         row["random_pushes"] = {"n": a.pushes, "force_n": float(gait_push_level(name)), **pushes}
-        row["gate"] = {"alpha": alpha, "tried": gate_rows}
+        row["gate"] = None if gate_rows is None else {"alpha": alpha, "tried": gate_rows}
         row["beats_hand_set"] = beats(row)
         if name in HELD_OUT:
             hs, win = held_out_f_d(dog, gait, None)
@@ -195,7 +196,7 @@ def push_cell(r) -> str:
 def gate_cell(r) -> str:
     g = r.get("gate")
     if g is None:
-        return "-"
+        return "not gated"
     passed = any(t.get("beats") for t in g["tried"])
     return f"{g['alpha']:g}" + ("" if passed else " (none passed)")
 
