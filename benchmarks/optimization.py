@@ -23,6 +23,7 @@ GATE_START_SEED). Where none does, the search's best is shipped and the table sa
 """
 
 import argparse
+import fcntl
 import json
 import subprocess
 import sys
@@ -175,6 +176,9 @@ def main():
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "settings"}), flush=True)
     old_path = Path(a.out) / "optimization.json"
+    # runs over different gaits may end at once: read, merge and write under a lock
+    lock = open(Path(a.out) / ".optimization.lock", "w")  # noqa: SIM115 (held to the end of main)
+    fcntl.flock(lock, fcntl.LOCK_EX)
     if old_path.exists():  # a run over some gaits keeps the others' rows
         done = {r["gait"] for r in rows}
         # (rows of an older format, without the settings and the random pushes, are dropped)
