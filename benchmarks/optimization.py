@@ -48,6 +48,11 @@ from warpquad.robustness import random_pushes  # noqa: E402
 from warpquad.search import SearchConfig, params_toml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+# Searches with more than the default settings. The trot: with the default 4 pushed
+# trials its best survived fewer random 150-N pushes than the hand-set (128 pushes: 81%
+# against 85%, and no point towards the hand-set passed the gate); 8 pushed trials make
+# feasibility demand more of it.
+SEARCH_OPTIONS = {"trot": ["--pushes", "8"]}
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 GATE_PUSHES = 128
 GATE_SEED = 6  # the report's random pushes use seed 5: selection and report draw apart
@@ -133,7 +138,10 @@ def main():
     for name in a.gaits:
         gait = wq.load_gait(name)
         out = ROOT / "out" / f"optimize-{name}"
-        cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), "--out", str(out)]
+        extra = SEARCH_OPTIONS.get(name, [])
+        if extra:
+            out = ROOT / "out" / ("optimize-" + "-".join([name, "".join(x.strip("-") for x in extra)]))
+        cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", str(out)]
         if not a.skip_search:
             print(" ".join(cmd), flush=True)
             resume = ["--resume"] if a.resume and (out / "checkpoint.json").exists() else []
