@@ -48,11 +48,12 @@ from warpquad.robustness import random_pushes  # noqa: E402
 from warpquad.search import SearchConfig, params_toml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-# Searches with more than the default settings. The trot: with the default 4 pushed
-# trials its best survived fewer random 150-N pushes than the hand-set (128 pushes: 81%
-# against 85%, and no point towards the hand-set passed the gate); 8 pushed trials make
-# feasibility demand more of it.
-SEARCH_OPTIONS = {"trot": ["--pushes", "8"]}
+# Searches with more than the default settings. The trot and the canter: with the
+# default 4 pushed trials their best survived fewer random pushes at the gait's level than
+# the hand-set (128 pushes: trot 81% against 85%, canter 73% against 98%),
+# and no point towards the hand-set passed the gate; 8 pushed trials make feasibility
+# demand more of them.
+SEARCH_OPTIONS = {"trot": ["--pushes", "8"], "canter": ["--pushes", "8"]}
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 GATE_PUSHES = 128
 GATE_SEED = 6  # the report's random pushes use seed 5: selection and report draw apart
