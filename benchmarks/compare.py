@@ -43,10 +43,6 @@ def main():
         clip, window, note = WINDOWS[gait]
         cmp = compare(dog, gait, clip, window=window, seconds=a.seconds, settle=a.settle, starts=a.starts, note=note)
         cmp.result["made_by"] = command
-        cmp.result["status"] = (
-            "Provisional: made while the gait defaults are being retuned for the new ground (the gait files' "
-            "numbers will change); re-run benchmarks/compare.py after retuning."
-        )
         cmp.result["machine"] = machine_info()
         paths = write_results(cmp, a.out, gait, separate=False)
         if a.usd:
