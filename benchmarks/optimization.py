@@ -74,6 +74,33 @@ def held_out_f_d(dog, gait, params, worlds=8, seconds=12.0):
     return float(np.mean(t["f_d"])), f"{clip_name} {a}:{b}"
 
 
+def push_measure(dog, gait, best, n: int) -> dict:
+    """Fractions of n random pushes at the gait's level survived, hand-set and optimized
+    (seed 5: the same pushes for both, other than the gate's)."""
+    pushes = {
+        k: random_pushes(dog, gait, n, params=p, seed=5)["survived_fraction"]
+        for k, p in (("hand_set", None), ("optimized", best))
+    }
+    return {"n": n, "force_n": float(gait_push_level(gait.name)), **pushes}
+
+
+def redo_pushes(dog, a):
+    """--pushes-only: the random pushes of the listed gaits' rows, again with a.pushes."""
+    path = Path(a.out) / "optimization.json"
+    res = json.loads(path.read_text())
+    for row in res["gaits"]:
+        if row["gait"] not in a.gaits:
+            continue
+        gait = wq.load_gait(row["gait"])
+        best = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
+        row["random_pushes"] = push_measure(dog, gait, best, a.pushes)
+        row["beats_hand_set"] = beats(row)
+        print(row["gait"], row["random_pushes"], row["beats_hand_set"], flush=True)
+    res["machine_pushes"] = machine_info()
+    atomic_write_text(path, json.dumps(res, indent=2) + "\n")
+    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+
+
 def gait_push_level(name: str) -> float:
     from warpquad.evaluate import GAIT_PUSH_LEVEL
 
@@ -131,10 +158,17 @@ def main():
     ap.add_argument("--skip-search", action="store_true", help="only re-evaluate the committed optimized files")
     ap.add_argument("--iterations", type=int, default=40, help="search iterations (warpquad optimize's default)")
     ap.add_argument("--resume", action="store_true", help="continue (or extend) out/optimize-<gait>")
-    ap.add_argument("--pushes", type=int, default=64, help="random pushes per controller at the gait's level")
+    ap.add_argument("--pushes", type=int, default=256, help="random pushes per controller at the gait's level")
+    ap.add_argument(
+        "--pushes-only",
+        action="store_true",
+        help="only redo the random pushes (and the verdict) of the rows in OUT/optimization.json",
+    )
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
     a = ap.parse_args()
     dog = wq.load_dog()
+    if a.pushes_only:
+        return redo_pushes(dog, a)
     rows = []
     for name in a.gaits:
         gait = wq.load_gait(name)
@@ -171,11 +205,7 @@ def main():
             "hand_set": evaluate_controller(dog, gait, None, seconds=20.0, worlds=16, after=5.0),
             "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
         }
-        pushes = {
-            k: random_pushes(dog, gait, a.pushes, params=p, seed=5)["survived_fraction"]
-            for k, p in (("hand_set", None), ("optimized", best))
-        }
-        row["random_pushes"] = {"n": a.pushes, "force_n": float(gait_push_level(name)), **pushes}
+        row["random_pushes"] = push_measure(dog, gait, best, a.pushes)
         row["gate"] = None if gate_rows is None else {"alpha": alpha, "tried": gate_rows}
         row["beats_hand_set"] = beats(row)
         if name in HELD_OUT:
