@@ -31,3 +31,22 @@ def test_sensitivity_report_and_resume(dog, tmp_path):
     run_sensitivity(dog, g, g.params.default, out_dir=tmp_path / "b", **dict(kw, steps=6))
     b = run_sensitivity(dog, g, g.params.default, out_dir=tmp_path / "b", resume=True, **kw)
     assert [p["mean"] for p in a["parameters"]] == [p["mean"] for p in b["parameters"]]
+
+
+def test_autocorrelation_ignores_walkers_that_never_moved():
+    """At a low acceptance some walkers have not accepted a move yet; they must not make
+    every parameter's estimate NaN (emcee's mean autocorrelation function over walkers).
+    A parameter in which no two walkers moved has no estimate (inf)."""
+    import numpy as np
+
+    from warpquad.sensitivity import autocorrelation
+
+    rng = np.random.default_rng(0)
+    chain = rng.normal(size=(200, 8, 3)).cumsum(axis=0) * 0.1
+    chain[:, 0, :] = 1.0  # a walker that never moved
+    chain[:, :, 2] = 0.5  # a parameter no walker moved in
+    chain[:, 3, 2] = np.linspace(0.0, 1.0, 200)  # ... but one
+    tau = autocorrelation(chain)
+    assert np.all(np.isfinite(tau[:2])) and np.all(tau[:2] > 1.0)
+    assert tau[2] == np.inf
+    assert autocorrelation(chain[:5]) is None  # too short for an estimate

@@ -40,19 +40,29 @@ TAU_EVERY = 50  # steps between autocorrelation estimates in the progress report
 
 def autocorrelation(chain: np.ndarray) -> np.ndarray | None:
     """emcee's integrated autocorrelation time per parameter [steps] of a (steps, walkers,
-    ndim) chain, or None while the chain is too short for an estimate. A parameter whose
-    walkers never moved (every proposal rejected: a constant chain) gets inf: no estimate,
-    and certainly not mixed."""
+    ndim) chain, or None while the chain is too short for an estimate. Each parameter's
+    estimate uses the walkers that moved in it: at a low acceptance some walkers may not
+    have accepted a single proposal yet, and one constant walker makes emcee's mean
+    autocorrelation function NaN for all. A parameter in which no two walkers moved gets
+    inf: no estimate, and certainly not mixed."""
     import emcee
 
     if chain.shape[0] < 10:
         return None
-    try:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t = np.asarray(emcee.autocorr.integrated_time(chain, tol=0, quiet=True), dtype=float)
-    except Exception:  # emcee raises on degenerate (constant) chains
-        return None
-    return np.where(np.isfinite(t), t, np.inf)
+    out = np.full(chain.shape[2], np.inf)
+    moved = np.ptp(chain, axis=0) > 0  # (walkers, ndim); std can be 1e-17 for a constant column
+    for i in range(chain.shape[2]):
+        w = np.flatnonzero(moved[:, i])
+        if len(w) < 2:
+            continue
+        try:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                t = emcee.autocorr.integrated_time(chain[:, w, i : i + 1], tol=0, quiet=True)
+        except Exception:  # emcee raises on degenerate chains
+            continue
+        if np.isfinite(t[0]):
+            out[i] = float(t[0])
+    return out
 
 
 def _finite_or_none(x):
@@ -190,7 +200,7 @@ def run_sensitivity(
         verdict = f"NOT MIXED: {n_steps} steps are too few for even an autocorrelation estimate."
     elif not np.isfinite(tau_max):
         stuck = [space.names[free[i]] for i in np.flatnonzero(~np.isfinite(tau_int))]
-        verdict = f"NOT MIXED: the walkers never moved in {', '.join(stuck)} (every proposal rejected)"
+        verdict = f"NOT MIXED: fewer than two walkers moved in {', '.join(stuck)} (every proposal rejected)"
     elif mixed:
         verdict = (
             f"mixed: {n_steps} steps = {n_steps / tau_max:.0f} x the largest autocorrelation time "
