@@ -94,7 +94,7 @@ def test_schedule_blends_over_a_stride_the_short_way_round():
     P = np.stack([g1.params.default, g2.params.default])
     i = g1.params.index("liftoff_LF")
     P[0, i], P[1, i] = 0.95, 0.05  # 0.1 apart across the cycle's end
-    T2 = P[1, g1.params.index("stride_period")]
+    T2 = P[1, g1.params.index("stride_period")] * schedule.BLEND_STRIDES  # the blend's length [s]
     sch = schedule.build(np.array([[0.0, 10.0]]), P[None], np.radians([[0.0, 30.0]]), "cpu")
     p = wp.array(P[:1].astype(np.float32), dtype=float)
     out = wp.zeros(1, dtype=float)

@@ -80,6 +80,13 @@ def rollout_kernel(
                     rec_contact[r, w, leg] = ct.active[w, cm.foot_cp[leg]]
         # the commands now (segments of a course blend into each other), into params[w]
         turn = schedule.schedule_step(sch, params, w, t)
+        # a new segment's speed loop starts from zero: the speed error integrated in the
+        # last one (a walk below its target) would otherwise push the next gait past its
+        # own (the tour's pace overshot to 1.63 m/s of 1.4 and fell at the trot)
+        seg = schedule.schedule_segment(sch, w, t)
+        if seg != st.segment[w]:
+            st.segment[w] = seg
+            st.v_int[w] = 0.0
         CK.control(m, sc, cm, st, ct.active, q, qd, params, w, t, dt, turn)
         falls.judge_fall(m, sc, fm, fs, ct.active, w, t)
         FE.accumulate(m, sc, cm, st, fe, ct.active, params, w, t, step_count[w], dt)
@@ -147,6 +154,7 @@ class Rollout:
             st.yaw_d = wp.zeros(worlds, dtype=float)
             st.path = wp.zeros(worlds, dtype=wp.vec3)
             st.v_int = wp.zeros(worlds, dtype=float)
+            st.segment = wp.zeros(worlds, dtype=int)
             st.stance_t = wp.zeros((worlds, 4), dtype=float)
             st.tau = wp.zeros((worlds, dog.nv), dtype=float)
             self.state = st
@@ -204,6 +212,7 @@ class Rollout:
         st.yaw_d.zero_()
         st.path.zero_()
         st.v_int.zero_()
+        st.segment.zero_()
         st.stance_t.zero_()
         falls.reset(self.falls)
 

@@ -124,6 +124,7 @@ class ControlState:
     yaw_d: wp.array(dtype=float)  # desired heading [rad] (turns at the commanded rate)
     path: wp.array(dtype=wp.vec3)  # the point on the desired path the dog is abreast of (world) [m]
     v_int: wp.array(dtype=float)  # integrated forward speed error [m] (speed_ki)
+    segment: wp.array(dtype=int)  # the course segment v_int was integrated in
     stance_t: wp.array2d(dtype=float)  # [W, 4] time since the foot touched down [s] (load_ramp)
 
 

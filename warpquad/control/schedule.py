@@ -11,7 +11,7 @@ BLEND_STRIDES x the new segment's stride period:
 - everything else linearly, the stride period included, so the gait clock (phi += dt / T)
   changes pace smoothly;
 - the turn rate likewise;
-- the desired speed over one stride or |change| / SPEED_CHANGE_RATE, whichever is longer.
+- the desired speed over the blend or |change| / SPEED_CHANGE_RATE, whichever is longer.
 The blend factor follows a smoothstep, so rates of change start and end at zero.
 """
 
@@ -25,10 +25,14 @@ from .params import PARAM_NAMES, PARAMS
 
 wp.set_module_options({"enable_backward": False})
 
-BLEND_STRIDES = wp.constant(1.0)  # a transition blends over this many strides of the new gait
-# ... but the desired speed changes no faster than this [m/s^2] (a dog takes a few strides
-# to go from a canter to a gallop; a one-stride jump of 1.5 m/s would ask 5 m/s^2)
-SPEED_CHANGE_RATE = wp.constant(1.5)
+# A transition blends over this many strides of the new gait. One stride (the first
+# choice) tipped the dog in the tour course: the pace -> trot blend at 1.4 m/s fell in 2
+# of 4 starts; over three strides none fell (tour 4/4, with the speed rate below).
+BLEND_STRIDES = wp.constant(3.0)
+# ... and the desired speed changes no faster than this [m/s^2] (a dog takes a few strides
+# to go from a canter to a gallop). At 1.5 m/s^2 the rotary gallop fell in every start
+# when sped up from 4.5 to 5.5 m/s (inside the gait, no transition); at 0.75 none did.
+SPEED_CHANGE_RATE = wp.constant(0.75)
 MAX_SEGMENTS = 32  # per world
 
 
@@ -47,6 +51,16 @@ class Schedule:
 def _smoothstep(x: float):
     t = wp.clamp(x, 0.0, 1.0)
     return t * t * (3.0 - 2.0 * t)
+
+
+@wp.func
+def schedule_segment(sch: Schedule, w: int, t: float):
+    """Index of world w's segment at time t [s] (0 for a one-segment schedule)."""
+    k = int(0)
+    for i in range(1, sch.nseg[w]):
+        if t >= sch.t0[w, i]:
+            k = i
+    return k
 
 
 @wp.func
