@@ -142,7 +142,9 @@ def run_skills(
         if t["kind"] == "turn":
             row["turn_rate_target_deg"] = float(np.degrees(t["turn"]))
             row["turn_rate_deg"] = float(np.degrees(np.mean(res.yaw_rate[stand]))) if stand.any() else None
-            row["turn_rate_error"] = float(np.max(j["turn_err"][sel]))
+            # over the starts that stood (a fallen one has no rate to measure; its fall counts)
+            err = j["turn_err"][stand]
+            row["turn_rate_error"] = float(np.max(err)) if stand.any() and np.all(np.isfinite(err)) else None
         else:
             row["terrain"] = t["terrain"].describe()
         out.append(row)
