@@ -226,7 +226,7 @@ def format_report(res: dict) -> str:
     if "controller_overhead" in res:
         lines.append(
             f"dog + controller: {res['controller_overhead']:.2f}x the physics-only time per env-step "
-            "(target: within 1.5x)"
+            "(target: within 1.3x)"
         )
     if "ratio_vs_mujoco_per_core" in res:
         lines.append(
