@@ -185,9 +185,13 @@ def main():
         alpha, best, gate_rows = (1.0, searched, None) if a.no_gate else gate(dog, gait, searched)
         opt_dir = gaits_dir() / "optimized"
         opt_dir.mkdir(parents=True, exist_ok=True)
+        passed = gate_rows is not None and any(t.get("beats") for t in gate_rows)
+        verdict = "passed the acceptance gate" if passed else "no point passed the gate"
+        if gate_rows is None:
+            verdict = "not gated"
         header = (
-            f"benchmarks/optimization.py: {name}, the acceptance gate's alpha = {alpha:g} along hand-set -> "
-            f"the search's best ({out.relative_to(ROOT)}/best.toml)"
+            f"benchmarks/optimization.py: {name}, alpha = {alpha:g} along hand-set -> the search's best "
+            f"({out.relative_to(ROOT)}/best.toml); {verdict}"
         )
         atomic_write_text(opt_dir / f"{name}.toml", params_toml(gait, best, header=header))
         ck = json.loads((out / "checkpoint.json").read_text())
