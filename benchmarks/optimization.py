@@ -77,11 +77,8 @@ def held_out_f_d(dog, gait, params, worlds=8, seconds=12.0):
 def push_measure(dog, gait, best, n: int) -> dict:
     """Fractions of n random pushes at the gait's level survived, hand-set and optimized
     (seed 5: the same pushes for both, other than the gate's)."""
-    pushes = {
-        k: random_pushes(dog, gait, n, params=p, seed=5)["survived_fraction"]
-        for k, p in (("hand_set", None), ("optimized", best))
-    }
-    return {"n": n, "force_n": float(gait_push_level(gait.name)), **pushes}
+    res = {k: random_pushes(dog, gait, n, params=p, seed=5) for k, p in (("hand_set", None), ("optimized", best))}
+    return {"n": n, "force_n": res["hand_set"]["force_n"], **{k: r["survived_fraction"] for k, r in res.items()}}
 
 
 def redo_pushes(dog, a):
@@ -101,12 +98,6 @@ def redo_pushes(dog, a):
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
 
 
-def gait_push_level(name: str) -> float:
-    from warpquad.evaluate import GAIT_PUSH_LEVEL
-
-    return GAIT_PUSH_LEVEL.get(name, 100.0)
-
-
 def _gate_measures(dog, gait, params) -> dict:
     m = evaluate_controller(dog, gait, params, seconds=20.0, worlds=8, after=5.0, seed=GATE_START_SEED)
     push = random_pushes(dog, gait, GATE_PUSHES, params=params, seed=GATE_SEED)["survived_fraction"]
@@ -124,12 +115,7 @@ def gate(dog, gait, searched: np.ndarray):
     for alpha in GATE_ALPHAS:
         p = h + alpha * (searched - h)
         m = _gate_measures(dog, gait, p)
-        ok = (
-            m["fallen_worlds"] <= ref["fallen_worlds"]
-            and m["speed_error"] <= max(ref["speed_error"], 0.05)
-            and m["pushes"] >= ref["pushes"]
-            and m["f_obj"] < ref["f_obj"]
-        )
+        ok = compare_measures(ref, m)["all"]
         rows.append({"alpha": alpha, **m, "beats": ok})
         print(f"  gate {gait.name} alpha {alpha:g}: {m} -> {'pass' if ok else 'no'}", flush=True)
         if ok:
@@ -137,18 +123,26 @@ def gate(dog, gait, searched: np.ndarray):
     return 1.0, searched.copy(), rows
 
 
-def beats(row) -> dict:
-    """Each measure of issue 11: optimized no worse than hand-set (speed: or within 5%)."""
-    h, o = row["hand_set"], row["optimized"]
-    p = row["random_pushes"]
+def compare_measures(h: dict, o: dict) -> dict:
+    """Each measure of issue 11, o against h (dicts of fallen_worlds, speed_error, pushes
+    survived, f_obj): no more falls, speed error no larger (or within 5%), no fewer
+    pushes survived, lower f_obj; and "all"."""
     out = {
         "falls": o["fallen_worlds"] <= h["fallen_worlds"],
         "speed": o["speed_error"] <= max(h["speed_error"], 0.05),
-        "pushes": p["optimized"] >= p["hand_set"],
+        "pushes": o["pushes"] >= h["pushes"],
         "f_obj": o["f_obj"] < h["f_obj"],
     }
     out["all"] = all(out.values())
     return out
+
+
+def beats(row) -> dict:
+    """The verdict of a report row: the shipped parameters against the hand-set."""
+    p = row["random_pushes"]
+    return compare_measures(
+        {**row["hand_set"], "pushes": p["hand_set"]}, {**row["optimized"], "pushes": p["optimized"]}
+    )
 
 
 def main():

@@ -86,7 +86,7 @@ def test_a_dog_stands_on_the_terrain(dog, t):
 
 @wp.kernel
 def _sched(sch: schedule.Schedule, p: wp.array2d(dtype=float), t: float, out: wp.array(dtype=float)):
-    out[0] = schedule.schedule_step(sch, p, 0, t)
+    out[0] = schedule.schedule_step(sch, p, 0, t, schedule.schedule_segment(sch, 0, t))
 
 
 def test_schedule_blends_over_a_stride_the_short_way_round():

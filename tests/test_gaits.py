@@ -97,11 +97,11 @@ def test_close_gaps_merges_only_short_dropouts():
     import numpy as np
 
     from warpquad.constants import CONTACT_GAP_S
-    from warpquad.trajectory import close_gaps
+    from warpquad.trajectory import close_gaps, gap_samples
 
     t = np.arange(14) * 0.01
     c = np.array([0, 1, 1, 0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0], bool)
-    out = close_gaps(c, CONTACT_GAP_S, t)
+    out = close_gaps(c, gap_samples(CONTACT_GAP_S, t))
     assert out.tolist() == [0, 1, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0]
     assert not c[3], "the input is not modified"
 

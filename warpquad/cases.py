@@ -320,3 +320,15 @@ class LocalRunner:
         if self._rollout is not None:
             self._rollout.close()
             self._rollout = None
+
+
+def run_batch(dog: Morphology, task, batch: CaseBatch, *, runner=None, threads=None, device: str = "cpu"):
+    """Run a batch on `runner` (a LocalRunner or a distributed RayRunner, kept open for
+    the caller), or, without one, on a LocalRunner of `task` made for this batch alone."""
+    if runner is not None:
+        return runner.run(batch)
+    own = LocalRunner(dog, task, threads=threads, device=device)
+    try:
+        return own.run(batch)
+    finally:
+        own.close()

@@ -29,6 +29,7 @@ import numpy as np
 
 from .constants import MOCAP_CONTACT_GAP_FRAMES
 from .errors import WarpquadError
+from .trajectory import close_gaps
 
 FPS = 60.0
 JOINTS = (
@@ -235,15 +236,7 @@ def foot_contacts(
         tp = clip.joint(toe)
         z = tp[:, 2] - np.percentile(tp[:, 2], 5)
         v = np.linalg.norm(np.gradient(tp, 1.0 / clip.fps, axis=0)[:, :2], axis=1)
-        c = (z < height) & (v < speed)
-        n = len(c)
-        for g in range(1, gap + 1):  # close short dropouts
-            for i in range(n if looped else n - g - 1):
-                a, b = i, (i + g + 1) % n
-                if c[a] and c[b] and (looped or b > a):
-                    for j in range(1, g + 1):
-                        c[(i + j) % n] = True
-        out[:, k] = c
+        out[:, k] = close_gaps((z < height) & (v < speed), gap, looped)  # short dropouts closed
     return out
 
 

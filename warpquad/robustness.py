@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .cases import CaseBatch, LocalRunner
+from .cases import CaseBatch, run_batch
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .morphology import Morphology
@@ -191,13 +191,7 @@ def run_cases(
 
 def _run(dog, gait, batch, t_end, cfg, *, threads, device, runner) -> dict:
     task, g, _ = task_of(gait)
-    own = runner is None
-    runner = runner or LocalRunner(dog, task, threads=threads, device=device)
-    try:
-        res = runner.run(batch)
-    finally:
-        if own:
-            runner.close()
+    res = run_batch(dog, task, batch, runner=runner, threads=threads, device=device)
     target = batch.params[:, g.params.index("speed")] if task is not g else g.target_speed
     ok, fell, speed = judge(res, t_end, target, cfg, along_path=task is not g)
     return {

@@ -79,11 +79,11 @@ def rollout_kernel(
                 for leg in range(4):
                     rec_contact[r, w, leg] = ct.active[w, cm.foot_cp[leg]]
         # the commands now (segments of a course blend into each other), into params[w]
-        turn = schedule.schedule_step(sch, params, w, t)
+        seg = schedule.schedule_segment(sch, w, t)
+        turn = schedule.schedule_step(sch, params, w, t, seg)
         # a new segment's speed loop starts from zero: the speed error integrated in the
         # last one (a walk below its target) would otherwise push the next gait past its
         # own (the tour's pace overshot to 1.63 m/s of 1.4 and fell at the trot)
-        seg = schedule.schedule_segment(sch, w, t)
         if seg != st.segment[w]:
             st.segment[w] = seg
             st.v_int[w] = 0.0

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cases import CaseBatch, LocalRunner
+from .cases import CaseBatch, run_batch
 from .control.gait import load_gait
 from .terrain import Terrain
 
@@ -119,13 +119,7 @@ def run_skills(
     rng = np.random.default_rng([seed, 13])
     seeds = rng.integers(0, 2**31 - 1, size=starts)
     b, tr_idx = batch(p, tl, [(k, sd) for k in range(len(tl)) for sd in seeds], seconds=seconds)
-    own = runner is None
-    runner = runner or LocalRunner(dog, g, threads=threads, device=device)
-    try:
-        res = runner.run(b)
-    finally:
-        if own:
-            runner.close()
+    res = run_batch(dog, g, b, runner=runner, threads=threads, device=device)
     j = judge(g, tl, tr_idx, res)
     out = []
     for k, t in enumerate(tl):

@@ -19,25 +19,31 @@ from .constants import (
 )
 
 
-def close_gaps(c: np.ndarray, gap_s: float, time: np.ndarray) -> np.ndarray:
-    """Copy of a (T,) bool contact series with the off-runs of at most gap_s [s] between
-    two contacts set True (time: the (T,) sample times [s], evenly spaced). An off-run at
-    either end stays (it is not known to be short)."""
+def close_gaps(c: np.ndarray, max_gap: int, looped: bool = False) -> np.ndarray:
+    """Copy of a (T,) bool contact series with every off-run of at most max_gap samples
+    between two contacts set True (the footfall rule, constants.CONTACT_GAP_S). An
+    off-run at either end stays (it is not known to be short) unless `looped`: the series
+    is one whole cycle, and its end wraps to its start."""
     c = np.asarray(c, dtype=bool).copy()
-    if len(c) < 3:
+    if max_gap < 1 or c.all() or not c.any():
         return c
-    dt = float(time[1] - time[0])
-    n_max = int(np.floor(gap_s / dt + 1e-9))
-    if n_max < 1:
-        return c
+    if looped:  # start at a contact, close with that contact appended, rotate back
+        k = int(np.argmax(c))
+        r = np.roll(c, -k)
+        return np.roll(close_gaps(np.append(r, True), max_gap)[:-1], k)
     d = np.diff(c.astype(np.int8))
     off = np.flatnonzero(d == -1) + 1  # first sample of each off-run
     on = np.flatnonzero(d == 1) + 1  # first sample back on
     for a in off:
         k = np.searchsorted(on, a)
-        if k < len(on) and on[k] - a <= n_max:
+        if k < len(on) and on[k] - a <= max_gap:
             c[a : on[k]] = True
     return c
+
+
+def gap_samples(gap_s: float, time: np.ndarray) -> int:
+    """CONTACT_GAP_S-style gap [s] in samples of the evenly spaced `time` [s]."""
+    return int(np.floor(gap_s / float(time[1] - time[0]) + 1e-9)) if len(time) > 1 else 0
 
 
 def phase_distance(a, b):
@@ -131,7 +137,7 @@ class Trajectory:
     def touchdowns(self, world: int, foot: int, after: float = 0.0) -> np.ndarray:
         """Footfall times [s] of one foot in one world: rising edges of contact, with gaps
         of at most CONTACT_GAP_S inside a stance closed (the motion capture's rule)."""
-        c = close_gaps(self.foot_contact[:, world, foot], CONTACT_GAP_S, self.time)
+        c = close_gaps(self.foot_contact[:, world, foot], gap_samples(CONTACT_GAP_S, self.time))
         idx = np.flatnonzero(~c[:-1] & c[1:]) + 1
         t = self.time[idx]
         return t[t >= after]

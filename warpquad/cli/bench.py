@@ -10,6 +10,16 @@ from .common import common, positive_float, positive_int, quiet_warp, say
 from .robustness import push_options, sweep_config
 
 
+def emit(part, res: dict, out, as_json: bool) -> None:
+    """Write a bench part's results to the folder `out` (if given; the files' names on
+    stderr) and print its report, or the JSON."""
+    if out:
+        paths = part.write_results(res, Path(out))
+        if paths and not as_json:
+            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
+    print(json.dumps(res, indent=2) if as_json else part.format_report(res))
+
+
 def cmd_bench(args) -> int:
     """The six-gait benchmark with the MuJoCo baseline (results/BENCH.md)."""
     quiet_warp()
@@ -23,11 +33,7 @@ def cmd_bench(args) -> int:
         progress=say(args.bench_json),
     )
     bad = suite.finite_figures(res)
-    if args.bench_out:
-        paths = suite.write_results(res, Path(args.bench_out))
-        if not args.bench_json:
-            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
-    print(json.dumps(res, indent=2) if args.bench_json else suite.format_report(res))
+    emit(suite, res, args.bench_out, args.bench_json)
     if bad:
         print(f"warpquad: bench: figures not finite: {', '.join(bad[:5])}", file=sys.stderr)
         return 1
@@ -47,14 +53,8 @@ def cmd_bench_throughput(args) -> int:
         cold=not args.no_cold,
         progress=say(args.json),
     )
-    if args.out:
-        out = Path(args.out)
-        if not args.device.startswith("cpu"):
-            out = out / "cuda"
-        paths = throughput.write_results(res, out)
-        if not args.json:
-            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
-    print(json.dumps(res, indent=2) if args.json else throughput.format_report(res))
+    out = args.out and (Path(args.out) if args.device.startswith("cpu") else Path(args.out) / "cuda")
+    emit(throughput, res, out, args.json)
     return 0
 
 
@@ -74,9 +74,7 @@ def cmd_bench_search(args) -> int:
             speed_window=min(d.speed_window, args.seconds / 2),
         )
     r = S.run(gait=args.gait, population=args.population, trials=trials, threads=args.threads, device=args.device)
-    if args.out:
-        S.write_results(r, Path(args.out))
-    print(json.dumps(r, indent=2) if args.json else S.format_report(r))
+    emit(S, r, args.out, args.json)
     return 0
 
 
@@ -94,9 +92,7 @@ def cmd_bench_gaits(args) -> int:
         device=args.device,
         progress=say(args.json),
     )
-    if args.out:
-        G.write_results(res, Path(args.out))
-    print(json.dumps(res, indent=2) if args.json else G.format_report(res))
+    emit(G, res, args.out, args.json)
     return 0
 
 
@@ -113,9 +109,7 @@ def cmd_bench_footing(args) -> int:
         device=args.device,
         progress=say(args.json),
     )
-    if args.out:
-        F.write_results(res, Path(args.out))
-    print(json.dumps(res, indent=2) if args.json else F.format_report(res))
+    emit(F, res, args.out, args.json)
     return 0
 
 
@@ -143,11 +137,7 @@ def cmd_bench_push(args) -> int:
         if runner is not None:
             runner.close()
     report_distributed(runner)
-    if args.out:
-        paths = R.write_results(res, Path(args.out))
-        if not args.json:
-            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
-    print(json.dumps(res, indent=2) if args.json else R.format_report(res))
+    emit(R, res, args.out, args.json)
     return 0
 
 
@@ -168,11 +158,7 @@ def cmd_bench_distributed(args) -> int:
         address=args.ray,
         progress=say(args.json),
     )
-    if args.out:
-        paths = D.write_results(res, Path(args.out))
-        if not args.json:
-            print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr)
-    print(json.dumps(res, indent=2) if args.json else D.format_report(res))
+    emit(D, res, args.out, args.json)
     return 0 if res["identical"] else 1
 
 

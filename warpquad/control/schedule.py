@@ -64,16 +64,12 @@ def schedule_segment(sch: Schedule, w: int, t: float):
 
 
 @wp.func
-def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: float):
-    """Write world w's parameters at time t [s] into p_now[w, :]; return its turn rate
-    [rad/s]. One segment: p_now already holds it (Rollout fills it) and nothing moves."""
-    n = sch.nseg[w]
-    if n <= 1:
+def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: float, k: int):
+    """Write world w's parameters at time t [s], in its segment k (schedule_segment), into
+    p_now[w, :]; return its turn rate [rad/s]. One segment: p_now already holds it
+    (Rollout fills it) and nothing moves."""
+    if sch.nseg[w] <= 1:
         return sch.turn[w, 0]
-    k = int(0)
-    for i in range(1, n):
-        if t >= sch.t0[w, i]:
-            k = i
     if k == 0:
         for i in range(p_now.shape[1]):
             p_now[w, i] = sch.params[w, 0, i]
