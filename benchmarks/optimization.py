@@ -17,7 +17,8 @@ many pushes at the full level. So the shipped file is the point furthest along t
 from the hand-set defaults to the search's best (alpha = 1, 0.75, 0.5, 0.25; every point
 is within the bounds) that beats the hand-set on every measure over *other* draws than
 the report's (GATE_PUSHES random pushes with seed GATE_SEED, 8 starts x 20 s with seed
-GATE_START_SEED). Where none does, the search's best is shipped and the table says so.
+GATE_START_SEED), and on the bench's 8-push sweep (deterministic: the issue's own measure).
+Where none does, the search's best is shipped and the table says so.
 
     python benchmarks/optimization.py [--gaits ...] [--iterations 40] [--resume] [--skip-search] [--out results]
 """
@@ -36,7 +37,7 @@ wp.config.log_level = 30
 
 import warpquad as wq  # noqa: E402
 from warpquad.bench.machine import machine_info  # noqa: E402
-from warpquad.bench.suite import evaluate_controller  # noqa: E402
+from warpquad.bench.suite import FULL, evaluate_controller  # noqa: E402
 from warpquad.compare import WINDOWS  # noqa: E402
 from warpquad.control.gait import gaits_dir, load_params_file  # noqa: E402
 from warpquad.evaluate import Evaluator  # noqa: E402
@@ -44,7 +45,7 @@ from warpquad.io import atomic_write_text  # noqa: E402
 from warpquad.mocap import load_clip  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import build_from_clip  # noqa: E402
-from warpquad.robustness import random_pushes  # noqa: E402
+from warpquad.robustness import random_pushes, sweep  # noqa: E402
 from warpquad.search import SearchConfig, params_toml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,8 +53,13 @@ ROOT = Path(__file__).resolve().parents[1]
 # default 4 pushed trials their best survived fewer random pushes at the gait's level than
 # the hand-set (128 pushes: trot 81% against 85%, canter 73% against 98%),
 # and no point towards the hand-set passed the gate; 8 pushed trials make feasibility
-# demand more of them.
-SEARCH_OPTIONS = {"trot": ["--pushes", "8"], "canter": ["--pushes", "8"]}
+# demand more of them. The canter's hand-set survives almost every 100-N push (99.6% of
+# 256) and 102 N on the weakest of the sweep's 8. Its best with 8 pushed trials of
+# 50-100 N kept 90% and 49 N; with 8 of 75-150 N, 86% and 52 N: random draws miss the
+# pushes it cannot take (at 100 N the first fell in 8 of the sweep's 32 push-phase
+# cases, the second in 8; the hand-set in 1). So its search adds the sweep's 8 pushes at
+# 100 N at phases 0 and 0.5 (--sweep-phases 2).
+SEARCH_OPTIONS = {"trot": ["--pushes", "8"], "canter": ["--pushes", "8", "--sweep-phases", "2"]}
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 GATE_PUSHES = 128
 GATE_SEED = 6  # the report's random pushes use seed 5: selection and report draw apart
@@ -98,11 +104,18 @@ def redo_pushes(dog, a):
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
 
 
+def weakest_push(dog, gait, params) -> float:
+    """The weakest of the bench's 8 pushes [N] (warpquad.robustness.sweep with the full
+    bench's settings: 0.2 s, weakest of 4 phases). Deterministic: no draw to keep apart."""
+    sw = sweep(dog, gait, params, config=FULL.push)
+    return float(min(p["max_force"] for p in sw["pushes"]))
+
+
 def _gate_measures(dog, gait, params) -> dict:
     m = evaluate_controller(dog, gait, params, seconds=20.0, worlds=8, after=5.0, seed=GATE_START_SEED)
     push = random_pushes(dog, gait, GATE_PUSHES, params=params, seed=GATE_SEED)["survived_fraction"]
     keys = ("fallen_worlds", "speed_error", "f_obj")
-    return {**{k: m[k] for k in keys}, "pushes": push}
+    return {**{k: m[k] for k in keys}, "pushes": push, "weakest_push_n": weakest_push(dog, gait, params)}
 
 
 def gate(dog, gait, searched: np.ndarray):
@@ -125,14 +138,40 @@ def gate(dog, gait, searched: np.ndarray):
 
 def compare_measures(h: dict, o: dict) -> dict:
     """Each measure of issue 11, o against h (dicts of fallen_worlds, speed_error, pushes
-    survived, f_obj): no more falls, speed error no larger (or within 5%), no fewer
-    pushes survived, lower f_obj; and "all"."""
+    survived, weakest_push_n, f_obj): no more falls, speed error no larger (or within 5%),
+    no fewer random pushes survived, a weakest of the 8 pushes no weaker (within the
+    sweep's 5-N resolution), lower f_obj; and "all". A measure a row lacks is left out."""
     out = {
         "falls": o["fallen_worlds"] <= h["fallen_worlds"],
         "speed": o["speed_error"] <= max(h["speed_error"], 0.05),
         "pushes": o["pushes"] >= h["pushes"],
         "f_obj": o["f_obj"] < h["f_obj"],
     }
+    if h.get("weakest_push_n") is not None and o.get("weakest_push_n") is not None:
+        out["push_sweep"] = o["weakest_push_n"] >= h["weakest_push_n"] - FULL.push.tol
+    out["all"] = all(out.values())
+    return out
+
+
+# The issue's targets for the shipped file beyond "beats the hand-set": f_obj at most this
+# fraction of the hand-set's (16 x 20 s), and for these gaits a lower f_d on the held-out window.
+F_OBJ_RATIO_TARGET = 0.75
+HELD_OUT_TARGET = ("trot", "canter")
+
+
+def targets(row) -> dict:
+    """The issue's targets of a report row: every measure beaten, 0 falls, speed within
+    5% of target, f_obj <= F_OBJ_RATIO_TARGET x the hand-set's, and (HELD_OUT_TARGET)
+    a lower held-out f_d; and "all"."""
+    o, h = row["optimized"], row["hand_set"]
+    out = {
+        "beats": row["beats_hand_set"]["all"],
+        "no_falls": o["fallen_worlds"] == 0,
+        "speed_5pct": o["speed_error"] <= 0.05,
+        "f_obj_ratio": o["f_obj"] <= F_OBJ_RATIO_TARGET * h["f_obj"],
+    }
+    if row["gait"] in HELD_OUT_TARGET and "held_out" in row:
+        out["held_out_f_d"] = row["held_out"]["f_d_optimized"] < row["held_out"]["f_d_hand_set"]
     out["all"] = all(out.values())
     return out
 
@@ -140,8 +179,10 @@ def compare_measures(h: dict, o: dict) -> dict:
 def beats(row) -> dict:
     """The verdict of a report row: the shipped parameters against the hand-set."""
     p = row["random_pushes"]
+    w = row.get("weakest_push_n", {})
     return compare_measures(
-        {**row["hand_set"], "pushes": p["hand_set"]}, {**row["optimized"], "pushes": p["optimized"]}
+        {**row["hand_set"], "pushes": p["hand_set"], "weakest_push_n": w.get("hand_set")},
+        {**row["optimized"], "pushes": p["optimized"], "weakest_push_n": w.get("optimized")},
     )
 
 
@@ -204,6 +245,12 @@ def main():
             "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
         }
         row["random_pushes"] = push_measure(dog, gait, best, a.pushes)
+        if gate_rows is not None:  # the gate measured both (the sweep has no draw: the same again)
+            chosen = next(t for t in gate_rows if t["alpha"] == alpha)
+            w = (gate_rows[0]["weakest_push_n"], chosen["weakest_push_n"])
+        else:
+            w = (weakest_push(dog, gait, None), weakest_push(dog, gait, best))
+        row["weakest_push_n"] = {"hand_set": w[0], "optimized": w[1]}
         row["gate"] = None if gate_rows is None else {"alpha": alpha, "tried": gate_rows}
         row["beats_hand_set"] = beats(row)
         if name in HELD_OUT:
@@ -248,7 +295,25 @@ def verdict(r) -> str:
         return "-"
     if b["all"]:
         return "yes"
-    return "no: " + ", ".join(k for k in ("falls", "speed", "pushes", "f_obj") if not b[k])
+    return "no: " + ", ".join(k for k in b if k != "all" and not b[k])
+
+
+def targets_cell(r) -> str:
+    t = targets(r)
+    if t["all"]:
+        return "met"
+    return "missed: " + ", ".join(k for k in t if k != "all" and not t[k])
+
+
+def sweep_cell(r) -> str:
+    w = r.get("weakest_push_n")
+    return "-" if w is None else f"{w['hand_set']:.0f} / {w['optimized']:.0f}"
+
+
+def search_cell(r) -> str:
+    s, t = r["settings"], r["settings"]["trials"]
+    level = "" if t["push_force"] is None else f", pushes to {t['push_force']:g} N"
+    return f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']} trials{level}"
 
 
 def report(res) -> str:
@@ -260,28 +325,31 @@ def report(res) -> str:
         "",
         f"Machine: {m['cpu']} ({m['cores']} cores), warp {m['warp']}, commit {m['commit']}. "
         "`python benchmarks/optimization.py`: for each gait `warpquad optimize --gait G` "
-        f"({s0['method']} search of {s0['population']} candidates per iteration, the iterations per row; each "
-        f"candidate on {t['starts']} starts + {t['pushes']} pushes at the gait's level of {t['seconds']:g} s; "
+        f"({s0['method']} search; search column: iterations x candidates, unpushed starts + pushed trials, "
+        f"each {t['seconds']:g} s, pushes of 0.5-1x the gait's level unless the row names another top; "
         f"feasible = no fall and speed within {100 * t['speed_tol']:.0f}% in every trial; f_obj "
-        f"({t['statistic']} over the unpushed trials) decides among feasible ones), then both parameter sets on "
-        "16 starts x 20 s and on random pushes at the gait's level.",
+        f"({t['statistic']} over the unpushed trials) decides among feasible ones), then the gate, then both "
+        "parameter sets on 16 starts x 20 s, on random pushes at the gait's level and on the bench's 8-push "
+        "sweep. Targets: beats the hand-set on every measure, 0 falls, speed within 5%, f_obj <= "
+        f"{F_OBJ_RATIO_TARGET:g} x the hand-set's, and for {' and '.join(HELD_OUT_TARGET)} a lower f_d on the "
+        "held-out window.",
         "",
-        "| gait | iterations | search wall [min] | cases | trials: hand-set f_obj (feasible) "
-        "| optimized f_obj (feasible) "
+        "| gait | search | search wall [min] | cases | trials: f_obj hand-set / optimized (feasible) "
         "| 20 s: fell hand-set / optimized | speed [m/s] hand-set / optimized (target) | f_obj hand-set / optimized "
-        "| ratio | random pushes survived hand-set / optimized | beats hand-set on every measure | gate alpha |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| ratio | random pushes survived hand-set / optimized | weakest of 8 pushes [N] hand-set / optimized "
+        "| beats hand-set on every measure | targets | gate alpha |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         h, o = r["hand_set"], r["optimized"]
         th, to = r["trials"]["hand_set"], r["trials"]["optimized"]
         out.append(
-            f"| {r['gait']} | {r['settings']['iterations']} | {r['search_wall_s'] / 60:.1f} | {r['cases']} | "
+            f"| {r['gait']} | {search_cell(r)} | {r['search_wall_s'] / 60:.1f} | {r['cases']} | "
             f"{th['f_obj']:.1f} "
-            f"({'yes' if th['feasible'] else 'no'}) | {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
+            f"({'yes' if th['feasible'] else 'no'}) / {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
             f"{h['fallen_worlds']}/16 / {o['fallen_worlds']}/16 | {h['mean_speed']:.2f} / {o['mean_speed']:.2f} "
             f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} | "
-            f"{push_cell(r)} | {verdict(r)} | {gate_cell(r)} |"
+            f"{push_cell(r)} | {sweep_cell(r)} | {verdict(r)} | {targets_cell(r)} | {gate_cell(r)} |"
         )
     held = [r for r in res["gaits"] if "held_out" in r]
     if held:
@@ -289,7 +357,8 @@ def report(res) -> str:
             "",
             "Gate alpha: the shipped file is hand-set + alpha x (search's best - hand-set), the largest alpha of "
             f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} that beat the hand-set on every measure over the gate's own "
-            f"draws ({GATE_PUSHES} random pushes, 8 starts x 20 s; not the ones above).",
+            f"draws ({GATE_PUSHES} random pushes, 8 starts x 20 s; not the ones above) and on the 8-push sweep "
+            "(no draw: the same sweep as the bench's).",
         ]
         out += [
             "",

@@ -99,6 +99,56 @@ def test_fallen_worlds_stop_costing(dog):
     np.testing.assert_array_equal(res.fall_time, res_on.fall_time)  # stopping changes no verdict
 
 
+def test_sweep_trials_are_the_sweeps_pushes_appended(dog):
+    """sweep_phases adds the push sweep's 8 pushes at the full level per phase, after the
+    drawn trials, which stay what they were; a candidate that falls to them is infeasible."""
+    from warpquad.robustness import DIRECTIONS, LEG_FRAMES, PUSHES
+
+    g = wq.load_gait("trot")
+    plain = Evaluator(dog, g, TINY).trials
+    tr = Evaluator(dog, g, TrialConfig(**{**TINY.__dict__, "sweep_phases": 2})).trials
+    n0 = plain.n
+    assert tr.n == n0 + 16
+    for k in ("start_seed", "push_force", "push_link", "push_phase"):
+        np.testing.assert_array_equal(getattr(tr, k)[:n0], getattr(plain, k))
+    rows = tr.describe()[n0:]
+    assert [r["kind"] for r in rows[:8]] == [f"sweep {lf}/{d}" for lf, d in PUSHES]
+    assert [r["phase"] for r in rows] == [0.0] * 8 + [0.5] * 8
+    assert all(r["force_n"] == 40.0 for r in rows)
+    for r, k in zip(rows, range(n0, tr.n)):
+        lf, d = PUSHES[(k - n0) % 8]
+        assert r["link"] == LEG_FRAMES[lf]
+        np.testing.assert_allclose(tr.push_force[k], np.array(DIRECTIONS[d]) * 40.0)
+    hard = TrialConfig(starts=1, pushes=0, seconds=3.0, speed_window=1.0, settle=0.5, speed_tol=0.5, push_force=3000.0)
+    ev = Evaluator(dog, g, TrialConfig(**{**hard.__dict__, "sweep_phases": 1}), threads=2)
+    try:
+        sc = ev(g.params.default[None])
+    finally:
+        ev.close()
+    assert not sc.feasible[0] and sc.falls[0] >= 1  # 3 kN for 0.2 s topples it
+
+
+def test_resume_accepts_a_checkpoint_older_than_a_setting(dog, tmp_path):
+    """A checkpoint written before a trial setting existed resumes when that setting is at
+    its default (it is the same search), and is refused when it is not."""
+    optimize(dog, SearchConfig(**dict(CFG, iterations=1)), out_dir=tmp_path, threads=2)
+    ck_path = tmp_path / "checkpoint.json"
+    ck = json.loads(ck_path.read_text())
+    del ck["config"]["trials"]["sweep_phases"]
+    ck_path.write_text(json.dumps(ck))
+    r = optimize(dog, SearchConfig(**dict(CFG, iterations=2)), out_dir=tmp_path, resume=True, threads=2)
+    assert len(r["history"]) == 2
+    ck["config"]["trials"]["from_the_future"] = 1
+    ck_path.write_text(json.dumps(ck))
+    with pytest.raises(wq.WarpquadError, match=r"trials\.from_the_future: unknown setting"):
+        optimize(dog, SearchConfig(**dict(CFG, iterations=3)), out_dir=tmp_path, resume=True)
+    del ck["config"]["trials"]["from_the_future"]
+    ck_path.write_text(json.dumps(ck))
+    other = TrialConfig(**{**TINY.__dict__, "sweep_phases": 1})
+    with pytest.raises(wq.WarpquadError, match="other settings"):
+        optimize(dog, SearchConfig(**dict(CFG, iterations=3, trials=other)), out_dir=tmp_path, resume=True)
+
+
 class _Stop(Exception):
     pass
 

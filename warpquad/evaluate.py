@@ -7,7 +7,11 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   horizontal direction (in the dog's heading frame), a random trunk link (pelvis, a spine
   link or the chest), a random gait phase of the first cycle after `settle`, and a force
   uniform in [PUSH_FORCE_LOW, 1] x the push level the gait must keep (GAIT_PUSH_LEVEL),
-  held `push_duration`.
+  held `push_duration`;
+- `sweep_phases` x 8 sweep trials: the push sweep's own 8 pushes (warpquad.robustness:
+  the chest or the pelvis, from ahead, behind, left or right) at the full push level, at
+  phases k / sweep_phases. Random draws can miss the one push a candidate cannot take,
+  and the bench scores the weakest of these 8; a search that must keep them says so here.
 Every candidate runs every trial, in one batch, so no score depends on the candidate's
 slot in the batch (warpquad.cases).
 
@@ -31,6 +35,7 @@ from .control.gait import load_gait
 from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
+from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES
 
 TERMS = ("f_obj", "f_d", "f_v", "f_h", "f_r")
 # The push each gait must keep (issue 12's goals): 150 N for 0.2 s from any side for the
@@ -67,6 +72,7 @@ class TrialConfig:
     speed_tol: float = 0.05  # relative: a trial off its target speed by more is infeasible
     statistic: str = "mean"  # of f_obj over the unpushed trials
     seed: int = 0  # the trial draws (not the search's candidates)
+    sweep_phases: int = 0  # + 8 x this many trials: the sweep's 8 pushes at the full level
 
     def check(self):
         """WarpquadError naming the bad setting."""
@@ -74,6 +80,8 @@ class TrialConfig:
             raise WarpquadError(f"trials: starts must be >= 1, got {self.starts}")
         if self.pushes < 0:
             raise WarpquadError(f"trials: pushes must be >= 0, got {self.pushes}")
+        if self.sweep_phases < 0:
+            raise WarpquadError(f"trials: sweep_phases must be >= 0, got {self.sweep_phases}")
         for k in ("seconds", "push_duration", "settle", "speed_window", "speed_tol"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
@@ -93,29 +101,46 @@ class TrialSet:
         cfg.check()
         self.cfg = cfg
         self.gait = load_gait(gait)
-        n = cfg.starts + cfg.pushes
-        self.n = n
+        n = cfg.starts + cfg.pushes  # the drawn trials
         rng = np.random.default_rng([cfg.seed, 7411])  # the trials' own stream
         # every trial has its own start perturbation
-        self.start_seed = rng.integers(0, 2**31 - 1, n)
-        self.pushed = np.arange(n) >= cfg.starts
+        start_seed = rng.integers(0, 2**31 - 1, n)
+        pushed = np.arange(n) >= cfg.starts
         level = GAIT_PUSH_LEVEL.get(self.gait.name, 100.0) if cfg.push_force is None else cfg.push_force
         self.level = float(level)
         angle = rng.uniform(0.0, 2.0 * np.pi, n)
         link_names = [TRUNK_LINKS[i] for i in rng.integers(0, len(TRUNK_LINKS), n)]
-        self.push_phase = rng.uniform(0.0, 1.0, n)
+        phase = rng.uniform(0.0, 1.0, n)
         force = rng.uniform(PUSH_FORCE_LOW, 1.0, n) * level
-        self.push_dir = np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1)
-        self.push_force = np.where(self.pushed[:, None], self.push_dir * force[:, None], 0.0)
-        self.push_link = np.where(self.pushed, [dog.link_index(x) for x in link_names], -1)
-        self.push_link_name = [x if p else None for x, p in zip(link_names, self.pushed)]
-        self.push_magnitude = np.where(self.pushed, force, 0.0)
+        push_dir = np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1)
+        kind = ["start" if not p else "push" for p in pushed]
+        # the sweep trials (appended, from a stream of their own: the drawn trials stay
+        # what they were without them)
+        ns = len(PUSHES) * cfg.sweep_phases
+        if ns:
+            srng = np.random.default_rng([cfg.seed, 7412])
+            start_seed = np.concatenate([start_seed, srng.integers(0, 2**31 - 1, ns)])
+            pushed = np.concatenate([pushed, np.ones(ns, dtype=bool)])
+            sweep = [(lf, d, k / cfg.sweep_phases) for k in range(cfg.sweep_phases) for lf, d in PUSHES]
+            link_names += [LEG_FRAMES[lf] for lf, _, _ in sweep]
+            phase = np.concatenate([phase, [ph for _, _, ph in sweep]])
+            force = np.concatenate([force, np.full(ns, level)])
+            push_dir = np.concatenate([push_dir, [DIRECTIONS[d] for _, d, _ in sweep]])
+            kind += [f"sweep {lf}/{d}" for lf, d, _ in sweep]
+        self.n = n + ns
+        self.start_seed, self.pushed, self.push_phase = start_seed, pushed, phase
+        self.push_dir, self.kind = push_dir, kind
+        self.push_force = np.where(pushed[:, None], push_dir * force[:, None], 0.0)
+        self.push_link = np.where(pushed, [dog.link_index(x) for x in link_names], -1)
+        self.push_link_name = [x if p else None for x, p in zip(link_names, pushed)]
+        self.push_magnitude = np.where(pushed, force, 0.0)
 
     def describe(self) -> list[dict]:
         """The trials as JSON-ready rows."""
         return [
             {
                 "trial": k,
+                "kind": self.kind[k],
                 "start_seed": int(self.start_seed[k]),
                 "pushed": bool(self.pushed[k]),
                 "link": self.push_link_name[k],

@@ -76,7 +76,13 @@ class SearchConfig:
     def from_dict(cls, d: dict) -> SearchConfig:
         """The inverse of as_dict."""
         d = dict(d)
-        d["trials"] = TrialConfig(**d.get("trials", {}))
+        trials = dict(d.get("trials", {}))
+        known = (("", cls.__dataclass_fields__, d), ("trials.", TrialConfig.__dataclass_fields__, trials))
+        for name, keys, given in known:
+            unknown = sorted(set(given) - set(keys))
+            if unknown:  # a newer warpquad's setting: refuse rather than drop what it meant
+                raise WarpquadError(f"search settings: {name}{unknown[0]}: unknown setting (made by a newer warpquad?)")
+        d["trials"] = TrialConfig(**trials)
         return cls(**d)
 
 
@@ -196,7 +202,9 @@ def optimize(
         missing = [k for k in ("config", "iteration", "best", "best_row", "history", "rng_state") if k not in ck]
         if missing:
             raise WarpquadError(f"{ckpt_path}: {missing[0]}: missing (not a warpquad optimize checkpoint)")
-        mine, theirs = config.as_dict(), dict(ck["config"])
+        # the checkpoint's settings with today's defaults for any it predates (a setting
+        # added since, at its default, is the same search)
+        mine, theirs = config.as_dict(), SearchConfig.from_dict(ck["config"]).as_dict()
         diff = {k: (theirs.get(k), v) for k, v in mine.items() if k != "iterations" and theirs.get(k) != v}
         if diff:
             raise WarpquadError(f"{ckpt_path}: --resume: made with other settings (checkpoint, now): {diff}")

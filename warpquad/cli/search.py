@@ -15,6 +15,12 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         "--starts", type=positive_int, default=starts, help=f"unpushed start perturbations (default {starts})"
     )
     g.add_argument("--pushes", type=int, default=pushes, help=f"pushed trials (default {pushes})")
+    g.add_argument(
+        "--sweep-phases",
+        type=int,
+        default=0,
+        help="add the push sweep's 8 pushes at the full push level at this many phases (default 0)",
+    )
     g.add_argument("--seconds", type=positive_float, default=seconds, help=f"horizon of each trial [s] ({seconds:g})")
     g.add_argument(
         "--push-force",
@@ -64,6 +70,7 @@ def trial_config(args):
         speed_tol=args.speed_tol,
         statistic=args.statistic,
         seed=args.trial_seed,
+        sweep_phases=args.sweep_phases,
     )
     cfg.check()
     return cfg
