@@ -313,7 +313,9 @@ def sweep_cell(r) -> str:
 def search_cell(r) -> str:
     s, t = r["settings"], r["settings"]["trials"]
     level = "" if t["push_force"] is None else f", pushes to {t['push_force']:g} N"
-    return f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']} trials{level}"
+    sw = t.get("sweep_phases", 0)
+    sweep = f" + {8 * sw} sweep" if sw else ""
+    return f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']}{sweep} trials{level}"
 
 
 def report(res) -> str:
