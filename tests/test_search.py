@@ -140,7 +140,8 @@ def test_resume_accepts_a_checkpoint_older_than_a_setting(dog, tmp_path):
     assert len(r["history"]) == 2
     ck["config"]["trials"]["from_the_future"] = 1
     ck_path.write_text(json.dumps(ck))
-    with pytest.raises(wq.WarpquadError, match=r"trials\.from_the_future: unknown setting"):
+    unknown = r"checkpoint\.json: search settings: trials\.from_the_future: unknown setting"
+    with pytest.raises(wq.WarpquadError, match=unknown):
         optimize(dog, SearchConfig(**dict(CFG, iterations=3)), out_dir=tmp_path, resume=True)
     del ck["config"]["trials"]["from_the_future"]
     ck_path.write_text(json.dumps(ck))

@@ -204,7 +204,11 @@ def optimize(
             raise WarpquadError(f"{ckpt_path}: {missing[0]}: missing (not a warpquad optimize checkpoint)")
         # the checkpoint's settings with today's defaults for any it predates (a setting
         # added since, at its default, is the same search)
-        mine, theirs = config.as_dict(), SearchConfig.from_dict(ck["config"]).as_dict()
+        try:
+            theirs = SearchConfig.from_dict(ck["config"]).as_dict()
+        except WarpquadError as e:
+            raise WarpquadError(f"{ckpt_path}: {e}") from None
+        mine = config.as_dict()
         diff = {k: (theirs.get(k), v) for k, v in mine.items() if k != "iterations" and theirs.get(k) != v}
         if diff:
             raise WarpquadError(f"{ckpt_path}: --resume: made with other settings (checkpoint, now): {diff}")
