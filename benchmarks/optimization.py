@@ -45,7 +45,7 @@ from warpquad.io import atomic_write_text  # noqa: E402
 from warpquad.mocap import load_clip  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import build_from_clip  # noqa: E402
-from warpquad.robustness import random_pushes, sweep  # noqa: E402
+from warpquad.robustness import random_pushes, sweep, weakest_force  # noqa: E402
 from warpquad.search import SearchConfig, params_toml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,6 +61,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # 100 N at phases 0 and 0.5 (--sweep-phases 2).
 SEARCH_OPTIONS = {"trot": ["--pushes", "8"], "canter": ["--pushes", "8", "--sweep-phases", "2"]}
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
+SPEED_TOL = 0.05  # the issue's "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
 GATE_SEED = 6  # the report's random pushes use seed 5: selection and report draw apart
 GATE_START_SEED = 9  # the report's 16 x 20 s use evaluate_controller's seed 7
@@ -107,8 +108,7 @@ def redo_pushes(dog, a):
 def weakest_push(dog, gait, params) -> float:
     """The weakest of the bench's 8 pushes [N] (warpquad.robustness.sweep with the full
     bench's settings: 0.2 s, weakest of 4 phases). Deterministic: no draw to keep apart."""
-    sw = sweep(dog, gait, params, config=FULL.push)
-    return float(min(p["max_force"] for p in sw["pushes"]))
+    return weakest_force(sweep(dog, gait, params, config=FULL.push))
 
 
 def _gate_measures(dog, gait, params) -> dict:
@@ -143,7 +143,7 @@ def compare_measures(h: dict, o: dict) -> dict:
     sweep's 5-N resolution), lower f_obj; and "all". A measure a row lacks is left out."""
     out = {
         "falls": o["fallen_worlds"] <= h["fallen_worlds"],
-        "speed": o["speed_error"] <= max(h["speed_error"], 0.05),
+        "speed": o["speed_error"] <= max(h["speed_error"], SPEED_TOL),
         "pushes": o["pushes"] >= h["pushes"],
         "f_obj": o["f_obj"] < h["f_obj"],
     }
@@ -167,7 +167,7 @@ def targets(row) -> dict:
     out = {
         "beats": row["beats_hand_set"]["all"],
         "no_falls": o["fallen_worlds"] == 0,
-        "speed_5pct": o["speed_error"] <= 0.05,
+        "speed_5pct": o["speed_error"] <= SPEED_TOL,
         "f_obj_ratio": o["f_obj"] <= F_OBJ_RATIO_TARGET * h["f_obj"],
     }
     if row["gait"] in HELD_OUT_TARGET and "held_out" in row:

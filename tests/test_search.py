@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -106,7 +107,7 @@ def test_sweep_trials_are_the_sweeps_pushes_appended(dog):
 
     g = wq.load_gait("trot")
     plain = Evaluator(dog, g, TINY).trials
-    tr = Evaluator(dog, g, TrialConfig(**{**TINY.__dict__, "sweep_phases": 2})).trials
+    tr = Evaluator(dog, g, replace(TINY, sweep_phases=2)).trials
     n0 = plain.n
     assert tr.n == n0 + 16
     for k in ("start_seed", "push_force", "push_link", "push_phase"):
@@ -120,7 +121,7 @@ def test_sweep_trials_are_the_sweeps_pushes_appended(dog):
         assert r["link"] == LEG_FRAMES[lf]
         np.testing.assert_allclose(tr.push_force[k], np.array(DIRECTIONS[d]) * 40.0)
     hard = TrialConfig(starts=1, pushes=0, seconds=3.0, speed_window=1.0, settle=0.5, speed_tol=0.5, push_force=3000.0)
-    ev = Evaluator(dog, g, TrialConfig(**{**hard.__dict__, "sweep_phases": 1}), threads=2)
+    ev = Evaluator(dog, g, replace(hard, sweep_phases=1), threads=2)
     try:
         sc = ev(g.params.default[None])
     finally:
@@ -145,7 +146,7 @@ def test_resume_accepts_a_checkpoint_older_than_a_setting(dog, tmp_path):
         optimize(dog, SearchConfig(**dict(CFG, iterations=3)), out_dir=tmp_path, resume=True)
     del ck["config"]["trials"]["from_the_future"]
     ck_path.write_text(json.dumps(ck))
-    other = TrialConfig(**{**TINY.__dict__, "sweep_phases": 1})
+    other = replace(TINY, sweep_phases=1)
     with pytest.raises(wq.WarpquadError, match="other settings"):
         optimize(dog, SearchConfig(**dict(CFG, iterations=3, trials=other)), out_dir=tmp_path, resume=True)
 

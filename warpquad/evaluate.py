@@ -35,7 +35,7 @@ from .control.gait import load_gait
 from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
-from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES
+from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start
 
 TERMS = ("f_obj", "f_d", "f_v", "f_h", "f_r")
 # The push each gait must keep (issue 12's goals): 150 N for 0.2 s from any side for the
@@ -161,8 +161,7 @@ class TrialSet:
         m, n, cfg = len(cands), self.n, self.cfg
         P = np.tile(cands, (n, 1))
         trial = np.repeat(np.arange(n), m)
-        T = P[:, self.gait.params.index("stride_period")]
-        t_push = np.ceil(cfg.settle / T - 1e-9) * T + self.push_phase[trial] * T
+        t_push = push_start(self.gait, P, self.push_phase[trial], cfg.settle)
         return CaseBatch.make(
             P,
             seconds=cfg.seconds,

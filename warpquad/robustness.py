@@ -94,6 +94,12 @@ def push_start(gait, params, phase, settle: float) -> np.ndarray:
     return np.ceil(settle / T - 1e-9) * T + np.asarray(phase, dtype=float) * T
 
 
+def weakest_force(sweep_result: dict) -> float:
+    """The weakest of a sweep's 8 pushes [N]: the smallest max_force over its rows (each
+    already the weakest of its phases). The bench's and the gate's headline figure."""
+    return float(min(p["max_force"] for p in sweep_result["pushes"]))
+
+
 def _judge(traj, t_end, target: float, cfg: SweepConfig):
     """The survival criterion per world, judged at t_end [s] (scalar or (W,)): (survived,
     fell before t_end, mean forward speed [m/s] over [t_end - speed_window, t_end])."""

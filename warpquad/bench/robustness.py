@@ -17,7 +17,7 @@ import numpy as np
 from ..control.gait import GAITS, controllers, load_gait
 from ..io import atomic_write_text
 from ..morphology import load_dog
-from ..robustness import PUSHES, SweepConfig, step_sweep, sweep
+from ..robustness import PUSHES, SweepConfig, step_sweep, sweep, weakest_force
 from .machine import machine_info
 
 GOAL_N = 150.0  # the goal: 150 N for 0.2 s in all 8 directions ...
@@ -72,7 +72,7 @@ def _controller(dog, g, label, source, params, cfg, threads, device, progress, s
         label=label,
         source=source,
         wall_s=time.perf_counter() - t0,
-        min_force=min(p["max_force"] for p in s["pushes"]),
+        min_force=weakest_force(s),
     )
     if steps:
         if progress:

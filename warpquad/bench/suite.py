@@ -34,7 +34,7 @@ from ..io import atomic_write_text
 from ..morphology import load_dog
 from ..objective import objective_terms
 from ..reference import load_reference
-from ..robustness import SweepConfig, random_pushes, step_sweep, sweep
+from ..robustness import SweepConfig, random_pushes, step_sweep, sweep, weakest_force
 from ..rollout import rollout
 from ..skills import run_skills
 from . import throughput as TP
@@ -212,7 +212,7 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
             )
             say(f"{gait.name} ({label}): push sweep ...")
             sw = sweep(dog, gait, params, config=s.push, threads=threads, device=device)
-            row["max_push_n"] = min(p["max_force"] for p in sw["pushes"])
+            row["max_push_n"] = weakest_force(sw)
             row["max_push_by_direction"] = {f"{p['leg_frame']}/{p['direction']}": p["max_force"] for p in sw["pushes"]}
             row["push_at_search_limit"] = any(p["at_search_limit"] for p in sw["pushes"])
             row["unpushed_ok"] = unpushed_ok(sw)  # False: max_push_n is 0 because it fails with no push
