@@ -1,0 +1,38 @@
+"""The README's generated tables are the results they report (tools/readme_tables.py)."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _tool():
+    spec = importlib.util.spec_from_file_location("readme_tables", ROOT / "tools" / "readme_tables.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_tables_match_results(capsys):
+    assert _tool().main(["--check"]) == 0, capsys.readouterr().out
+
+
+def test_a_stale_table_is_caught(tmp_path):
+    tool = _tool()
+    readme = (ROOT / "README.md").read_text()
+    assert "<!-- generated: bench -->" in readme
+    # one number changed by hand inside a generated block
+    stale = readme.replace("<!-- generated: bench -->\n| gait |", "<!-- generated: bench -->\n| gait  |", 1)
+    (tmp_path / "README.md").write_text(stale)
+    assert tool.main(["--check", "--readme", str(tmp_path / "README.md")]) == 1
+    assert tool.main(["--readme", str(tmp_path / "README.md")]) == 0  # rewrite
+    assert (tmp_path / "README.md").read_text() == readme
+
+
+def test_an_unclosed_block_names_it(tmp_path):
+    tool = _tool()
+    (tmp_path / "README.md").write_text("x\n<!-- generated: bench -->\n| a |\n")
+    with pytest.raises(SystemExit, match=r"bench.*no closing"):
+        tool.main(["--check", "--readme", str(tmp_path / "README.md")])
