@@ -58,8 +58,10 @@ ROOT = Path(__file__).resolve().parents[1]
 # 50-100 N kept 90% and 49 N; with 8 of 75-150 N, 86% and 52 N: random draws miss the
 # pushes it cannot take (at 100 N the first fell in 8 of the sweep's 32 push-phase
 # cases, the second in 8; the hand-set in 1). So its search adds the sweep's 8 pushes at
-# 100 N at phases 0 and 0.5 (--sweep-phases 2).
-SEARCH_OPTIONS = {"trot": ["--pushes", "8"], "canter": ["--pushes", "8", "--sweep-phases", "2"]}
+# 100 N. At phases 0 and 0.5 (--sweep-phases 2) its best held 71 N on the bench's sweep,
+# which pushes at 4 phases: the weakest case (rear, from the left) was at phase 0.25, one
+# the search never tried. So the search tries all 4 of the bench's phases.
+SEARCH_OPTIONS = {"trot": ["--pushes", "8"], "canter": ["--pushes", "8", "--sweep-phases", "4"]}
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 SPEED_TOL = 0.05  # the "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
