@@ -10,6 +10,7 @@ import warp as wp
 import warpquad as wq
 from warpquad import falls
 from warpquad.cli import main
+from warpquad.control import kernels as CK
 from warpquad.control import schedule
 from warpquad.course import analyze, find_course, load_course, make_course
 from warpquad.sim import kernels as K
@@ -221,3 +222,48 @@ def test_turn_starts_when_asked_and_skills_report(dog):
     left = s["trials"][0]
     assert left["turn_rate_target_deg"] == pytest.approx(45.0) and left["starts"] == 1
     assert left["fell"] + (left["turn_rate_deg"] is not None) == 1
+
+
+@wp.kernel
+def _grade(m: K.Model, mid: wp.vec3, heading: wp.vec3, base: float, out: wp.array(dtype=float)):
+    out[0] = CK.terrain_grade(m, 0, mid, heading, base)
+
+
+@pytest.mark.parametrize(
+    "t",
+    [Terrain(), Terrain(kind="step", step_x=0.3, step_height=0.05), Terrain(kind="slope", angle_deg=8.0)]
+    + [Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=3)],
+    ids=["flat", "step", "slope", "rough"],
+)
+def test_terrain_grade_is_the_ground_under_the_body(dog, t):
+    """The leg frames pitch with the mean grade of the ground between them (the rise from
+    under the pelvis to under the chest), not with the bump under the belly: 0 on flat
+    ground and on a step's levels, the angle on a slope, the chord of the rough field."""
+    sim = wq.Simulator(dog, worlds=1)
+    sim.set_ground(t)
+    out = wp.zeros(1, dtype=float)
+    yaw, base, mid = 0.3, 0.55, np.array([2.0, 0.4, 0.4])
+    h = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    wp.launch(_grade, dim=1, inputs=[sim.model, wp.vec3(*mid), wp.vec3(*h), base, out])
+    a, b = mid - 0.5 * base * h, mid + 0.5 * base * h
+    if t.kind in ("flat", "step"):
+        assert out.numpy()[0] == 0.0
+    else:
+        rise = t.height(b[:1], b[1:2])[0] - t.height(a[:1], a[1:2])[0]
+        assert out.numpy()[0] == pytest.approx(np.arctan(rise / base), abs=1e-4)
+    if t.kind == "slope":  # along a heading at yaw 0.3 the slope's grade is atan(tan 8 deg cos 0.3)
+        assert out.numpy()[0] == pytest.approx(np.arctan(np.tan(np.radians(8.0)) * np.cos(yaw)), abs=1e-4)
+
+
+def test_trot_crosses_rough_ground(dog):
+    """2 cm RMS rough ground (0.4 m correlation), 6 fields x 2 starts x 12 s. Before the
+    controller read the terrain along its swings and under its stance feet
+    (docs/controller.md, uneven ground) the trot fell in 10 of these 12 runs; now in 1."""
+    from warpquad.cases import CaseBatch, run_batch
+
+    g = wq.load_gait("trot")
+    fields = [Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=s) for s in range(1, 7) for _ in range(2)]
+    b = CaseBatch.make(np.tile(g.params.default, (12, 1)), seconds=12.0, start_seed=[11, 12] * 6, terrain=fields)
+    res = run_batch(dog, g, b)
+    assert res.fallen.sum() <= 2, res.fall_time
+    assert np.all(res.speed[~res.fallen] > 1.7)

@@ -26,7 +26,7 @@ Parts, in the order computed:
 import warp as wp
 
 from ..constants import JointType
-from ..sim.kernels import Model, Scratch, ground_height, ground_normal
+from ..sim.kernels import Model, Scratch, ground_height, ground_normal, smooth_ground, terrain_uneven
 from ..sim.spatial import quat_rotvec, quat_wxyz
 from . import layout as L
 
@@ -76,6 +76,17 @@ SWING_MIN_REACH = wp.constant(0.5)
 # ground): the stance-hip torques and the legs' own dynamics add ground force the virtual
 # force does not count, so asking for the whole cone would make the paw slip.
 FRICTION_MARGIN = wp.constant(0.8)
+# Uneven ground (swing_terrain): the swing reads the terrain at this many points evenly
+# spaced along its path (8: 5-10 cm apart on a trot's step, finer than the 0.4 m bumps of
+# the rough ground; 4 let the trot stub more: 10 of 24 runs fell against 6) ...
+SWING_LOOKAHEAD_SAMPLES = wp.constant(8)
+# ... and lifts the paw by this many times the ground's relief under the path (its highest
+# point above its lowest, relative to the line from lift-off to landing). Trot on 2 cm
+# rough ground, 24 runs: 1x fell in 17, 2x in 6, 3x in 14 (a high paw lands late).
+SWING_RELIEF_GAIN = wp.constant(2.0)
+# A stance foot this far [m] above the ground under it, and not touching, has missed its
+# footing and reaches down for the ground (uneven ground only, see there).
+STANCE_REACH_GAP = wp.constant(0.02)
 
 
 @wp.func
@@ -91,6 +102,51 @@ def inside_friction_cone(F: wp.vec3, n: wp.vec3, mu: float):
     if ftn > lim:
         ft = ft * (lim / ftn)
     return n * fn + ft
+
+
+@wp.func
+def terrain_grade(m: Model, w: int, mid: wp.vec3, heading: wp.vec3, base: float):
+    """The terrain's grade along the heading [rad] (+ uphill), as the mean slope of the
+    smooth terrain (slope, height field) over `base` [m] centred under `mid`: the rise
+    from the ground under the pelvis to the ground under the chest. On rough ground the
+    slope at one point swings with every bump; the body pitches with the ground under its
+    two leg frames, not with the bump under its belly. 0 on flat ground and on steps."""
+    if not terrain_uneven(m, w):
+        return float(0.0)
+    a = mid - heading * (0.5 * base)
+    b = mid + heading * (0.5 * base)
+    ha, _ax, _ay = smooth_ground(m, w, a[0], a[1])
+    hb, _bx, _by = smooth_ground(m, w, b[0], b[1])
+    return wp.atan((hb - ha) / base)
+
+
+@wp.func
+def terrain_flat(m: Model, w: int):
+    """True where world w's ground is one flat plane at height 0 (no step, slope or height
+    field): the terrain terms of the swing are then skipped, as they change nothing."""
+    return m.step_h[w] == 0.0 and not terrain_uneven(m, w)
+
+
+@wp.func
+def swing_terrain(m: Model, w: int, pos: wp.vec3, start: wp.vec3, target: wp.vec3, g_lift: float, g_land: float):
+    """What the ground along a swing asks of it (uneven ground): (the highest ground [m]
+    between the foot's point on its path now and its landing target, so that a foot that
+    lags its path does not stub a rising bump; the relief [m] of the ground under the whole
+    path from lift-off (start, ground g_lift) to landing (target, g_land): its highest
+    point above its lowest, measured from the straight line between the two, so a plane
+    has none). A dog lifts its paws higher over rough ground."""
+    ahead = float(-1.0e6)
+    lo = float(0.0)
+    hi = float(0.0)
+    for k in range(SWING_LOOKAHEAD_SAMPLES):
+        f = float(k + 1) / float(SWING_LOOKAHEAD_SAMPLES)
+        a = pos * (1.0 - f) + target * f
+        ahead = wp.max(ahead, ground_height(m, w, a[0], a[1]))
+        b = start * (1.0 - f) + target * f
+        dev = ground_height(m, w, b[0], b[1]) - (g_lift * (1.0 - f) + g_land * f)
+        lo = wp.min(lo, dev)
+        hi = wp.max(hi, dev)
+    return ahead, hi - lo
 
 
 @wp.struct
@@ -370,8 +426,7 @@ def control(
     bend = p[w, L.P_TURN_SPINE] * turn * wp.length(sc.p[w, cm.chest] - p_pel) / wp.max(vd, TURN_MIN_SPEED)
     bend = wp.clamp(bend, -TURN_MAX_BEND, TURN_MAX_BEND)
     mid = 0.5 * (sc.p[w, cm.chest] + p_pel)
-    n_mid = ground_normal(m, w, mid[0], mid[1])
-    grade = wp.atan(-wp.dot(n_mid, heading) / n_mid[2])
+    grade = terrain_grade(m, w, mid, heading, wp.length(sc.p[w, cm.chest] - p_pel))
     q_front_d = quat_z(yaw + 0.5 * bend) * quat_y(leg_frame_pitch(p, w, 1, phi) - grade)
     q_rear_d = quat_z(yaw - 0.5 * bend) * quat_y(leg_frame_pitch(p, w, 0, phi) - grade)
     tau_lf_front = wp.vec3()
@@ -441,26 +496,37 @@ def control(
     # paw left the ground for 20-40 ms at each contralateral strike)
     wsum_front = float(0.0)
     wsum_rear = float(0.0)
+    # the ground a leg frame stands on: the mean terrain height under its stance feet
+    # [m]; its height is held above that, so on uneven ground the trunk stays level and
+    # a foot on a bump bends its leg while one in a hollow reaches (flat ground: 0)
+    gz_front = float(0.0)
+    gz_rear = float(0.0)
     for leg in range(4):
         if st.swing[w, leg] == 0:
-            y = wp.dot(foot_position(m, sc, cm, w, leg) - sc.p[w, cm.leg_frame[leg]], lateral)
+            f_leg = foot_position(m, sc, cm, w, leg)
+            y = wp.dot(f_leg - sc.p[w, cm.leg_frame[leg]], lateral)
+            gz_leg = ground_height(m, w, f_leg[0], f_leg[1])
             wl = load_weight(p, w, leg, st.stance_t[w, leg], frac(p[w, L.P_LIFTOFF + leg] - phi) * T)
             if cm.leg_front[leg] != 0:
                 wsum_front = wsum_front + wl
                 n_stance_front = n_stance_front + 1
                 y_front = y_front + y
                 yy_front = yy_front + y * y
+                gz_front = gz_front + gz_leg
             else:
                 wsum_rear = wsum_rear + wl
                 n_stance_rear = n_stance_rear + 1
                 y_rear = y_rear + y
                 yy_rear = yy_rear + y * y
+                gz_rear = gz_rear + gz_leg
     if n_stance_front > 0:
         y_front = y_front / float(n_stance_front)
         yy_front = yy_front - float(n_stance_front) * y_front * y_front
+        gz_front = gz_front / float(n_stance_front)
     if n_stance_rear > 0:
         y_rear = y_rear / float(n_stance_rear)
         yy_rear = yy_rear - float(n_stance_rear) * y_rear * y_rear
+        gz_rear = gz_rear / float(n_stance_rear)
     for leg in range(4):
         front = cm.leg_front[leg]
         lf = cm.leg_frame[leg]
@@ -513,6 +579,11 @@ def control(
             g_land = ground_height(m, w, target[0], target[1])
             gz = wp.max(ground_height(m, w, pos[0], pos[1]), g_lift * (1.0 - a) + g_land * a)
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
+            if not terrain_flat(m, w):
+                # uneven ground: clear the ground ahead, and lift the paw higher over relief
+                ahead, relief = swing_terrain(m, w, pos, start, target, g_lift, g_land)
+                gz = wp.max(gz, ahead)
+                hsw = hsw + SWING_RELIEF_GAIN * relief
             # the height profile ends SWING_REACH_DEPTH below the ground (see there)
             pos = wp.vec3(
                 pos[0], pos[1], gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw) - SWING_REACH_DEPTH * phi_sw * phi_sw
@@ -536,9 +607,21 @@ def control(
             th_off = float(0.0)
             if t_to_lo < dta:
                 th_off = theta_a * (1.0 - t_to_lo / wp.max(dta, MIN_RAMP_TIME))
-            gz = ground_height(m, w, foot[0], foot[1])
+            gz = gz_rear
+            if front != 0:
+                gz = gz_front
             hip_des = p_hip + wp.vec3(0.0, 0.0, (gz + h_des) - p_lf[2])
-            d = wp.transpose(R_lf) @ (foot - hip_des)
+            # on uneven ground, a stance foot that has missed the ground (its swing ended
+            # over a hollow) reaches down for it, as a dog's paw does, instead of holding
+            # its height. Not on flat ground: there a stance foot in the air was lifted by
+            # the body (a push, a turn's roll), and reaching pushes the body further (the
+            # trot turning left at 45 deg/s fell in 3 of 4 starts with it)
+            goal = foot
+            if terrain_uneven(m, w) and contact_active[w, cm.foot_cp[leg]] == 0:
+                g_foot = ground_height(m, w, foot[0], foot[1])
+                if foot[2] - (g_foot + cm.foot_radius) > STANCE_REACH_GAP:
+                    goal = wp.vec3(foot[0], foot[1], g_foot + cm.foot_radius - SWING_REACH_DEPTH)
+            d = wp.transpose(R_lf) @ (goal - hip_des)
             roll, th = leg_ik(cm, leg, d, beta_m - th_off, beta_t)
             for k in range(3):
                 pd_hinge(m, st, q, qd, w, cm.leg_links[leg, k + 1], th[k + 1], p[w, L.P_STANCE_GAIN])

@@ -222,9 +222,16 @@ def ground_height(m: Model, w: int, x: float, y: float):
 
 
 @wp.func
+def terrain_uneven(m: Model, w: int):
+    """True where world w's ground has a slope or a height field (False on flat ground and
+    a step, whose levels are flat)."""
+    return m.slope[w] != 0.0 or m.hf_index[w] >= 0
+
+
+@wp.func
 def ground_normal(m: Model, w: int, x: float, y: float):
     """Unit normal of world w's terrain at (x, y) (+z on flat ground and on a step's levels)."""
-    if m.slope[w] == 0.0 and m.hf_index[w] < 0:
+    if not terrain_uneven(m, w):
         return wp.vec3(0.0, 0.0, 1.0)
     _hs, gx, gy = smooth_ground(m, w, x, y)
     return wp.normalize(wp.vec3(-gx, -gy, 1.0))
