@@ -99,8 +99,9 @@ def test_schedule_blends_over_a_stride_the_short_way_round():
     sch = schedule.build(np.array([[0.0, 10.0]]), P[None], np.radians([[0.0, 30.0]]), "cpu")
     p = wp.array(P[:1].astype(np.float32), dtype=float)
     out = wp.zeros(1, dtype=float)
+    T_turn = max(T2, np.radians(30.0) / schedule.TURN_CHANGE_RATE)  # the turn's blend [s]
     vals = []
-    for t in (9.0, 10.0, 10.0 + 0.5 * T2, 10.0 + T2, 30.0):
+    for t in (9.0, 10.0, 10.0 + 0.5 * T2, 10.0 + T2, 30.0, 10.0 + 0.5 * T_turn):
         wp.launch(_sched, dim=1, inputs=[sch, p, t, out])
         vals.append((p.numpy()[0].copy(), float(out.numpy()[0])))
     np.testing.assert_allclose(vals[0][0], P[0], rtol=1e-6)
@@ -108,7 +109,8 @@ def test_schedule_blends_over_a_stride_the_short_way_round():
     mid = vals[2][0][i] % 1.0
     assert min(abs(mid - 0.0), abs(mid - 1.0)) < 1e-5  # halfway through 1.0, not back through 0.5
     np.testing.assert_allclose(vals[3][0][1:], P[1, 1:], rtol=1e-5, atol=1e-5)
-    assert vals[2][1] == pytest.approx(np.radians(15.0), rel=1e-4) and vals[4][1] == pytest.approx(np.radians(30.0))
+    assert vals[5][1] == pytest.approx(np.radians(15.0), rel=1e-4) and vals[4][1] == pytest.approx(np.radians(30.0))
+    assert vals[2][1] < np.radians(15.0)  # the turn rate changes no faster than TURN_CHANGE_RATE
 
 
 def test_steering_follows_the_turn_rate(dog):

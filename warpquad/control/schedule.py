@@ -10,7 +10,8 @@ BLEND_STRIDES x the new segment's stride period:
   gait to the next;
 - everything else linearly, the stride period included, so the gait clock (phi += dt / T)
   changes pace smoothly;
-- the turn rate likewise;
+- the turn rate likewise, over the blend or |change| / TURN_CHANGE_RATE, whichever is
+  longer;
 - the desired speed over the blend or |change| / SPEED_CHANGE_RATE, whichever is longer.
 The blend factor follows a smoothstep, so rates of change start and end at zero.
 """
@@ -33,6 +34,11 @@ BLEND_STRIDES = wp.constant(3.0)
 # to go from a canter to a gallop). At 1.5 m/s^2 the rotary gallop fell in every start
 # when sped up from 4.5 to 5.5 m/s (inside the gait, no transition); at 0.75 none did.
 SPEED_CHANGE_RATE = wp.constant(0.75)
+# ... and the turn rate no faster than this [rad/s^2]: the figure-eight's reversal from
+# 45 deg/s left to 45 deg/s right (1.57 rad/s) over the 3 strides alone (1.2 s) tipped the
+# trot onto its nose in 5 of 48 starts; at 0.55 rad/s^2 in 3; at 0.4 (3.9 s) in none.
+# Steady turns (the skill trials) pass as often either way.
+TURN_CHANGE_RATE = wp.constant(0.4)
 MAX_SEGMENTS = 32  # per world
 
 
@@ -92,7 +98,9 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
             p_now[w, i] = x0 + a * d
         else:
             p_now[w, i] = x0 + a * (x1 - x0)
-    return sch.turn[w, k - 1] + a_all * (sch.turn[w, k] - sch.turn[w, k - 1])
+    dturn = wp.abs(sch.turn[w, k] - sch.turn[w, k - 1])
+    a_turn = _smoothstep((t - sch.t0[w, k]) / wp.max(wp.max(BLEND_STRIDES * T_new, dturn / TURN_CHANGE_RATE), 1.0e-3))
+    return sch.turn[w, k - 1] + a_turn * (sch.turn[w, k] - sch.turn[w, k - 1])
 
 
 def circular_mask() -> np.ndarray:
