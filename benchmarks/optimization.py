@@ -61,7 +61,14 @@ ROOT = Path(__file__).resolve().parents[1]
 # 100 N. At phases 0 and 0.5 (--sweep-phases 2) its best held 71 N on the bench's sweep,
 # which pushes at 4 phases: the weakest case (rear, from the left) was at phase 0.25, one
 # the search never tried. So the search tries all 4 of the bench's phases.
-SEARCH_OPTIONS = {"trot": ["--pushes", "8"], "canter": ["--pushes", "8", "--sweep-phases", "4"]}
+# The transverse gallop: with the default 4 pushed trials its best (f_obj 0.53 x the
+# hand-set's on the search's trials) kept 89% of the gate's pushes and 56 N against 91%
+# and 77 N, so only a quarter of the way to it passed the gate (0.84 x); 8 pushed trials.
+SEARCH_OPTIONS = {
+    "trot": ["--pushes", "8"],
+    "canter": ["--pushes", "8", "--sweep-phases", "4"],
+    "transverse_gallop": ["--pushes", "8"],
+}
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 SPEED_TOL = 0.05  # the issue's "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
@@ -141,8 +148,9 @@ def gate(dog, gait, searched: np.ndarray):
 def compare_measures(h: dict, o: dict) -> dict:
     """Each measure of issue 11, o against h (dicts of fallen_worlds, speed_error, pushes
     survived, weakest_push_n, f_obj): no more falls, speed error no larger (or within 5%),
-    no fewer random pushes survived, a weakest of the 8 pushes no weaker (within the
-    sweep's 5-N resolution), lower f_obj; and "all". A measure a row lacks is left out."""
+    no fewer random pushes survived, a weakest of the 8 pushes no weaker (the issue's
+    ">= the hand-set's", as the sweep reports it: the last force survived), lower f_obj;
+    and "all". A measure a row lacks is left out."""
     out = {
         "falls": o["fallen_worlds"] <= h["fallen_worlds"],
         "speed": o["speed_error"] <= max(h["speed_error"], SPEED_TOL),
@@ -150,7 +158,7 @@ def compare_measures(h: dict, o: dict) -> dict:
         "f_obj": o["f_obj"] < h["f_obj"],
     }
     if h.get("weakest_push_n") is not None and o.get("weakest_push_n") is not None:
-        out["push_sweep"] = o["weakest_push_n"] >= h["weakest_push_n"] - FULL.push.tol
+        out["push_sweep"] = o["weakest_push_n"] >= h["weakest_push_n"]
     out["all"] = all(out.values())
     return out
 
