@@ -121,13 +121,6 @@ def terrain_grade(m: Model, w: int, mid: wp.vec3, heading: wp.vec3, base: float)
 
 
 @wp.func
-def terrain_flat(m: Model, w: int):
-    """True where world w's ground is one flat plane at height 0 (no step, slope or height
-    field): the terrain terms of the swing are then skipped, as they change nothing."""
-    return m.step_h[w] == 0.0 and not terrain_uneven(m, w)
-
-
-@wp.func
 def swing_terrain(m: Model, w: int, pos: wp.vec3, start: wp.vec3, target: wp.vec3, g_lift: float, g_land: float):
     """What the ground along a swing asks of it (uneven ground): (the highest ground [m]
     between the foot's point on its path now and its landing target, so that a foot that
@@ -496,9 +489,11 @@ def control(
     # paw left the ground for 20-40 ms at each contralateral strike)
     wsum_front = float(0.0)
     wsum_rear = float(0.0)
-    # the ground a leg frame stands on: the mean terrain height under its stance feet
-    # [m]; its height is held above that, so on uneven ground the trunk stays level and
-    # a foot on a bump bends its leg while one in a hollow reaches (flat ground: 0)
+    # the ground a leg frame stands on, on uneven ground: the mean terrain height under its
+    # stance feet [m]; its height is held above that, so the trunk stays level and a foot
+    # on a bump bends its leg while one in a hollow reaches (flat ground and steps: the
+    # ground under each foot, as before; on a step the mean cost the trot and the pace
+    # 2 cm of the highest step up they pass)
     gz_front = float(0.0)
     gz_rear = float(0.0)
     for leg in range(4):
@@ -579,7 +574,7 @@ def control(
             g_land = ground_height(m, w, target[0], target[1])
             gz = wp.max(ground_height(m, w, pos[0], pos[1]), g_lift * (1.0 - a) + g_land * a)
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
-            if not terrain_flat(m, w):
+            if terrain_uneven(m, w):
                 # uneven ground: clear the ground ahead, and lift the paw higher over relief
                 ahead, relief = swing_terrain(m, w, pos, start, target, g_lift, g_land)
                 gz = wp.max(gz, ahead)
@@ -607,9 +602,11 @@ def control(
             th_off = float(0.0)
             if t_to_lo < dta:
                 th_off = theta_a * (1.0 - t_to_lo / wp.max(dta, MIN_RAMP_TIME))
-            gz = gz_rear
-            if front != 0:
-                gz = gz_front
+            gz = ground_height(m, w, foot[0], foot[1])
+            if terrain_uneven(m, w):
+                gz = gz_rear
+                if front != 0:
+                    gz = gz_front
             hip_des = p_hip + wp.vec3(0.0, 0.0, (gz + h_des) - p_lf[2])
             # on uneven ground, a stance foot that has missed the ground (its swing ended
             # over a hollow) reaches down for it, as a dog's paw does, instead of holding
