@@ -85,7 +85,7 @@ SWING_LOOKAHEAD_SAMPLES = wp.constant(8)
 # rough ground, 24 runs: 1x fell in 17, 2x in 6, 3x in 14 (a high paw lands late).
 SWING_RELIEF_GAIN = wp.constant(2.0)
 # A stance foot this far [m] above the ground under it, and not touching, has missed its
-# footing and reaches down for the ground (uneven ground only, see there).
+# footing and reaches down for the ground (rough ground only, see there).
 STANCE_REACH_GAP = wp.constant(0.02)
 
 
@@ -608,13 +608,15 @@ def control(
                 if front != 0:
                     gz = gz_front
             hip_des = p_hip + wp.vec3(0.0, 0.0, (gz + h_des) - p_lf[2])
-            # on uneven ground, a stance foot that has missed the ground (its swing ended
-            # over a hollow) reaches down for it, as a dog's paw does, instead of holding
-            # its height. Not on flat ground: there a stance foot in the air was lifted by
-            # the body (a push, a turn's roll), and reaching pushes the body further (the
-            # trot turning left at 45 deg/s fell in 3 of 4 starts with it)
+            # on rough ground (a height field), a stance foot that has missed the ground
+            # (its swing ended over a hollow) reaches down for it, as a dog's paw does,
+            # instead of holding its height. Not on a plane (flat, a slope), which has no
+            # hollows: there a stance foot in the air was lifted by the body (a push, a
+            # turn's roll, a trot's flight), and reaching pushes the body further (the
+            # trot turning left at 45 deg/s fell in 3 of 4 starts with it, the optimized
+            # trot going down an 8-degree slope in 4 of 4)
             goal = foot
-            if terrain_uneven(m, w) and contact_active[w, cm.foot_cp[leg]] == 0:
+            if m.hf_index[w] >= 0 and contact_active[w, cm.foot_cp[leg]] == 0:
                 g_foot = ground_height(m, w, foot[0], foot[1])
                 if foot[2] - (g_foot + cm.foot_radius) > STANCE_REACH_GAP:
                     goal = wp.vec3(foot[0], foot[1], g_foot + cm.foot_radius - SWING_REACH_DEPTH)
