@@ -496,11 +496,14 @@ def control(
     # 2 cm of the highest step up they pass)
     gz_front = float(0.0)
     gz_rear = float(0.0)
+    uneven = terrain_uneven(m, w)
     for leg in range(4):
         if st.swing[w, leg] == 0:
             f_leg = foot_position(m, sc, cm, w, leg)
             y = wp.dot(f_leg - sc.p[w, cm.leg_frame[leg]], lateral)
-            gz_leg = ground_height(m, w, f_leg[0], f_leg[1])
+            gz_leg = float(0.0)
+            if uneven:  # only uneven ground uses the frame's mean ground (stance, below)
+                gz_leg = ground_height(m, w, f_leg[0], f_leg[1])
             wl = load_weight(p, w, leg, st.stance_t[w, leg], frac(p[w, L.P_LIFTOFF + leg] - phi) * T)
             if cm.leg_front[leg] != 0:
                 wsum_front = wsum_front + wl
@@ -574,7 +577,7 @@ def control(
             g_land = ground_height(m, w, target[0], target[1])
             gz = wp.max(ground_height(m, w, pos[0], pos[1]), g_lift * (1.0 - a) + g_land * a)
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
-            if terrain_uneven(m, w):
+            if uneven:
                 # uneven ground: clear the ground ahead, and lift the paw higher over relief
                 ahead, relief = swing_terrain(m, w, pos, start, target, g_lift, g_land)
                 gz = wp.max(gz, ahead)
@@ -603,7 +606,7 @@ def control(
             if t_to_lo < dta:
                 th_off = theta_a * (1.0 - t_to_lo / wp.max(dta, MIN_RAMP_TIME))
             gz = ground_height(m, w, foot[0], foot[1])
-            if terrain_uneven(m, w):
+            if uneven:
                 gz = gz_rear
                 if front != 0:
                     gz = gz_front
