@@ -47,6 +47,7 @@ from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import build_from_clip  # noqa: E402
 from warpquad.robustness import random_pushes, sweep, weakest_force  # noqa: E402
 from warpquad.search import SearchConfig, params_toml  # noqa: E402
+from warpquad.skills import run_skills  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # Searches with more than the default settings. The trot and the canter: with the
@@ -64,16 +65,32 @@ ROOT = Path(__file__).resolve().parents[1]
 # The transverse gallop: with the default 4 pushed trials its best (f_obj 0.53 x the
 # hand-set's on the search's trials) kept 89% of the gate's pushes and 56 N against 91%
 # and 77 N, so only a quarter of the way to it passed the gate (0.84 x); 8 pushed trials.
+# Skill trials (--skills: warpquad.evaluate): searched without them, the trot lost the
+# 8-degree climb (12 of 12 starts -> 0 of 12 at its best), the pace the right turn (12 ->
+# 3), the canter both turns (12 -> 0) and the transverse gallop, halfway to its best, the
+# left turn (12 -> 2), while each hand-set passes them. Each of these searches adds the
+# skills its hand-set passes (of warpquad.skills' 20-s trials, 12 starts: the rough ground
+# is left out where the hand-set falls on it in some starts, as the trot does, 8 of 12).
 SEARCH_OPTIONS = {
-    "trot": ["--pushes", "8"],
-    "canter": ["--pushes", "8", "--sweep-phases", "4"],
-    "transverse_gallop": ["--pushes", "8"],
+    "trot": ["--pushes", "8", "--skills", "turn,slope"],
+    "pace": ["--skills", "turn,slope"],
+    "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
+    "transverse_gallop": ["--pushes", "8", "--skills", "turn"],
 }
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 SPEED_TOL = 0.05  # the issue's "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
 GATE_SEED = 6  # the report's random pushes use seed 5: selection and report draw apart
 GATE_START_SEED = 9  # the report's 16 x 20 s use evaluate_controller's seed 7
+# Skill trials (warpquad.skills: turning at the gait's rate, slopes, rough ground): neither
+# the search nor the first gates tried them, and the optimized canter shipped at c839f96
+# passed 1 of the bench's 12 against the hand-set's 11 (it fell in every turn). So a
+# shipped file must pass each skill trial from at least as many starts as the hand-set.
+# 12 starts a trial (a trial costs 12 x 20 s: 3-4 s for a gait's 4-5 trials here), on
+# other starts than the report's and the bench's (seed 0).
+SKILL_STARTS = 12
+GATE_SKILL_SEED = 9
+REPORT_SKILL_SEED = 5
 # clip windows the references (scenes/reference, and so the searches) did not use: the
 # comparison's (warpquad.compare.WINDOWS, where each is justified)
 HELD_OUT = {g: (clip, a, b) for g, (clip, (a, b), _why) in WINDOWS.items()}
@@ -120,11 +137,22 @@ def weakest_push(dog, gait, params) -> float:
     return weakest_force(sweep(dog, gait, params, config=FULL.push))
 
 
+def skill_passes(dog, gait, params, seed: int) -> dict:
+    """{skill trial name: starts passed of SKILL_STARTS} (warpquad.skills, 20 s each)."""
+    r = run_skills(dog, gait, params, starts=SKILL_STARTS, seed=seed)
+    return {t["name"]: t["passed"] for t in r["trials"]}
+
+
 def _gate_measures(dog, gait, params) -> dict:
     m = evaluate_controller(dog, gait, params, seconds=20.0, worlds=8, after=5.0, seed=GATE_START_SEED)
     push = random_pushes(dog, gait, GATE_PUSHES, params=params, seed=GATE_SEED)["survived_fraction"]
     keys = ("fallen_worlds", "speed_error", "f_obj")
-    return {**{k: m[k] for k in keys}, "pushes": push, "weakest_push_n": weakest_push(dog, gait, params)}
+    return {
+        **{k: m[k] for k in keys},
+        "pushes": push,
+        "weakest_push_n": weakest_push(dog, gait, params),
+        "skills": skill_passes(dog, gait, params, GATE_SKILL_SEED),
+    }
 
 
 def gate(dog, gait, searched: np.ndarray):
@@ -149,8 +177,9 @@ def compare_measures(h: dict, o: dict) -> dict:
     """Each measure of issue 11, o against h (dicts of fallen_worlds, speed_error, pushes
     survived, weakest_push_n, f_obj): no more falls, speed error no larger (or within 5%),
     no fewer random pushes survived, a weakest of the 8 pushes no weaker (the issue's
-    ">= the hand-set's", as the sweep reports it: the last force survived), lower f_obj;
-    and "all". A measure a row lacks is left out."""
+    ">= the hand-set's", as the sweep reports it: the last force survived), lower f_obj,
+    every skill trial passed from no fewer starts; and "all". A measure a row lacks is
+    left out."""
     out = {
         "falls": o["fallen_worlds"] <= h["fallen_worlds"],
         "speed": o["speed_error"] <= max(h["speed_error"], SPEED_TOL),
@@ -159,6 +188,8 @@ def compare_measures(h: dict, o: dict) -> dict:
     }
     if h.get("weakest_push_n") is not None and o.get("weakest_push_n") is not None:
         out["push_sweep"] = o["weakest_push_n"] >= h["weakest_push_n"]
+    if h.get("skills") is not None and o.get("skills") is not None:
+        out["skills"] = all(o["skills"].get(k, 0) >= n for k, n in h["skills"].items())
     out["all"] = all(out.values())
     return out
 
@@ -190,9 +221,15 @@ def beats(row) -> dict:
     """The verdict of a report row: the shipped parameters against the hand-set."""
     p = row["random_pushes"]
     w = row.get("weakest_push_n", {})
+    sk = row.get("skills", {})
     return compare_measures(
-        {**row["hand_set"], "pushes": p["hand_set"], "weakest_push_n": w.get("hand_set")},
-        {**row["optimized"], "pushes": p["optimized"], "weakest_push_n": w.get("optimized")},
+        {**row["hand_set"], "pushes": p["hand_set"], "weakest_push_n": w.get("hand_set"), "skills": sk.get("hand_set")},
+        {
+            **row["optimized"],
+            "pushes": p["optimized"],
+            "weakest_push_n": w.get("optimized"),
+            "skills": sk.get("optimized"),
+        },
     )
 
 
@@ -220,7 +257,7 @@ def main():
         out = ROOT / "out" / f"optimize-{name}"
         extra = SEARCH_OPTIONS.get(name, [])
         if extra:
-            out = ROOT / "out" / ("optimize-" + "-".join([name, "".join(x.strip("-") for x in extra)]))
+            out = ROOT / "out" / ("optimize-" + "-".join([name, "".join(x.strip("-").replace(",", "") for x in extra)]))
         cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", str(out)]
         if not a.skip_search:
             print(" ".join(cmd), flush=True)
@@ -262,6 +299,11 @@ def main():
             w = (weakest_push(dog, gait, None), weakest_push(dog, gait, best))
         row["weakest_push_n"] = {"hand_set": w[0], "optimized": w[1]}
         row["gate"] = None if gate_rows is None else {"alpha": alpha, "tried": gate_rows}
+        row["skills"] = {
+            "starts": SKILL_STARTS,
+            "seed": REPORT_SKILL_SEED,
+            **{k: skill_passes(dog, gait, p, REPORT_SKILL_SEED) for k, p in (("hand_set", None), ("optimized", best))},
+        }
         row["beats_hand_set"] = beats(row)
         if name in HELD_OUT:
             hs, win = held_out_f_d(dog, gait, None)

@@ -11,16 +11,23 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
 - `sweep_phases` x 8 sweep trials: the push sweep's own 8 pushes (warpquad.robustness:
   the chest or the pelvis, from ahead, behind, left or right) at the full push level, at
   phases k / sweep_phases. Random draws can miss the one push a candidate cannot take,
-  and the bench scores the weakest of these 8; a search that must keep them says so here.
+  and the bench scores the weakest of these 8; a search that must keep them says so here;
+- `skills`: the gait's skill trials of the named kinds (warpquad.skills: "turn" left and
+  right at the gait's rate from TURN_START, "slope" up and down, "rough" ground), one
+  each from its own seeded start. f_obj and its speed target are for straight flat
+  running, so a skill trial only constrains: it is passed as warpquad.skills judges it
+  (no fall; a turn's heading rate and path speed within TURN_TOL and PATH_SPEED_TOL).
+  A search that sees only straight flat trials can buy f_obj with the turns it never
+  tries (the canter searched at c839f96 fell in every turn of the bench's).
 Every candidate runs every trial, in one batch, so no score depends on the candidate's
 slot in the batch (warpquad.cases).
 
-Feasible: no fall in any trial, and in every trial the mean forward speed over the last
-`speed_window` seconds within `speed_tol` of the target. Infeasible candidates rank below
-every feasible one, by how far they miss (Scores.violation). Among feasible candidates
-the paper's f_obj (its weights unchanged) decides, taken over the unpushed trials with
-`statistic` (mean by default: the expected style over starts; the worst trial is what
-the constraints already bound).
+Feasible: no fall in any trial, in every straight trial the mean forward speed over the
+last `speed_window` seconds within `speed_tol` of the target, and every skill trial
+passed. Infeasible candidates rank below every feasible one, by how far they miss
+(Scores.violation). Among feasible candidates the paper's f_obj (its weights unchanged)
+decides, taken over the unpushed straight trials with `statistic` (mean by default: the
+expected style over starts; the worst trial is what the constraints already bound).
 """
 
 from __future__ import annotations
@@ -36,6 +43,8 @@ from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
 from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start
+from .skills import PATH_SPEED_TOL, TURN_TOL
+from .skills import trials as skill_trials
 
 TERMS = ("f_obj", "f_d", "f_v", "f_h", "f_r")
 # The push each gait must keep (issue 12's goals): 150 N for 0.2 s from any side for the
@@ -56,6 +65,7 @@ TRUNK_LINKS = ("pelvis", "spine1", "spine2", "spine3", "spine4", "chest")
 INFEASIBLE = 1.0e6
 FALL_WEIGHT = 10.0  # violation of a fall (plus how early in the trial it came)
 STATISTICS = ("mean", "median", "max")
+SKILL_KINDS = ("turn", "slope", "rough")  # warpquad.skills' trial kinds
 
 
 @dataclass
@@ -73,6 +83,12 @@ class TrialConfig:
     statistic: str = "mean"  # of f_obj over the unpushed trials
     seed: int = 0  # the trial draws (not the search's candidates)
     sweep_phases: int = 0  # + 8 x this many trials: the sweep's 8 pushes at the full level
+    skills: str = ""  # + the gait's skill trials of these kinds (comma-separated: turn, slope, rough)
+
+    def skill_kinds(self) -> tuple[str, ...]:
+        """The skill kinds named by `skills`, in warpquad.skills' order."""
+        named = [k.strip() for k in self.skills.split(",") if k.strip()]
+        return tuple(k for k in SKILL_KINDS if k in named)
 
     def check(self):
         """WarpquadError naming the bad setting."""
@@ -90,6 +106,9 @@ class TrialConfig:
             raise WarpquadError(f"trials: push_force must be >= 0, got {self.push_force}")
         if self.statistic not in STATISTICS:
             raise WarpquadError(f"trials: statistic must be one of {', '.join(STATISTICS)}, got {self.statistic!r}")
+        for k in (k.strip() for k in self.skills.split(",") if k.strip()):
+            if k not in SKILL_KINDS:
+                raise WarpquadError(f"trials: skills: unknown kind {k!r} (one of {', '.join(SKILL_KINDS)})")
         if self.speed_window >= self.seconds:
             raise WarpquadError(f"trials: speed_window {self.speed_window} must be shorter than seconds {self.seconds}")
 
@@ -127,7 +146,27 @@ class TrialSet:
             force = np.concatenate([force, np.full(ns, level)])
             push_dir = np.concatenate([push_dir, [DIRECTIONS[d] for _, d, _ in sweep]])
             kind += [f"sweep {lf}/{d}" for lf, d, _ in sweep]
-        self.n = n + ns
+        # the skill trials (appended last, from a stream of their own)
+        skills = [t for t in skill_trials(self.gait) if t["kind"] in cfg.skill_kinds()]
+        nk = len(skills)
+        self.turn_rate = np.zeros(n + ns + nk)  # [rad/s]
+        self.turn_start = np.zeros(n + ns + nk)  # [s]
+        self.terrain = [None] * (n + ns)
+        if nk:
+            krng = np.random.default_rng([cfg.seed, 7413])
+            start_seed = np.concatenate([start_seed, krng.integers(0, 2**31 - 1, nk)])
+            pushed = np.concatenate([pushed, np.zeros(nk, dtype=bool)])
+            link_names += [TRUNK_LINKS[0]] * nk  # (unused: not pushed)
+            phase = np.concatenate([phase, np.zeros(nk)])
+            force = np.concatenate([force, np.zeros(nk)])
+            push_dir = np.concatenate([push_dir, np.zeros((nk, 3))])
+            kind += [f"skill {t['name']}" for t in skills]
+            for k, t in enumerate(skills):
+                self.turn_rate[n + ns + k] = t.get("turn", 0.0)
+                self.turn_start[n + ns + k] = t.get("turn_start", 0.0)
+            self.terrain += [t.get("terrain") for t in skills]
+        self.skill = np.arange(n + ns + nk) >= n + ns
+        self.n = n + ns + nk
         self.start_seed, self.pushed, self.push_phase = start_seed, pushed, phase
         self.push_dir, self.kind = push_dir, kind
         self.push_force = np.where(pushed[:, None], push_dir * force[:, None], 0.0)
@@ -162,6 +201,15 @@ class TrialSet:
         P = np.tile(cands, (n, 1))
         trial = np.repeat(np.arange(n), m)
         t_push = push_start(self.gait, P, self.push_phase[trial], cfg.settle)
+        # a turn is measured over its second half (as warpquad.skills does)
+        turning = self.turn_rate != 0.0
+        ts = self.turn_start
+        speed_from = np.where(turning, ts + 0.5 * (cfg.seconds - ts), cfg.seconds - cfg.speed_window)
+        terrain = None
+        if any(t is not None for t in self.terrain):
+            from .terrain import Terrain
+
+            terrain = [Terrain() if self.terrain[k] is None else self.terrain[k] for k in trial]
         return CaseBatch.make(
             P,
             seconds=cfg.seconds,
@@ -170,9 +218,12 @@ class TrialSet:
             push_force=self.push_force[trial],
             push_start=np.where(self.pushed[trial], t_push, 0.0),
             push_duration=np.where(self.pushed[trial], cfg.push_duration, 0.0),
-            speed_from=cfg.seconds - cfg.speed_window,
+            speed_from=speed_from[trial],
             speed_to=cfg.seconds,
             features_from=features_from,
+            turn_rate=self.turn_rate[trial],
+            turn_start=self.turn_start[trial],
+            terrain=terrain,
         )
 
 
@@ -269,15 +320,30 @@ class Evaluator:
             seconds=cfg.seconds,
         )
         shape = (n, m)  # trial-major
-        unpushed = ~self.trials.pushed
+        tr = self.trials
+        unpushed = ~tr.pushed & ~tr.skill  # the style trials: straight, flat, unpushed
         stat = {"mean": np.mean, "median": np.median, "max": np.max}[cfg.statistic]
         out = {k: stat(terms[k].reshape(shape)[unpushed], axis=0) for k in TERMS}
         fallen = res.fallen.reshape(shape)
         early = np.where(fallen, 1.0 - np.clip(res.fall_time.reshape(shape), 0.0, cfg.seconds) / cfg.seconds, 0.0)
         rel = np.abs(res.speed.reshape(shape) / self.gait.target_speed - 1.0)
         rel = np.where(np.isfinite(rel), rel, 1.0)
-        speed_miss = np.where(fallen, 0.0, np.maximum(rel - cfg.speed_tol, 0.0) / cfg.speed_tol)
-        violation = (fallen * (FALL_WEIGHT + early)).sum(axis=0) + speed_miss.sum(axis=0)
+        straight = ~tr.skill[:, None]
+        speed_miss = np.where(fallen | ~straight, 0.0, np.maximum(rel - cfg.speed_tol, 0.0) / cfg.speed_tol)
+        # a turn (skill trial): its path speed and heading rate, each beyond its tolerance
+        # in units of it (warpquad.skills.judge's pass criterion)
+        turning = (tr.turn_rate != 0.0)[:, None]
+        path_rel = np.abs(res.path_speed.reshape(shape) / self.gait.target_speed - 1.0)
+        safe = np.where(turning, tr.turn_rate[:, None], 1.0)
+        turn_rel = np.abs(res.yaw_rate.reshape(shape) / safe - 1.0)
+        path_rel, turn_rel = (np.where(np.isfinite(x), x, 1.0) for x in (path_rel, turn_rel))
+        turn_miss = np.where(
+            fallen | ~turning,
+            0.0,
+            np.maximum(path_rel - PATH_SPEED_TOL, 0.0) / PATH_SPEED_TOL
+            + np.maximum(turn_rel - TURN_TOL, 0.0) / TURN_TOL,
+        )
+        violation = (fallen * (FALL_WEIGHT + early)).sum(axis=0) + speed_miss.sum(axis=0) + turn_miss.sum(axis=0)
         feasible = violation == 0.0
         score = np.where(feasible, out["f_obj"], INFEASIBLE + violation)
         return Scores(
@@ -286,7 +352,7 @@ class Evaluator:
             violation=violation,
             score=score,
             falls=fallen.sum(axis=0),
-            speed_error=np.where(fallen.any(axis=0), np.nan, rel.max(axis=0)),
+            speed_error=np.where(fallen.any(axis=0), np.nan, np.where(straight, rel, 0.0).max(axis=0)),
             results=res,
         )
 

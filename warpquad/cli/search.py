@@ -21,6 +21,12 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         default=0,
         help="add the push sweep's 8 pushes at the full push level at this many phases (default 0)",
     )
+    g.add_argument(
+        "--skills",
+        default="",
+        help="add the gait's skill trials of these kinds, each passed or infeasible "
+        "(comma-separated: turn, slope, rough; default none)",
+    )
     g.add_argument("--seconds", type=positive_float, default=seconds, help=f"horizon of each trial [s] ({seconds:g})")
     g.add_argument(
         "--push-force",
@@ -71,6 +77,7 @@ def trial_config(args):
         statistic=args.statistic,
         seed=args.trial_seed,
         sweep_phases=args.sweep_phases,
+        skills=args.skills,
     )
     cfg.check()
     return cfg
