@@ -129,6 +129,50 @@ def test_sweep_trials_are_the_sweeps_pushes_appended(dog):
     assert not sc.feasible[0] and sc.falls[0] >= 1  # 3 kN for 0.2 s topples it
 
 
+def test_skill_trials_constrain_but_do_not_score(dog):
+    """skills appends the gait's skill trials (turns, slopes) after the drawn ones, which
+    stay what they were; f_obj is still the straight trials'; a candidate is feasible only
+    where each skill trial passes as warpquad.skills judges it; the evaluator's wall time
+    stays a number over calls (a turn's schedule once overwrote the runner's clock)."""
+    from warpquad.skills import PATH_SPEED_TOL, TURN_TOL
+
+    g = wq.load_gait("trot")
+    base = replace(TINY, seconds=5.5, speed_window=1.0, settle=1.0, speed_tol=0.5)
+    cands = np.stack([g.params.default, g.params.default])
+    cands[1, g.params.index("sfp")] = g.params.lower[g.params.index("sfp")]
+    plain = Evaluator(dog, g, base, threads=2)
+    ev = Evaluator(dog, g, replace(base, skills="turn, slope"), threads=2)
+    try:
+        tr = ev.trials
+        n0 = plain.trials.n
+        assert [r["kind"] for r in tr.describe()[n0:]] == [
+            "skill turn left",
+            "skill turn right",
+            "skill slope up",
+            "skill slope down",
+        ]
+        np.testing.assert_array_equal(tr.start_seed[:n0], plain.trials.start_seed)
+        np.testing.assert_allclose(tr.turn_rate[n0:], np.radians([45.0, -45.0, 0.0, 0.0]))
+        s0, s = plain(cands), ev(cands)
+        ev(cands[:1])
+        assert isinstance(ev.wall_s, float)
+        np.testing.assert_allclose(s.f_obj, s0.f_obj)  # the skill trials do not score
+        res, m = s.results, len(cands)
+        turn = tr.turn_rate[n0 : n0 + 2, None]
+        yaw = res.yaw_rate.reshape(tr.n, m)[n0 : n0 + 2]
+        path = res.path_speed.reshape(tr.n, m)[n0 : n0 + 2]
+        turns_ok = (np.abs(yaw / turn - 1) <= TURN_TOL) & (np.abs(path / g.target_speed - 1) <= PATH_SPEED_TOL)
+        skills_ok = ~res.fallen.reshape(tr.n, m)[n0:].any(axis=0) & turns_ok.all(axis=0)
+        np.testing.assert_array_equal(s.feasible, s0.feasible & skills_ok)
+    finally:
+        plain.close()
+        ev.close()
+    with pytest.raises(wq.WarpquadError, match="unknown kind 'tunr'"):
+        replace(base, skills="tunr").check()
+    with pytest.raises(wq.WarpquadError, match="seconds must exceed 5"):
+        replace(TINY, skills="turn").check()
+
+
 def test_resume_accepts_a_checkpoint_older_than_a_setting(dog, tmp_path):
     """A checkpoint written before a trial setting existed resumes when that setting is at
     its default (it is the same search), and is refused when it is not."""

@@ -266,9 +266,9 @@ class LocalRunner:
                 # straight until turn_start, then the turn: a second segment of the same
                 # parameters (only the turn rate blends)
                 P2 = np.repeat(batch.params[:, None, :], 2, axis=1)
-                t0 = np.stack([np.zeros(n), np.maximum(ts, 0.0)], axis=1)
+                seg_t0 = np.stack([np.zeros(n), np.maximum(ts, 0.0)], axis=1)
                 turn = np.stack([np.where(ts > 0, 0.0, batch.turn_rate), batch.turn_rate], axis=1)
-                r.schedule = schedule.build(t0, P2, turn, r.sim.device)
+                r.schedule = schedule.build(seg_t0, P2, turn, r.sim.device)
             elif np.any(batch.turn_rate != 0):
                 r.schedule.turn.assign(batch.turn_rate.reshape(n, 1).astype(np.float32))
             r.sim.set_ground(list(batch.terrain) if batch.terrain is not None else Terrain())

@@ -43,7 +43,7 @@ from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
 from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start
-from .skills import PATH_SPEED_TOL, TURN_TOL
+from .skills import PATH_SPEED_TOL, TURN_START, TURN_TOL
 from .skills import trials as skill_trials
 
 TERMS = ("f_obj", "f_d", "f_v", "f_h", "f_r")
@@ -109,6 +109,11 @@ class TrialConfig:
         for k in (k.strip() for k in self.skills.split(",") if k.strip()):
             if k not in SKILL_KINDS:
                 raise WarpquadError(f"trials: skills: unknown kind {k!r} (one of {', '.join(SKILL_KINDS)})")
+        if "turn" in self.skill_kinds() and self.seconds <= TURN_START + 1.0:
+            raise WarpquadError(
+                f"trials: skills: a turn starts at {TURN_START:g} s, so seconds must exceed {TURN_START + 1:g}, "
+                f"got {self.seconds}"
+            )
         if self.speed_window >= self.seconds:
             raise WarpquadError(f"trials: speed_window {self.speed_window} must be shorter than seconds {self.seconds}")
 
