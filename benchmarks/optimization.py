@@ -173,6 +173,25 @@ def gate(dog, gait, searched: np.ndarray):
     return 1.0, searched.copy(), rows
 
 
+def reconstructed_best(gait, results_dir):
+    """(the search's best, source) where its out/ directory is gone: from the committed
+    optimized file and the gate alpha its row in results_dir/optimization.json records,
+    best = hand-set + (committed - hand-set) / alpha (the committed file holds 4 decimals:
+    exact at alpha 1, to 1e-4 / alpha otherwise), clamped to the bounds; source holds
+    the old row (its search's settings, wall time and cases) and a note for the header."""
+    path = Path(results_dir) / "optimization.json"
+    rows = {r["gait"]: r for r in json.loads(path.read_text())["gaits"]} if path.exists() else {}
+    if gait.name not in rows:
+        raise SystemExit(f"{gait.name}: no search output and no row in {path} to rebuild it from")
+    row = rows[gait.name]
+    alpha = row["gate"]["alpha"] if row.get("gate") else 1.0
+    h = gait.params.default
+    shipped = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
+    best = np.clip(h + (shipped - h) / alpha, gait.params.lower, gait.params.upper)
+    how = f"rebuilt from the committed file at its gate alpha {alpha:g}: the search's out/ was not kept"
+    return best, {"row": row, "how": how}
+
+
 def compare_measures(h: dict, o: dict) -> dict:
     """Each measure of issue 11, o against h (dicts of fallen_worlds, speed_error, pushes
     survived, weakest_push_n, f_obj): no more falls, speed error no larger (or within 5%),
@@ -263,7 +282,9 @@ def main():
             print(" ".join(cmd), flush=True)
             resume = ["--resume"] if a.resume and (out / "checkpoint.json").exists() else []
             subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:], *resume], check=True)
-        searched = load_params_file(out / "best.toml", gait)
+        searched, source = load_params_file(out / "best.toml", gait), None
+        if a.skip_search and not (out / "best.toml").exists():
+            searched, source = reconstructed_best(gait, a.out)
         alpha, best, gate_rows = (1.0, searched, None) if a.no_gate else gate(dog, gait, searched)
         opt_dir = gaits_dir() / "optimized"
         opt_dir.mkdir(parents=True, exist_ok=True)
@@ -271,22 +292,31 @@ def main():
         verdict = "passed the acceptance gate" if passed else "no point passed the gate"
         if gate_rows is None:
             verdict = "not gated"
+        where = f"{out.relative_to(ROOT)}/best.toml" if source is None else source["how"]
         header = (
             f"benchmarks/optimization.py: {name}, alpha = {alpha:g} along hand-set -> the search's best "
-            f"({out.relative_to(ROOT)}/best.toml); {verdict}"
+            f"({where}); {verdict}"
         )
         atomic_write_text(opt_dir / f"{name}.toml", params_toml(gait, best, header=header))
-        ck = json.loads((out / "checkpoint.json").read_text())
-        cfg = SearchConfig.from_dict(ck["config"])
+        if source is None:
+            ck = json.loads((out / "checkpoint.json").read_text())
+            search = {
+                "command": " ".join(cmd),
+                "settings": ck["config"],
+                "search_wall_s": ck["history"][-1]["seconds"],  # over all of its runs (a resume adds up)
+                "cases": ck["history"][-1]["cases"],
+            }
+        else:
+            # (its cases already count the start point's)
+            search = {k: source["row"][k] for k in ("command", "settings", "search_wall_s", "cases")}
+        cfg = SearchConfig.from_dict(search["settings"])
         ev = Evaluator(dog, gait, cfg.trials)
         s = ev(np.stack([gait.params.default, best]))
         ev.close()
         row = {
             "gait": name,
-            "command": " ".join(cmd),
-            "settings": ck["config"],
-            "search_wall_s": ck["history"][-1]["seconds"],  # over all of its runs (a resume adds up)
-            "cases": ck["history"][-1]["cases"] + ev.trials_per_candidate,  # + the start point's
+            **search,
+            "cases": search["cases"] + (ev.trials_per_candidate if source is None else 0),  # + the start point's
             "trials": {"hand_set": s.row(0), "optimized": s.row(1)},
             "hand_set": evaluate_controller(dog, gait, None, seconds=20.0, worlds=16, after=5.0),
             "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
@@ -367,7 +397,20 @@ def search_cell(r) -> str:
     level = "" if t["push_force"] is None else f", pushes to {t['push_force']:g} N"
     sw = t.get("sweep_phases", 0)
     sweep = f" + {8 * sw} sweep" if sw else ""
-    return f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']}{sweep} trials{level}"
+    sk = t.get("skills", "")
+    skills = f" + skills ({sk.replace(',', ', ')})" if sk else ""
+    return f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']}{sweep}{skills} trials{level}"
+
+
+def skills_cell(r) -> str:
+    """Skill-trial starts passed, hand-set / optimized, of trials x starts."""
+    sk = r.get("skills")
+    if sk is None:
+        return "-"
+    h, o = sk["hand_set"], sk["optimized"]
+    worse = [k for k, n in h.items() if o.get(k, 0) < n]
+    tail = f"; fewer: {', '.join(worse)}" if worse else ""
+    return f"{sum(h.values())} / {sum(o.values())} of {len(h) * sk['starts']}{tail}"
 
 
 def report(res) -> str:
@@ -384,15 +427,16 @@ def report(res) -> str:
         f"feasible = no fall and speed within {100 * t['speed_tol']:.0f}% in every trial; f_obj "
         f"({t['statistic']} over the unpushed trials) decides among feasible ones), then the gate, then both "
         "parameter sets on 16 starts x 20 s, on random pushes at the gait's level and on the bench's 8-push "
-        "sweep. Targets: beats the hand-set on every measure, 0 falls, speed within 5%, f_obj <= "
+        "sweep and on the skill trials (warpquad.skills: turns, slopes, rough ground; 12 starts x 20 s each, "
+        "seed 5). Targets: beats the hand-set on every measure, 0 falls, speed within 5%, f_obj <= "
         f"{F_OBJ_RATIO_TARGET:g} x the hand-set's, and for {' and '.join(HELD_OUT_TARGET)} a lower f_d on the "
         "held-out window.",
         "",
         "| gait | search | search wall [min] | cases | trials: f_obj hand-set / optimized (feasible) "
         "| 20 s: fell hand-set / optimized | speed [m/s] hand-set / optimized (target) | f_obj hand-set / optimized "
         "| ratio | random pushes survived hand-set / optimized | weakest of 8 pushes [N] hand-set / optimized "
-        "| beats hand-set on every measure | targets | gate alpha |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| skill trials passed hand-set / optimized | beats hand-set on every measure | targets | gate alpha |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         h, o = r["hand_set"], r["optimized"]
@@ -403,7 +447,7 @@ def report(res) -> str:
             f"({'yes' if th['feasible'] else 'no'}) / {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
             f"{h['fallen_worlds']}/16 / {o['fallen_worlds']}/16 | {h['mean_speed']:.2f} / {o['mean_speed']:.2f} "
             f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} | "
-            f"{push_cell(r)} | {sweep_cell(r)} | {verdict(r)} | {targets_cell(r)} | {gate_cell(r)} |"
+            f"{push_cell(r)} | {sweep_cell(r)} | {skills_cell(r)} | {verdict(r)} | {targets_cell(r)} | {gate_cell(r)} |"
         )
     held = [r for r in res["gaits"] if "held_out" in r]
     if held:
@@ -411,8 +455,8 @@ def report(res) -> str:
             "",
             "Gate alpha: the shipped file is hand-set + alpha x (search's best - hand-set), the largest alpha of "
             f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} that beat the hand-set on every measure over the gate's own "
-            f"draws ({GATE_PUSHES} random pushes, 8 starts x 20 s; not the ones above) and on the 8-push sweep "
-            "(no draw: the same sweep as the bench's).",
+            f"draws ({GATE_PUSHES} random pushes, 8 starts x 20 s, the skill trials from {SKILL_STARTS} other "
+            "starts; not the ones above) and on the 8-push sweep (no draw: the same sweep as the bench's).",
         ]
         out += [
             "",
