@@ -282,9 +282,10 @@ def main():
             print(" ".join(cmd), flush=True)
             resume = ["--resume"] if a.resume and (out / "checkpoint.json").exists() else []
             subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:], *resume], check=True)
-        searched, source = load_params_file(out / "best.toml", gait), None
         if a.skip_search and not (out / "best.toml").exists():
             searched, source = reconstructed_best(gait, a.out)
+        else:
+            searched, source = load_params_file(out / "best.toml", gait), None
         alpha, best, gate_rows = (1.0, searched, None) if a.no_gate else gate(dog, gait, searched)
         opt_dir = gaits_dir() / "optimized"
         opt_dir.mkdir(parents=True, exist_ok=True)
