@@ -71,7 +71,12 @@ ROOT = Path(__file__).resolve().parents[1]
 # left turn (12 -> 2), while each hand-set passes them. Each of these searches adds the
 # skills its hand-set passes (of warpquad.skills' 20-s trials, 12 starts: the rough ground
 # is left out where the hand-set falls on it in some starts, as the trot does, 8 of 12).
+# The walk's hand-set falls in most turns at 60 deg/s and on the way down the slope, and
+# its search's best (no skill trials) lost the right turn (2 of 12 -> 0) and the climb
+# (11 -> 4), and no point between them passed the gate (at alpha 0.25-0.5 the walk ran
+# 10% slow): its search asks for both turns and the climb.
 SEARCH_OPTIONS = {
+    "walk": ["--skills", "turn,slope up"],
     "trot": ["--pushes", "8", "--skills", "turn,slope"],
     "pace": ["--skills", "turn,slope"],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
@@ -276,7 +281,8 @@ def main():
         out = ROOT / "out" / f"optimize-{name}"
         extra = SEARCH_OPTIONS.get(name, [])
         if extra:
-            out = ROOT / "out" / ("optimize-" + "-".join([name, "".join(x.strip("-").replace(",", "") for x in extra)]))
+            tag = "".join(x.strip("-").replace(",", "").replace(" ", "") for x in extra)
+            out = ROOT / "out" / f"optimize-{name}-{tag}"
         cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", str(out)]
         if not a.skip_search:
             print(" ".join(cmd), flush=True)

@@ -167,8 +167,10 @@ def test_skill_trials_constrain_but_do_not_score(dog):
     finally:
         plain.close()
         ev.close()
-    with pytest.raises(wq.WarpquadError, match="unknown kind 'tunr'"):
+    with pytest.raises(wq.WarpquadError, match="unknown kind or trial 'tunr'"):
         replace(base, skills="tunr").check()
+    one = Evaluator(dog, g, replace(base, skills="slope up,turn right")).trials
+    assert [r["kind"] for r in one.describe()[n0:]] == ["skill turn right", "skill slope up"]
     with pytest.raises(wq.WarpquadError, match="seconds must exceed 5"):
         replace(TINY, skills="turn").check()
 

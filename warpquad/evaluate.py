@@ -66,6 +66,7 @@ INFEASIBLE = 1.0e6
 FALL_WEIGHT = 10.0  # violation of a fall (plus how early in the trial it came)
 STATISTICS = ("mean", "median", "max")
 SKILL_KINDS = ("turn", "slope", "rough")  # warpquad.skills' trial kinds
+SKILL_TRIALS = ("turn left", "turn right", "slope up", "slope down")  # ... and its single trials
 
 
 @dataclass
@@ -83,12 +84,18 @@ class TrialConfig:
     statistic: str = "mean"  # of f_obj over the unpushed trials
     seed: int = 0  # the trial draws (not the search's candidates)
     sweep_phases: int = 0  # + 8 x this many trials: the sweep's 8 pushes at the full level
-    skills: str = ""  # + the gait's skill trials of these kinds (comma-separated: turn, slope, rough)
+    # + the gait's skill trials named here, comma-separated: kinds (turn, slope, rough) or
+    # single trials (turn left, turn right, slope up, slope down)
+    skills: str = ""
 
-    def skill_kinds(self) -> tuple[str, ...]:
-        """The skill kinds named by `skills`, in warpquad.skills' order."""
-        named = [k.strip() for k in self.skills.split(",") if k.strip()]
-        return tuple(k for k in SKILL_KINDS if k in named)
+    def skill_names(self) -> tuple[str, ...]:
+        """The kinds and trial names listed in `skills`."""
+        return tuple(k.strip() for k in self.skills.split(",") if k.strip())
+
+    def takes_skill(self, trial: dict) -> bool:
+        """Whether a warpquad.skills trial is one of this config's."""
+        named = self.skill_names()
+        return trial["kind"] in named or trial["name"] in named
 
     def check(self):
         """WarpquadError naming the bad setting."""
@@ -106,10 +113,13 @@ class TrialConfig:
             raise WarpquadError(f"trials: push_force must be >= 0, got {self.push_force}")
         if self.statistic not in STATISTICS:
             raise WarpquadError(f"trials: statistic must be one of {', '.join(STATISTICS)}, got {self.statistic!r}")
-        for k in (k.strip() for k in self.skills.split(",") if k.strip()):
-            if k not in SKILL_KINDS:
-                raise WarpquadError(f"trials: skills: unknown kind {k!r} (one of {', '.join(SKILL_KINDS)})")
-        if "turn" in self.skill_kinds() and self.seconds <= TURN_START + 1.0:
+        for k in self.skill_names():
+            if k not in SKILL_KINDS + SKILL_TRIALS:
+                raise WarpquadError(
+                    f"trials: skills: unknown kind or trial {k!r} (one of {', '.join(SKILL_KINDS + SKILL_TRIALS)})"
+                )
+        turns = ("turn", "turn left", "turn right")
+        if any(k in turns for k in self.skill_names()) and self.seconds <= TURN_START + 1.0:
             raise WarpquadError(
                 f"trials: skills: a turn starts at {TURN_START:g} s, so seconds must exceed {TURN_START + 1:g}, "
                 f"got {self.seconds}"
@@ -152,7 +162,7 @@ class TrialSet:
             push_dir = np.concatenate([push_dir, [DIRECTIONS[d] for _, d, _ in sweep]])
             kind += [f"sweep {lf}/{d}" for lf, d, _ in sweep]
         # the skill trials (appended last, from a stream of their own)
-        skills = [t for t in skill_trials(self.gait) if t["kind"] in cfg.skill_kinds()]
+        skills = [t for t in skill_trials(self.gait) if cfg.takes_skill(t)]
         nk = len(skills)
         self.turn_rate = np.zeros(n + ns + nk)  # [rad/s]
         self.turn_start = np.zeros(n + ns + nk)  # [s]

@@ -24,8 +24,8 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
     g.add_argument(
         "--skills",
         default="",
-        help="add the gait's skill trials of these kinds, each passed or infeasible "
-        "(comma-separated: turn, slope, rough; default none)",
+        help="add the gait's skill trials of these kinds or names, each passed or infeasible "
+        "(comma-separated: turn, slope, rough, turn left, turn right, slope up, slope down; default none)",
     )
     g.add_argument("--seconds", type=positive_float, default=seconds, help=f"horizon of each trial [s] ({seconds:g})")
     g.add_argument(
