@@ -18,7 +18,8 @@ from the hand-set defaults to the search's best (alpha = 1, 0.75, 0.5, 0.25; eve
 is within the bounds) that beats the hand-set on every measure over *other* draws than
 the report's (GATE_PUSHES random pushes with seed GATE_SEED, 8 starts x 20 s with seed
 GATE_START_SEED), and on the bench's 8-push sweep (deterministic: the issue's own measure).
-Where none does, the search's best is shipped and the table says so.
+Where none does, the point that misses the fewest measures is shipped (the larger alpha on
+a tie), and the table says so.
 
     python benchmarks/optimization.py [--gaits ...] [--iterations 40] [--resume] [--skip-search] [--out results]
 """
@@ -162,20 +163,30 @@ def _gate_measures(dog, gait, params) -> dict:
 
 def gate(dog, gait, searched: np.ndarray):
     """(alpha, parameters, rows tried): the largest alpha in GATE_ALPHAS whose point
-    hand-set + alpha (searched - hand-set) beats the hand-set on falls, speed, pushes
-    and f_obj over the gate's own draws; alpha = 1 (the search's best) if none does."""
+    hand-set + alpha (searched - hand-set) beats the hand-set on every measure over the
+    gate's own draws; if none does, fallback_alpha's choice among those tried."""
     h = gait.params.default.copy()
     ref = _gate_measures(dog, gait, None)
     rows = [{"alpha": 0.0, **ref}]
     for alpha in GATE_ALPHAS:
         p = h + alpha * (searched - h)
         m = _gate_measures(dog, gait, p)
-        ok = compare_measures(ref, m)["all"]
-        rows.append({"alpha": alpha, **m, "beats": ok})
+        v = compare_measures(ref, m)
+        ok = v["all"]
+        rows.append({"alpha": alpha, **m, "beats": ok, "missed": [k for k, x in v.items() if not x]})
         print(f"  gate {gait.name} alpha {alpha:g}: {m} -> {'pass' if ok else 'no'}", flush=True)
         if ok:
             return alpha, p, rows
-    return 1.0, searched.copy(), rows
+    alpha = fallback_alpha(rows)
+    return alpha, h + alpha * (searched - h), rows
+
+
+def fallback_alpha(rows) -> float:
+    """Where no point passes the gate: the one that misses the fewest measures, the larger
+    alpha on a tie. (Shipping the search's best regardless, the first rule, shipped an
+    optimized canter that fell in every turn when the gate had not yet looked at turns.)"""
+    tried = [r for r in rows if r["alpha"] > 0]
+    return max(tried, key=lambda r: (-len([k for k in r["missed"] if k != "all"]), r["alpha"]))["alpha"]
 
 
 def reconstructed_best(gait, results_dir):
@@ -296,7 +307,7 @@ def main():
         opt_dir = gaits_dir() / "optimized"
         opt_dir.mkdir(parents=True, exist_ok=True)
         passed = gate_rows is not None and any(t.get("beats") for t in gate_rows)
-        verdict = "passed the acceptance gate" if passed else "no point passed the gate"
+        verdict = "passed the acceptance gate" if passed else "no point passed the gate: the one missing fewest"
         if gate_rows is None:
             verdict = "not gated"
         where = f"{out.relative_to(ROOT)}/best.toml" if source is None else source["how"]
