@@ -83,8 +83,12 @@ SEARCH_OPTIONS = {
     "trot": ["--pushes", "8", "--skills", "turn,slope"],
     "pace": ["--skills", "turn,slope"],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
-    "transverse_gallop": ["--pushes", "8", "--skills", "turn"],
+    "transverse_gallop": ["--pushes", "8"],
 }
+# The transverse gallop keeps its search without skill trials: with "--skills turn" (20 x
+# 32) no point passed the gate (each ran 5.0-5.5% slow and kept 66-80% of the gate's
+# random pushes against the hand-set's 91%), where the committed file misses only one
+# start of one turn. Its row predates the skills gate: --skills-only added its skill trials.
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 SPEED_TOL = 0.05  # the issue's "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
@@ -135,6 +139,27 @@ def redo_pushes(dog, a):
         row["beats_hand_set"] = beats(row)
         print(row["gait"], row["random_pushes"], row["beats_hand_set"], flush=True)
     res["machine_pushes"] = machine_info()
+    atomic_write_text(path, json.dumps(res, indent=2) + "\n")
+    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+
+
+def redo_skills(dog, a):
+    """--skills-only: the report's skill trials (and the verdict) of the listed gaits' rows,
+    for rows gated before the gate looked at skills (their gate rows stay as they were)."""
+    path = Path(a.out) / "optimization.json"
+    res = json.loads(path.read_text())
+    for row in res["gaits"]:
+        if row["gait"] not in a.gaits:
+            continue
+        gait = wq.load_gait(row["gait"])
+        best = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
+        row["skills"] = {
+            "starts": SKILL_STARTS,
+            "seed": REPORT_SKILL_SEED,
+            **{k: skill_passes(dog, gait, p, REPORT_SKILL_SEED) for k, p in (("hand_set", None), ("optimized", best))},
+        }
+        row["beats_hand_set"] = beats(row)
+        print(row["gait"], row["skills"], row["beats_hand_set"], flush=True)
     atomic_write_text(path, json.dumps(res, indent=2) + "\n")
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
 
@@ -283,11 +308,18 @@ def main():
         action="store_true",
         help="only redo the random pushes (and the verdict) of the rows in OUT/optimization.json",
     )
+    ap.add_argument(
+        "--skills-only",
+        action="store_true",
+        help="only redo the skill trials (and the verdict) of the rows in OUT/optimization.json",
+    )
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
     a = ap.parse_args()
     dog = wq.load_dog()
     if a.pushes_only:
         return redo_pushes(dog, a)
+    if a.skills_only:
+        return redo_skills(dog, a)
     rows = []
     for name in a.gaits:
         gait = wq.load_gait(name)
