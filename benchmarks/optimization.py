@@ -196,7 +196,7 @@ def gate(dog, gait, searched: np.ndarray):
     ref = _gate_measures(dog, gait, None)
     rows = [{"alpha": 0.0, **ref}]
     for alpha in GATE_ALPHAS:
-        p = h + alpha * (searched - h)
+        p = as_written(h + alpha * (searched - h))
         m = _gate_measures(dog, gait, p)
         v = compare_measures(ref, m)
         ok = v["all"]
@@ -205,7 +205,14 @@ def gate(dog, gait, searched: np.ndarray):
         if ok:
             return alpha, p, rows
     alpha = fallback_alpha(rows)
-    return alpha, h + alpha * (searched - h), rows
+    return alpha, as_written(h + alpha * (searched - h)), rows
+
+
+def as_written(p: np.ndarray) -> np.ndarray:
+    """The parameters as the shipped file holds them (params_toml's 9 significant digits).
+    The gate measures these, not the unrounded point: the push sweep's weakest push is a
+    threshold, and the canter's point at alpha 0.25 held 89.5 N unrounded, 86.4 N as written."""
+    return np.array([float(f"{v:.9g}") for v in p])
 
 
 def fallback_alpha(rows) -> float:
