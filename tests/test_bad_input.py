@@ -151,3 +151,13 @@ def test_course_files(tmp_path, capsys):
         _one_line_exit_2(capsys, ["run", "--course", str(p)], p)
     dog = scenes_dir() / "dog.toml"
     _one_line_exit_2(capsys, ["run", "--course", str(dog)], dog)  # a TOML file of another kind
+
+
+def test_bad_skill_trials_name_the_setting(tmp_path, capsys):
+    """--skills with an unknown kind, or turns in a horizon that ends before the turn is
+    measured: one line naming the setting and the value, exit 2, nothing written."""
+    out = tmp_path / "opt"
+    base = ["optimize", "--gait", "trot", "--iterations", "1", "--population", "2", "--out", str(out)]
+    _one_line_exit_2(capsys, base + ["--seconds", "6", "--skills", "turn,tunr"], "skills: unknown kind or trial 'tunr'")
+    _one_line_exit_2(capsys, base + ["--seconds", "3", "--skills", "turn left"], "seconds must exceed 5")
+    assert not out.exists()
