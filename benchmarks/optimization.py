@@ -47,7 +47,7 @@ from warpquad.mocap import load_clip  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import build_from_clip  # noqa: E402
 from warpquad.robustness import random_pushes, sweep, weakest_force  # noqa: E402
-from warpquad.search import SearchConfig, params_toml  # noqa: E402
+from warpquad.search import SearchConfig, as_written, params_toml  # noqa: E402
 from warpquad.skills import run_skills  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -126,8 +126,10 @@ def push_measure(dog, gait, best, n: int) -> dict:
     return {"n": n, "force_n": res["hand_set"]["force_n"], **{k: r["survived_fraction"] for k, r in res.items()}}
 
 
-def redo_pushes(dog, a):
-    """--pushes-only: the random pushes of the listed gaits' rows, again with a.pushes."""
+def redo_rows(dog, a, key: str, measure):
+    """--pushes-only / --skills-only: row[key] = measure(dog, gait, shipped file) again for
+    the listed gaits' rows of OUT/optimization.json, and their verdicts (the gate rows stay
+    as they were)."""
     path = Path(a.out) / "optimization.json"
     res = json.loads(path.read_text())
     for row in res["gaits"]:
@@ -135,31 +137,10 @@ def redo_pushes(dog, a):
             continue
         gait = wq.load_gait(row["gait"])
         best = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
-        row["random_pushes"] = push_measure(dog, gait, best, a.pushes)
+        row[key] = measure(dog, gait, best)
         row["beats_hand_set"] = beats(row)
-        print(row["gait"], row["random_pushes"], row["beats_hand_set"], flush=True)
-    res["machine_pushes"] = machine_info()
-    atomic_write_text(path, json.dumps(res, indent=2) + "\n")
-    atomic_write_text(Path(a.out) / "optimization.md", report(res))
-
-
-def redo_skills(dog, a):
-    """--skills-only: the report's skill trials (and the verdict) of the listed gaits' rows,
-    for rows gated before the gate looked at skills (their gate rows stay as they were)."""
-    path = Path(a.out) / "optimization.json"
-    res = json.loads(path.read_text())
-    for row in res["gaits"]:
-        if row["gait"] not in a.gaits:
-            continue
-        gait = wq.load_gait(row["gait"])
-        best = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
-        row["skills"] = {
-            "starts": SKILL_STARTS,
-            "seed": REPORT_SKILL_SEED,
-            **{k: skill_passes(dog, gait, p, REPORT_SKILL_SEED) for k, p in (("hand_set", None), ("optimized", best))},
-        }
-        row["beats_hand_set"] = beats(row)
-        print(row["gait"], row["skills"], row["beats_hand_set"], flush=True)
+        print(row["gait"], row[key], row["beats_hand_set"], flush=True)
+    res[f"machine_{key}"] = machine_info()
     atomic_write_text(path, json.dumps(res, indent=2) + "\n")
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
 
@@ -174,6 +155,16 @@ def skill_passes(dog, gait, params, seed: int) -> dict:
     """{skill trial name: starts passed of SKILL_STARTS} (warpquad.skills, 20 s each)."""
     r = run_skills(dog, gait, params, starts=SKILL_STARTS, seed=seed)
     return {t["name"]: t["passed"] for t in r["trials"]}
+
+
+def skills_measure(dog, gait, best) -> dict:
+    """The report's skill trials, hand-set and optimized (seed REPORT_SKILL_SEED: other
+    starts than the gate's)."""
+    return {
+        "starts": SKILL_STARTS,
+        "seed": REPORT_SKILL_SEED,
+        **{k: skill_passes(dog, gait, p, REPORT_SKILL_SEED) for k, p in (("hand_set", None), ("optimized", best))},
+    }
 
 
 def _gate_measures(dog, gait, params) -> dict:
@@ -196,11 +187,13 @@ def gate(dog, gait, searched: np.ndarray):
     ref = _gate_measures(dog, gait, None)
     rows = [{"alpha": 0.0, **ref}]
     for alpha in GATE_ALPHAS:
+        # measured as the file will hold it: the push sweep's weakest push is a threshold,
+        # and the canter's point at alpha 0.25 held 89.5 N unrounded, 86.4 N as written
         p = as_written(h + alpha * (searched - h))
         m = _gate_measures(dog, gait, p)
         v = compare_measures(ref, m)
         ok = v["all"]
-        rows.append({"alpha": alpha, **m, "beats": ok, "missed": [k for k, x in v.items() if not x]})
+        rows.append({"alpha": alpha, **m, "beats": ok, "missed": [k for k, x in v.items() if k != "all" and not x]})
         print(f"  gate {gait.name} alpha {alpha:g}: {m} -> {'pass' if ok else 'no'}", flush=True)
         if ok:
             return alpha, p, rows
@@ -208,26 +201,20 @@ def gate(dog, gait, searched: np.ndarray):
     return alpha, as_written(h + alpha * (searched - h)), rows
 
 
-def as_written(p: np.ndarray) -> np.ndarray:
-    """The parameters as the shipped file holds them (params_toml's 9 significant digits).
-    The gate measures these, not the unrounded point: the push sweep's weakest push is a
-    threshold, and the canter's point at alpha 0.25 held 89.5 N unrounded, 86.4 N as written."""
-    return np.array([float(f"{v:.9g}") for v in p])
-
-
 def fallback_alpha(rows) -> float:
     """Where no point passes the gate: the one that misses the fewest measures, the larger
     alpha on a tie. (Shipping the search's best regardless, the first rule, shipped an
     optimized canter that fell in every turn when the gate had not yet looked at turns.)"""
     tried = [r for r in rows if r["alpha"] > 0]
-    return max(tried, key=lambda r: (-len([k for k in r["missed"] if k != "all"]), r["alpha"]))["alpha"]
+    return max(tried, key=lambda r: (-len(r["missed"]), r["alpha"]))["alpha"]
 
 
 def reconstructed_best(gait, results_dir):
     """(the search's best, source) where its out/ directory is gone: from the committed
     optimized file and the gate alpha its row in results_dir/optimization.json records,
-    best = hand-set + (committed - hand-set) / alpha (the committed file holds 4 decimals:
-    exact at alpha 1, to 1e-4 / alpha otherwise), clamped to the bounds; source holds
+    best = hand-set + (committed - hand-set) / alpha (the committed file holds 9
+    significant digits: exact at alpha 1, to that rounding / alpha otherwise), clamped to
+    the bounds; source holds
     the old row (its search's settings, wall time and cases) and a note for the header."""
     path = Path(results_dir) / "optimization.json"
     rows = {r["gait"]: r for r in json.loads(path.read_text())["gaits"]} if path.exists() else {}
@@ -324,9 +311,9 @@ def main():
     a = ap.parse_args()
     dog = wq.load_dog()
     if a.pushes_only:
-        return redo_pushes(dog, a)
+        return redo_rows(dog, a, "random_pushes", lambda d, g, b: push_measure(d, g, b, a.pushes))
     if a.skills_only:
-        return redo_skills(dog, a)
+        return redo_rows(dog, a, "skills", skills_measure)
     rows = []
     for name in a.gaits:
         gait = wq.load_gait(name)
@@ -388,11 +375,7 @@ def main():
             w = (weakest_push(dog, gait, None), weakest_push(dog, gait, best))
         row["weakest_push_n"] = {"hand_set": w[0], "optimized": w[1]}
         row["gate"] = None if gate_rows is None else {"alpha": alpha, "tried": gate_rows}
-        row["skills"] = {
-            "starts": SKILL_STARTS,
-            "seed": REPORT_SKILL_SEED,
-            **{k: skill_passes(dog, gait, p, REPORT_SKILL_SEED) for k, p in (("hand_set", None), ("optimized", best))},
-        }
+        row["skills"] = skills_measure(dog, gait, best)
         row["beats_hand_set"] = beats(row)
         if name in HELD_OUT:
             hs, win = held_out_f_d(dog, gait, None)

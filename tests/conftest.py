@@ -1,4 +1,7 @@
-"""Shared fixtures: the dog, its MuJoCo twin, random states."""
+"""Shared fixtures: the dog, its MuJoCo twin, random states; scripts as modules."""
+
+import importlib.util
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,6 +11,22 @@ import warpquad as wq
 from warpquad.constants import JointType
 
 wp.config.log_level = 30  # logging.WARNING: no init banner
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def script():
+    """Loads a script of the repository (benchmarks/, tools/) as a module: script(relative path)."""
+
+    def load(rel: str):
+        spec = importlib.util.spec_from_file_location(Path(rel).stem, ROOT / rel)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    return load
 
 
 @pytest.fixture(scope="session")

@@ -1,22 +1,17 @@
 """The optimization gate's verdict (benchmarks/optimization.py): every measure of issue 11,
 the skill trials included, and the rebuilt search best of a result whose out/ is gone."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
+import pytest
 
 import warpquad as wq
 
-ROOT = Path(__file__).resolve().parents[1]
 
-
-def _opt():
-    spec = importlib.util.spec_from_file_location("optimization", ROOT / "benchmarks" / "optimization.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+@pytest.fixture
+def opt(script):
+    return script("benchmarks/optimization.py")
 
 
 HAND = {
@@ -29,8 +24,7 @@ HAND = {
 }
 
 
-def test_every_measure_and_each_skill_trial_must_hold():
-    opt = _opt()
+def test_every_measure_and_each_skill_trial_must_hold(opt):
     better = {**HAND, "f_obj": 40.0, "skills": {"turn left": 12, "turn right": 12, "rough": 4}}
     v = opt.compare_measures(HAND, better)
     assert v["all"] and v["skills"]
@@ -47,8 +41,7 @@ def test_every_measure_and_each_skill_trial_must_hold():
     assert opt.skills_cell(row) == "27 / 31 of 36; fewer: turn right"
 
 
-def test_rebuilt_best_undoes_the_gate_alpha(tmp_path):
-    opt = _opt()
+def test_rebuilt_best_undoes_the_gate_alpha(tmp_path, opt):
     g = wq.load_gait("pace")
     from warpquad.control.gait import gaits_dir, load_params_file
 

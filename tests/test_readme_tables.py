@@ -1,6 +1,5 @@
 """The README's generated tables are the results they report (tools/readme_tables.py)."""
 
-import importlib.util
 from pathlib import Path
 
 import pytest
@@ -8,19 +7,16 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _tool():
-    spec = importlib.util.spec_from_file_location("readme_tables", ROOT / "tools" / "readme_tables.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+@pytest.fixture
+def tool(script):
+    return script("tools/readme_tables.py")
 
 
-def test_readme_tables_match_results(capsys):
-    assert _tool().main(["--check"]) == 0, capsys.readouterr().out
+def test_readme_tables_match_results(capsys, tool):
+    assert tool.main(["--check"]) == 0, capsys.readouterr().out
 
 
-def test_a_stale_table_is_caught(tmp_path):
-    tool = _tool()
+def test_a_stale_table_is_caught(tmp_path, tool):
     readme = (ROOT / "README.md").read_text()
     assert "<!-- generated: bench -->" in readme
     # one number changed by hand inside a generated block
@@ -31,8 +27,7 @@ def test_a_stale_table_is_caught(tmp_path):
     assert (tmp_path / "README.md").read_text() == readme
 
 
-def test_an_unclosed_block_names_it(tmp_path):
-    tool = _tool()
+def test_an_unclosed_block_names_it(tmp_path, tool):
     (tmp_path / "README.md").write_text("x\n<!-- generated: bench -->\n| a |\n")
     with pytest.raises(SystemExit, match=r"bench.*no closing"):
         tool.main(["--check", "--readme", str(tmp_path / "README.md")])

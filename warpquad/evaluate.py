@@ -43,8 +43,10 @@ from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
 from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start
-from .skills import PATH_SPEED_TOL, TURN_START, TURN_TOL
+from .skills import KINDS as SKILL_KINDS
+from .skills import PATH_SPEED_TOL, SLOPES, TURN_START, TURN_TOL, TURNS, turn_errors
 from .skills import trials as skill_trials
+from .terrain import Terrain
 
 TERMS = ("f_obj", "f_d", "f_v", "f_h", "f_r")
 # The push each gait must keep (issue 12's goals): 150 N for 0.2 s from any side for the
@@ -65,8 +67,7 @@ TRUNK_LINKS = ("pelvis", "spine1", "spine2", "spine3", "spine4", "chest")
 INFEASIBLE = 1.0e6
 FALL_WEIGHT = 10.0  # violation of a fall (plus how early in the trial it came)
 STATISTICS = ("mean", "median", "max")
-SKILL_KINDS = ("turn", "slope", "rough")  # warpquad.skills' trial kinds
-SKILL_TRIALS = ("turn left", "turn right", "slope up", "slope down")  # ... and its single trials
+SKILL_NAMES = SKILL_KINDS + TURNS + SLOPES  # what `skills` may list: kinds or single trials
 
 
 @dataclass
@@ -114,12 +115,9 @@ class TrialConfig:
         if self.statistic not in STATISTICS:
             raise WarpquadError(f"trials: statistic must be one of {', '.join(STATISTICS)}, got {self.statistic!r}")
         for k in self.skill_names():
-            if k not in SKILL_KINDS + SKILL_TRIALS:
-                raise WarpquadError(
-                    f"trials: skills: unknown kind or trial {k!r} (one of {', '.join(SKILL_KINDS + SKILL_TRIALS)})"
-                )
-        turns = ("turn", "turn left", "turn right")
-        if any(k in turns for k in self.skill_names()) and self.seconds <= TURN_START + 1.0:
+            if k not in SKILL_NAMES:
+                raise WarpquadError(f"trials: skills: unknown kind or trial {k!r} (one of {', '.join(SKILL_NAMES)})")
+        if any(k in ("turn", *TURNS) for k in self.skill_names()) and self.seconds <= TURN_START + 1.0:
             raise WarpquadError(
                 f"trials: skills: a turn starts at {TURN_START:g} s, so seconds must exceed {TURN_START + 1:g}, "
                 f"got {self.seconds}"
@@ -222,8 +220,6 @@ class TrialSet:
         speed_from = np.where(turning, ts + 0.5 * (cfg.seconds - ts), cfg.seconds - cfg.speed_window)
         terrain = None
         if any(t is not None for t in self.terrain):
-            from .terrain import Terrain
-
             terrain = [Terrain() if self.terrain[k] is None else self.terrain[k] for k in trial]
         return CaseBatch.make(
             P,
@@ -345,12 +341,15 @@ class Evaluator:
         rel = np.where(np.isfinite(rel), rel, 1.0)
         straight = ~tr.skill[:, None]
         speed_miss = np.where(fallen | ~straight, 0.0, np.maximum(rel - cfg.speed_tol, 0.0) / cfg.speed_tol)
-        # a turn (skill trial): its path speed and heading rate, each beyond its tolerance
-        # in units of it (warpquad.skills.judge's pass criterion)
+        # a turn (skill trial): its heading rate and path speed, each beyond its tolerance
+        # in units of it (warpquad.skills.judge's pass criterion); unmeasured counts as 1
         turning = (tr.turn_rate != 0.0)[:, None]
-        path_rel = np.abs(res.path_speed.reshape(shape) / self.gait.target_speed - 1.0)
-        safe = np.where(turning, tr.turn_rate[:, None], 1.0)
-        turn_rel = np.abs(res.yaw_rate.reshape(shape) / safe - 1.0)
+        turn_rel, path_rel = turn_errors(
+            np.broadcast_to(tr.turn_rate[:, None], shape),
+            res.yaw_rate.reshape(shape),
+            res.path_speed.reshape(shape),
+            self.gait.target_speed,
+        )
         path_rel, turn_rel = (np.where(np.isfinite(x), x, 1.0) for x in (path_rel, turn_rel))
         turn_miss = np.where(
             fallen | ~turning,

@@ -95,12 +95,20 @@ def perturb(rng: np.random.Generator, best: np.ndarray, space, n: int, *, p: flo
     return space.clip(best[None] + np.where(mask, delta, 0.0))
 
 
+PARAM_DIGITS = ".9g"  # how a parameter file writes each value
+
+
 def params_toml(gait: Gait, vec: np.ndarray, *, header: str = "") -> str:
     """A parameter file loadable by `warpquad run --params`."""
     lines = [f"# {ln}" for ln in header.splitlines() if ln] + ["", "[params]"]
     for name, v in gait.params.to_dict(vec).items():
-        lines.append(f"{name} = {v:.9g}")
+        lines.append(f"{name} = {v:{PARAM_DIGITS}}")
     return "\n".join(lines) + "\n"
+
+
+def as_written(vec: np.ndarray) -> np.ndarray:
+    """The parameters as params_toml writes them (and load_params_file reads them back)."""
+    return np.array([float(f"{v:{PARAM_DIGITS}}") for v in vec])
 
 
 class _CMA:

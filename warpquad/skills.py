@@ -40,6 +40,9 @@ TURN_START = 4.0  # [s] straight before a turn: the start's speed ramp
 TURN_TOL = 0.15  # relative error of the heading rate
 PATH_SPEED_TOL = 0.15  # relative error of the speed along the path in a turn
 SECONDS = 20.0
+KINDS = ("turn", "slope", "rough")  # the trials' kinds
+TURNS = ("turn left", "turn right")  # the trials' names: TURNS, SLOPES and "rough"
+SLOPES = ("slope up", "slope down")
 
 
 def trials(gait) -> list[dict]:
@@ -48,11 +51,11 @@ def trials(gait) -> list[dict]:
     g = load_gait(gait)
     out = []
     rate = np.radians(TURN_RATE_DEG[g.name])
-    for side, sgn in (("left", 1.0), ("right", -1.0)):
-        out.append({"name": f"turn {side}", "kind": "turn", "turn": sgn * rate, "turn_start": TURN_START})
+    for name, sgn in zip(TURNS, (1.0, -1.0)):
+        out.append({"name": name, "kind": "turn", "turn": sgn * rate, "turn_start": TURN_START})
     if g.name in SLOPE_GAITS:
-        for label, ang in (("up", SLOPE_DEG), ("down", -SLOPE_DEG)):
-            out.append({"name": f"slope {label}", "kind": "slope", "terrain": Terrain(kind="slope", angle_deg=ang)})
+        for name, ang in zip(SLOPES, (SLOPE_DEG, -SLOPE_DEG)):
+            out.append({"name": name, "kind": "slope", "terrain": Terrain(kind="slope", angle_deg=ang)})
     rms = ROUGH_RMS.get(g.name, ROUGH_RMS_OTHER)
     # the field must cover the whole run straight ahead (and some sideways drift)
     x1 = 10.0 + 1.2 * g.target_speed * SECONDS
@@ -84,16 +87,23 @@ def batch(cands, trial_list, cases, *, seconds: float = SECONDS):
     return b, tr_idx
 
 
+def turn_errors(turn, yaw_rate, path_speed, target_speed: float):
+    """(heading-rate error, path-speed error) per case, relative to the commanded turn
+    rate [rad/s] (0 where it is 0) and the target speed [m/s]; inf where unmeasured (a
+    case that fell before its window)."""
+    turn = np.asarray(turn, dtype=float)
+    safe = np.where(turn != 0, turn, 1.0)
+    turn_err = np.where(turn != 0, np.abs(yaw_rate / safe - 1.0), 0.0)
+    speed_err = np.abs(path_speed / target_speed - 1.0)
+    return tuple(np.where(np.isfinite(x), x, np.inf) for x in (turn_err, speed_err))
+
+
 def judge(gait, trial_list, tr_idx, res) -> dict:
     """Per case: passed, fell, heading-rate error and path-speed error (arrays)."""
     g = load_gait(gait)
     turn = np.array([trial_list[k].get("turn", 0.0) for k in tr_idx])
     fell = res.fallen.copy()
-    safe = np.where(turn != 0, turn, 1.0)
-    turn_err = np.where(turn != 0, np.abs(res.yaw_rate / safe - 1.0), 0.0)
-    turn_err = np.where(np.isfinite(turn_err), turn_err, np.inf)
-    speed_err = np.abs(res.path_speed / g.target_speed - 1.0)
-    speed_err = np.where(np.isfinite(speed_err), speed_err, np.inf)
+    turn_err, speed_err = turn_errors(turn, res.yaw_rate, res.path_speed, g.target_speed)
     ok = ~fell & np.where(turn != 0, (turn_err <= TURN_TOL) & (speed_err <= PATH_SPEED_TOL), True)
     return {"passed": ok, "fell": fell, "turn_err": turn_err, "speed_err": speed_err}
 
