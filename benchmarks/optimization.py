@@ -86,9 +86,10 @@ SEARCH_OPTIONS = {
     "transverse_gallop": ["--pushes", "8"],
 }
 # The transverse gallop keeps its search without skill trials: with "--skills turn" (20 x
-# 32) no point passed the gate (each ran 5.0-5.5% slow and kept 66-80% of the gate's
-# random pushes against the hand-set's 91%), where the committed file misses only one
-# start of one turn. Its row predates the skills gate: --skills-only added its skill trials.
+# 32) no point passed the gate (each kept 66-80% of the gate's 128 random pushes against
+# the hand-set's 87.5%, and at alpha 0.5 and 0.25 ran 5.3% and 5.5% slow, the hand-set
+# 5.1%), where the committed file misses only one start of one turn. Its row predates
+# the skills gate: --skills-only added its skill trials.
 GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 SPEED_TOL = 0.05  # the "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
