@@ -577,11 +577,15 @@ def control(
             g_land = ground_height(m, w, target[0], target[1])
             gz = wp.max(ground_height(m, w, pos[0], pos[1]), g_lift * (1.0 - a) + g_land * a)
             hsw = frame_param(p, w, front, L.P_SWING_HEIGHT_FRONT, L.P_SWING_HEIGHT_REAR)
-            if uneven:
-                # uneven ground: clear the ground ahead, and lift the paw higher over relief
+            if uneven or m.step_h[w] != 0.0:
+                # uneven ground and steps: clear the ground ahead (a foot bound for the top
+                # of a step rises to it before it reaches the riser, and one that lags its
+                # path does not stub a rising bump); uneven ground also lifts the paw higher
+                # over relief (on a step that cost the trot and the pace 2 cm, see there)
                 ahead, relief = swing_terrain(m, w, pos, start, target, g_lift, g_land)
                 gz = wp.max(gz, ahead)
-                hsw = hsw + SWING_RELIEF_GAIN * relief
+                if uneven:
+                    hsw = hsw + SWING_RELIEF_GAIN * relief
             # the height profile ends SWING_REACH_DEPTH below the ground (see there)
             pos = wp.vec3(
                 pos[0], pos[1], gz + cm.foot_radius + hsw * wp.sin(PI * phi_sw) - SWING_REACH_DEPTH * phi_sw * phi_sw
