@@ -14,7 +14,7 @@ fewer pushes survived, and a lower f_obj. Writes results/optimization.{md,json}.
 
 The gate: the search scores 4 pushes of 0.5-1x the gait's level; users judge a gait on
 many pushes at the full level. So the shipped file is the point furthest along the segment
-from the hand-set defaults to the search's best (alpha = 1, 0.75, 0.5, 0.25; every point
+from the hand-set defaults to the search's best (alpha = 1, 0.875, ..., 0.125; every point
 is within the bounds) that beats the hand-set on every measure over *other* draws than
 the report's (GATE_PUSHES random pushes with seed GATE_SEED, 8 starts x 20 s with seed
 GATE_START_SEED), and on the bench's 8-push sweep (deterministic: the issue's own measure).
@@ -90,7 +90,10 @@ SEARCH_OPTIONS = {
 # the hand-set's 87.5%, and at alpha 0.5 and 0.25 ran 5.3% and 5.5% slow, the hand-set
 # 5.1%), where the committed file misses only one start of one turn. Its row predates
 # the skills gate: --skills-only added its skill trials.
-GATE_ALPHAS = (1.0, 0.75, 0.5, 0.25)
+# The gate's points along hand-set -> best, in eighths: with quarters the walk's point at
+# 0.75 missed only by running 5.1% slow (alpha 1: 1.8%) and a climb, and the canter's at
+# 0.25 only by the sweep (89.5 N against 101.9), where a point between may pass.
+GATE_ALPHAS = (1.0, 0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
 SPEED_TOL = 0.05  # the "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
 GATE_SEED = 6  # the report's random pushes use seed 5: selection and report draw apart
