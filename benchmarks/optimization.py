@@ -350,6 +350,8 @@ def main():
         atomic_write_text(opt_dir / f"{name}.toml", params_toml(gait, best, header=header))
         if source is None:
             ck = json.loads((out / "checkpoint.json").read_text())
+            # the search's own iteration count (--skip-search: not this run's --iterations)
+            cmd[cmd.index("--iterations") + 1] = str(ck["config"]["iterations"])
             search = {
                 "command": " ".join(cmd),
                 "settings": ck["config"],

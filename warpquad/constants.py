@@ -25,6 +25,14 @@ MOCAP_FPS = 60.0
 CONTACT_GAP_S = MOCAP_CONTACT_GAP_FRAMES / MOCAP_FPS
 
 
+# The skill trials (warpquad.skills): their kinds, and the names of the single trials of
+# the turn and slope kinds (the rough kind is one trial, "rough"). Here, not in skills.py,
+# so the command line lists them without importing the simulator.
+SKILL_KINDS = ("turn", "slope", "rough")
+SKILL_TURNS = ("turn left", "turn right")
+SKILL_SLOPES = ("slope up", "slope down")
+
+
 class JointType(enum.IntEnum):
     """Joint of a link to its parent (MuJoCo's qpos/qvel layout)."""
 

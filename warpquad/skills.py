@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cases import CaseBatch, run_batch
+from .constants import SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
 from .control.gait import load_gait
 from .terrain import Terrain
 
@@ -40,9 +41,9 @@ TURN_START = 4.0  # [s] straight before a turn: the start's speed ramp
 TURN_TOL = 0.15  # relative error of the heading rate
 PATH_SPEED_TOL = 0.15  # relative error of the speed along the path in a turn
 SECONDS = 20.0
-KINDS = ("turn", "slope", "rough")  # the trials' kinds
-TURNS = ("turn left", "turn right")  # the trials' names: TURNS, SLOPES and "rough"
-SLOPES = ("slope up", "slope down")
+KINDS = SKILL_KINDS  # the trials' kinds
+TURNS = SKILL_TURNS  # the trials' names: TURNS, SLOPES and "rough"
+SLOPES = SKILL_SLOPES
 
 
 def trials(gait) -> list[dict]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..constants import SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
 from .common import common, positive_float, positive_int, quiet_warp
 
 
@@ -25,7 +26,7 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         "--skills",
         default="",
         help="add the gait's skill trials of these kinds or names, each passed or infeasible "
-        "(comma-separated: turn, slope, rough, turn left, turn right, slope up, slope down; default none)",
+        f"(comma-separated: {', '.join(SKILL_KINDS + SKILL_TURNS + SKILL_SLOPES)}; default none)",
     )
     g.add_argument("--seconds", type=positive_float, default=seconds, help=f"horizon of each trial [s] ({seconds:g})")
     g.add_argument(
