@@ -15,7 +15,10 @@ the batched case runner (warpquad.cases), feasibility first:
 - skill trials (issue 13's targets, warpquad.skills): turning left and right at the
   gait's rate after 4 s straight (no fall, measured rate within 15%, path speed within
   15%), slopes of +-8 degrees (walk, trot, pace) and rough ground (2 cm RMS for walk,
-  trot, pace, 1 cm for the others): no fall.
+  trot, pace, 1 cm for the others): no fall;
+- step trials (--steps, issue 12's step sweep): a step up and one down of each height
+  across the path, met at STEP_AT of the run; passed as the sweep passes one: no fall, and
+  the mean speed over the last 2 s within 20% of the target (a miss counts by how far).
 
 Score = 100 x (misses of the unpushed and skill trials) + (pushes not survived) +
 1e-3 f_obj: lower is better.
@@ -23,7 +26,7 @@ The gait graph (lift-off phases, swing fractions) and the speed stay fixed; ever
 free parameter may move. Checkpoints every iteration; --resume continues.
 
     python tools/tune_defaults.py --gait trot [--iterations 30] [--population 24] [--pushes 12] [--sweep-phases 2]
-        [--out out/tune-trot] [--resume] [--write]
+        [--steps 0.02,0.05] [--out out/tune-trot] [--resume] [--write]
 """
 
 from __future__ import annotations
@@ -60,10 +63,12 @@ SPEED_TOL = 0.04  # relative (the target is 5%)
 PHASE_TOL = 0.07  # cycles (the acceptance is 0.08)
 DUTY_TOL = 0.09  # (the acceptance is 0.1)
 MEASURE_FROM = 5.0  # [s]
+STEP_AT = 0.5  # a step trial's edge: where the target speed has the dog at this fraction of the run
+STEP_SPEED_TOL = 0.2  # the step sweep's speed criterion (robustness.SweepConfig.speed_tol)
 FIXED = ("speed",) + tuple(f"liftoff_{leg}" for leg in LEGS) + tuple(f"swing_{leg}" for leg in LEGS)
 
 
-def trials(dog, g, *, starts, pushes, level, seed, skills=True, sweep_phases=0):
+def trials(dog, g, *, starts, pushes, level, seed, skills=True, sweep_phases=0, steps=(), seconds=14.0):
     """The tuner's trials: dicts with kind (gait, push, turn, slope, rough), start_seed and
     the push, turn or terrain of each. sweep_phases > 0 adds the push sweep's 8 pushes
     (chest and pelvis, from the front, back, left and right) at the level, each at that
@@ -98,6 +103,20 @@ def trials(dog, g, *, starts, pushes, level, seed, skills=True, sweep_phases=0):
     if skills:
         for t in skill_trials(g):
             out.append({**t, "start_seed": int(rng.integers(0, 2**31 - 1))})
+    if len(steps):
+        from warpquad.terrain import Terrain
+
+        edge = STEP_AT * g.target_speed * seconds
+        srng = np.random.default_rng([seed, 912])  # its own stream: the other trials stay as they were
+        for h in steps:
+            for sgn in (1.0, -1.0):
+                out.append(
+                    {
+                        "kind": "step",
+                        "terrain": Terrain(kind="step", step_x=edge, step_height=sgn * float(h)),
+                        "start_seed": int(srng.integers(0, 2**31 - 1)),
+                    }
+                )
     return out
 
 
@@ -127,7 +146,7 @@ def trial_batch(dog, g, cands, trial_list, *, seconds):
         push_force=[trial_list[k].get("force", np.zeros(3)) for k in tr],
         push_start=np.where(pushed, t_push, 0.0),
         push_duration=np.where(pushed, 0.2, 0.0),
-        speed_from=np.where(pushed, t_end - 2.0, np.where(turn != 0, turn_from, MEASURE_FROM)),
+        speed_from=np.where(pushed | (kinds == "step"), t_end - 2.0, np.where(turn != 0, turn_from, MEASURE_FROM)),
         speed_to=t_end,
         features_from=MEASURE_FROM,
         turn_rate=turn,
@@ -161,7 +180,16 @@ def score(g, ref, cands, res, kinds, t_end, trial_list, seconds):
     pspeed = np.abs(res.path_speed / tgt - 1.0)
     pspeed = np.where(np.isfinite(pspeed), pspeed, 1.0)
     skill_miss = np.maximum(turn_err - TURN_TOL, 0) / TURN_TOL + np.maximum(pspeed - PATH_SPEED_TOL, 0) / PATH_SPEED_TOL
-    miss = np.where(fell, 10.0, np.where(kinds == "gait", gait_miss, np.where(kinds == "push", 0.0, skill_miss)))
+    step_miss = np.maximum(rel - STEP_SPEED_TOL, 0) / STEP_SPEED_TOL
+    miss = np.where(
+        fell,
+        10.0,
+        np.where(
+            kinds == "gait",
+            gait_miss,
+            np.where(kinds == "push", 0.0, np.where(kinds == "step", step_miss, skill_miss)),
+        ),
+    )
     survived = ~fell & (rel <= 0.2)
     terms = objective_terms(f, ref, target_speed=tgt, fallen=res.fallen, fall_time=res.fall_time, seconds=seconds)
     shape = (n, m)
@@ -210,6 +238,9 @@ def main():
     ap.add_argument("--write", action="store_true", help="write the best as the gait file's defaults")
     ap.add_argument("--start", default=None, help="start from this parameter file")
     ap.add_argument("--no-skills", action="store_true", help="no turning, slope or rough-ground trials")
+    ap.add_argument(
+        "--steps", default="", help="step heights [m], comma-separated: a step up and one down of each (default none)"
+    )
     a = ap.parse_args()
     dog = wq.load_dog()
     g = wq.load_gait(a.gait)
@@ -249,6 +280,8 @@ def main():
         seed=a.seed,
         skills=not a.no_skills,
         sweep_phases=a.sweep_phases,
+        steps=[float(x) for x in a.steps.split(",") if x.strip()],
+        seconds=a.seconds,
     )
     n_push = sum(t["kind"] == "push" for t in trial_list)
     print(
