@@ -353,7 +353,7 @@ def main():
             # the search's own iteration count (--skip-search: not this run's --iterations)
             cmd[cmd.index("--iterations") + 1] = str(ck["config"]["iterations"])
             search = {
-                "command": " ".join(cmd),
+                "command": " ".join(cmd).replace(f"{ROOT}/", ""),  # out/ relative to the repository
                 "settings": ck["config"],
                 "search_wall_s": ck["history"][-1]["seconds"],  # over all of its runs (a resume adds up)
                 "cases": ck["history"][-1]["cases"],
