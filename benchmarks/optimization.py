@@ -72,14 +72,13 @@ ROOT = Path(__file__).resolve().parents[1]
 # left turn (12 -> 2), while each hand-set passes them. Each of these searches adds the
 # skills its hand-set passes (of warpquad.skills' 20-s trials, 12 starts: the rough ground
 # is left out where the hand-set falls on it in some starts, as the trot does, 8 of 12).
-# The walk keeps its default search. Its hand-set falls in most turns at 60 deg/s and on
-# the way down the slope; its best (no skill trials) lost the right turn (2 of 12 -> 0)
-# and the climb (11 -> 4), and no point towards the hand-set passed the gate (at alpha
-# 0.25-0.5 it ran 10% slow). A search with "--skills turn,slope up" (24 x 32) turned both
-# ways in all 12 starts, but reached only 0.90 x the hand-set's f_obj, held 49 N against
-# 52 on the sweep, and climbed in 1 of 12 of the 20-s trials (its 12-s trial climbs less
-# far): worse on more measures, so the default search's file stays.
+# The walk: its first hand-set (tuned for the acceptance alone) fell in most turns at 60
+# deg/s and on the way down the slope, and its default search's best lost the right turn
+# and the climb. Its hand-set is now tuned with the skills, pushes and steps in the score
+# (tools/tune_defaults.py) and passes turns, slopes and some of the rough ground, so its
+# search adds all three skill kinds.
 SEARCH_OPTIONS = {
+    "walk": ["--skills", "turn,slope,rough"],
     "trot": ["--pushes", "8", "--skills", "turn,slope"],
     "pace": ["--skills", "turn,slope"],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
