@@ -18,8 +18,8 @@ from the hand-set defaults to the search's best (alpha = 1, 0.875, ..., 0.125; e
 is within the bounds) that beats the hand-set on every measure over *other* draws than
 the report's (GATE_PUSHES random pushes with seed GATE_SEED, 8 starts x 20 s with seed
 GATE_START_SEED), and on the bench's 8-push sweep (deterministic: the issue's own measure).
-Where none does, the point that misses the fewest measures is shipped (the larger alpha on
-a tie), and the table says so.
+Where none does, the point that misses the fewest measures, by the least, is shipped, and
+the table says so.
 
     python benchmarks/optimization.py [--gaits ...] [--iterations 40] [--resume] [--skip-search] [--out results]
 """
@@ -204,12 +204,40 @@ def gate(dog, gait, searched: np.ndarray):
     return alpha, as_written(h + alpha * (searched - h)), rows
 
 
+def shortfall(h: dict, o: dict) -> float:
+    """How far o misses h on the measures compare_measures() fails, each relative to its
+    own scale, summed: falls per world of the trial, the speed error beyond the allowed
+    one in units of SPEED_TOL, the random pushes and the weakest push as fractions of the
+    hand-set's, f_obj as a fraction of the hand-set's, and per skill trial the starts
+    short as a fraction of the hand-set's starts passed (a turn lost in every start costs
+    1, one start of 12 costs 1/12). 0 where o misses nothing."""
+    v = compare_measures(h, o)
+    out = 0.0
+    if not v["falls"]:
+        out += (o["fallen_worlds"] - h["fallen_worlds"]) / 8.0
+    if not v["speed"]:
+        out += (o["speed_error"] - max(h["speed_error"], SPEED_TOL)) / SPEED_TOL
+    if not v["pushes"]:
+        out += (h["pushes"] - o["pushes"]) / max(h["pushes"], 1e-9)
+    if not v["f_obj"]:
+        out += (o["f_obj"] - h["f_obj"]) / max(abs(h["f_obj"]), 1e-9)
+    if not v.get("push_sweep", True):
+        out += (h["weakest_push_n"] - o["weakest_push_n"]) / max(h["weakest_push_n"], 1e-9)
+    if not v.get("skills", True):
+        out += sum(max(n - o["skills"].get(k, 0), 0) / max(n, 1) for k, n in h["skills"].items())
+    return out
+
+
 def fallback_alpha(rows) -> float:
-    """Where no point passes the gate: the one that misses the fewest measures, the larger
-    alpha on a tie. (Shipping the search's best regardless, the first rule, shipped an
-    optimized canter that fell in every turn when the gate had not yet looked at turns.)"""
+    """Where no point passes the gate: the one that misses the fewest measures, then the
+    one that misses them by the least (shortfall()), then the larger alpha. (Shipping the
+    search's best regardless, the first rule, shipped an optimized canter that fell in
+    every turn when the gate had not yet looked at turns; the larger alpha alone after the
+    fewest misses shipped a transverse gallop whose one miss was the left turn, lost in
+    every start, over a point that missed one start of it.)"""
+    ref = rows[0]
     tried = [r for r in rows if r["alpha"] > 0]
-    return max(tried, key=lambda r: (-len(r["missed"]), r["alpha"]))["alpha"]
+    return min(tried, key=lambda r: (len(r["missed"]), shortfall(ref, r), -r["alpha"]))["alpha"]
 
 
 def reconstructed_best(gait, results_dir):

@@ -41,6 +41,31 @@ def test_every_measure_and_each_skill_trial_must_hold(opt):
     assert opt.skills_cell(row) == "27 / 31 of 36; fewer: turn right"
 
 
+def test_fallback_ships_the_point_that_misses_fewest_by_least(opt):
+    better = {**HAND, "f_obj": 40.0}
+
+    def row(alpha, **worse):
+        m = {**better, **worse}
+        v = opt.compare_measures(HAND, m)
+        return {"alpha": alpha, **m, "missed": [k for k, x in v.items() if k != "all" and not x]}
+
+    lost_turn = {"turn left": 0, "turn right": 11, "rough": 4}  # the left turn lost in every start
+    one_start = {"turn left": 11, "turn right": 11, "rough": 4}  # one start of it
+    rows = [
+        {"alpha": 0.0, **HAND},
+        row(1.0, pushes=0.85, weakest_push_n=77.0),  # two misses
+        row(0.75, skills=lost_turn),
+        row(0.5, skills=one_start),
+        row(0.25, skills=one_start),
+    ]
+    assert opt.shortfall(HAND, rows[2]) == pytest.approx(1.0)
+    assert opt.shortfall(HAND, rows[3]) == pytest.approx(1 / 12)
+    assert opt.shortfall(HAND, better) == 0.0
+    # one miss beats two; of the one-miss points the smaller shortfall; then the larger alpha
+    assert opt.fallback_alpha(rows) == 0.5
+    assert opt.fallback_alpha(rows[:3]) == 0.75
+
+
 def test_rebuilt_best_undoes_the_gate_alpha(tmp_path, opt):
     g = wq.load_gait("pace")
     from warpquad.control.gait import gaits_dir, load_params_file
