@@ -16,7 +16,7 @@ The gate: the search scores 4 pushes of 0.5-1x the gait's level; users judge a g
 many pushes at the full level. So the shipped file is the point furthest along the segment
 from the hand-set defaults to the search's best (alpha = 1, 0.875, ..., 0.125; every point
 is within the bounds) that beats the hand-set on every measure over *other* draws than
-the report's (GATE_PUSHES random pushes with seed GATE_SEED, 8 starts x 20 s with seed
+the report's (GATE_PUSHES random pushes with seed GATE_SEED, GATE_STARTS starts x 20 s with seed
 GATE_START_SEED), and on the bench's 8-push sweep (deterministic: the issue's own measure).
 Where none does, the point that misses the fewest measures, by the least, is shipped, and
 the table says so.
@@ -87,14 +87,14 @@ SEARCH_OPTIONS = {
 # The transverse gallop keeps its search without skill trials: with "--skills turn" (20 x
 # 32) no point passed the gate (each kept 66-80% of the gate's 128 random pushes against
 # the hand-set's 87.5%, and at alpha 0.5 and 0.25 ran 5.3% and 5.5% slow, the hand-set
-# 5.1%), where the committed file misses only one start of one turn. Its row predates
-# the skills gate: --skills-only added its skill trials.
+# 5.1%). Its search's points are gated with the skill trials like every other's.
 # The gate's points along hand-set -> best, in eighths: with quarters the walk's point at
 # 0.75 missed only by running 5.1% slow (alpha 1: 1.8%) and a climb, and the canter's at
 # 0.25 only by the sweep (89.5 N against 101.9), where a point between may pass.
 GATE_ALPHAS = (1.0, 0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
 SPEED_TOL = 0.05  # the "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
+GATE_STARTS = 8  # unpushed starts x 20 s
 GATE_SEED = 6  # the report's random pushes use seed 5: selection and report draw apart
 GATE_START_SEED = 9  # the report's 16 x 20 s use evaluate_controller's seed 7
 # Skill trials (warpquad.skills: turning at the gait's rate, slopes, rough ground): neither
@@ -171,7 +171,7 @@ def skills_measure(dog, gait, best) -> dict:
 
 
 def _gate_measures(dog, gait, params) -> dict:
-    m = evaluate_controller(dog, gait, params, seconds=20.0, worlds=8, after=5.0, seed=GATE_START_SEED)
+    m = evaluate_controller(dog, gait, params, seconds=20.0, worlds=GATE_STARTS, after=5.0, seed=GATE_START_SEED)
     push = random_pushes(dog, gait, GATE_PUSHES, params=params, seed=GATE_SEED)["survived_fraction"]
     keys = ("fallen_worlds", "speed_error", "f_obj")
     return {
@@ -214,7 +214,7 @@ def shortfall(h: dict, o: dict) -> float:
     v = compare_measures(h, o)
     out = 0.0
     if not v["falls"]:
-        out += (o["fallen_worlds"] - h["fallen_worlds"]) / 8.0
+        out += (o["fallen_worlds"] - h["fallen_worlds"]) / GATE_STARTS
     if not v["speed"]:
         out += (o["speed_error"] - max(h["speed_error"], SPEED_TOL)) / SPEED_TOL
     if not v["pushes"]:
@@ -353,11 +353,12 @@ def main():
         if extra:
             tag = "".join(x.strip("-").replace(",", "").replace(" ", "") for x in extra)
             out = ROOT / "out" / f"optimize-{name}-{tag}"
-        cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", str(out)]
+        rel_out = str(out.relative_to(ROOT))  # recorded as the user would type it, from the repository root
+        cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", rel_out]
         if not a.skip_search:
             print(" ".join(cmd), flush=True)
             resume = ["--resume"] if a.resume and (out / "checkpoint.json").exists() else []
-            subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:], *resume], check=True)
+            subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:], *resume], check=True, cwd=ROOT)
         if a.skip_search and not (out / "best.toml").exists():
             searched, source = reconstructed_best(gait, a.out)
         else:
@@ -380,7 +381,7 @@ def main():
             # the search's own iteration count (--skip-search: not this run's --iterations)
             cmd[cmd.index("--iterations") + 1] = str(ck["config"]["iterations"])
             search = {
-                "command": " ".join(cmd).replace(f"{ROOT}/", ""),  # out/ relative to the repository
+                "command": " ".join(cmd),
                 "settings": ck["config"],
                 "search_wall_s": ck["history"][-1]["seconds"],  # over all of its runs (a resume adds up)
                 "cases": ck["history"][-1]["cases"],
@@ -530,8 +531,9 @@ def report(res) -> str:
             "",
             "Gate alpha: the shipped file is hand-set + alpha x (search's best - hand-set), the largest alpha of "
             f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} that beat the hand-set on every measure over the gate's own "
-            f"draws ({GATE_PUSHES} random pushes, 8 starts x 20 s, the skill trials from {SKILL_STARTS} other "
-            "starts; not the ones above) and on the 8-push sweep (no draw: the same sweep as the bench's).",
+            f"draws ({GATE_PUSHES} random pushes, {GATE_STARTS} starts x 20 s, the skill trials from "
+            f"{SKILL_STARTS} other starts; not the ones above) and on the 8-push sweep (no draw: the same sweep "
+            "as the bench's).",
         ]
         out += [
             "",

@@ -54,9 +54,11 @@ from warpquad.evaluate import GAIT_PUSH_LEVEL, TRUNK_LINKS  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import load_reference  # noqa: E402
+from warpquad.robustness import SweepConfig  # noqa: E402
 from warpquad.search import params_toml, perturb  # noqa: E402
-from warpquad.skills import PATH_SPEED_TOL, TURN_TOL  # noqa: E402
+from warpquad.skills import PATH_SPEED_TOL, TURN_TOL, turn_errors  # noqa: E402
 from warpquad.skills import trials as skill_trials  # noqa: E402
+from warpquad.terrain import Terrain  # noqa: E402
 from warpquad.trajectory import phase_distance  # noqa: E402
 
 SPEED_TOL = 0.04  # relative (the target is 5%)
@@ -64,7 +66,7 @@ PHASE_TOL = 0.07  # cycles (the acceptance is 0.08)
 DUTY_TOL = 0.09  # (the acceptance is 0.1)
 MEASURE_FROM = 5.0  # [s]
 STEP_AT = 0.5  # a step trial's edge: where the target speed has the dog at this fraction of the run
-STEP_SPEED_TOL = 0.2  # the step sweep's speed criterion (robustness.SweepConfig.speed_tol)
+SWEEP = SweepConfig()  # the push and step sweeps' criteria: pushed and step trials are judged by them
 FIXED = ("speed",) + tuple(f"liftoff_{leg}" for leg in LEGS) + tuple(f"swing_{leg}" for leg in LEGS)
 
 
@@ -104,8 +106,6 @@ def trials(dog, g, *, starts, pushes, level, seed, skills=True, sweep_phases=0, 
         for t in skill_trials(g):
             out.append({**t, "start_seed": int(rng.integers(0, 2**31 - 1))})
     if len(steps):
-        from warpquad.terrain import Terrain
-
         edge = STEP_AT * g.target_speed * seconds
         srng = np.random.default_rng([seed, 912])  # its own stream: the other trials stay as they were
         for h in steps:
@@ -122,8 +122,6 @@ def trials(dog, g, *, starts, pushes, level, seed, skills=True, sweep_phases=0, 
 
 def trial_batch(dog, g, cands, trial_list, *, seconds):
     """(CaseBatch, kinds (cases,), judge time (cases,)): every candidate on every trial (trial-major)."""
-    from warpquad.terrain import Terrain
-
     n, m = len(trial_list), len(cands)
     P = np.tile(cands, (n, 1))
     tr = np.repeat(np.arange(n), m)
@@ -132,7 +130,7 @@ def trial_batch(dog, g, cands, trial_list, *, seconds):
     pushed = kinds == "push"
     phase = np.array([trial_list[k].get("phase", 0.0) for k in tr])
     t_push = np.ceil(4.0 / T - 1e-9) * T + phase * T
-    t_end = np.where(pushed, t_push + 0.2 + 5.0, seconds)
+    t_end = np.where(pushed, t_push + SWEEP.duration + SWEEP.recover, seconds)
     horizon = float(max(seconds, t_end.max()))
     turn = np.array([trial_list[k].get("turn", 0.0) for k in tr])
     turn_start = np.array([trial_list[k].get("turn_start", 0.0) for k in tr])
@@ -145,8 +143,10 @@ def trial_batch(dog, g, cands, trial_list, *, seconds):
         push_link=[trial_list[k].get("link", -1) for k in tr],
         push_force=[trial_list[k].get("force", np.zeros(3)) for k in tr],
         push_start=np.where(pushed, t_push, 0.0),
-        push_duration=np.where(pushed, 0.2, 0.0),
-        speed_from=np.where(pushed | (kinds == "step"), t_end - 2.0, np.where(turn != 0, turn_from, MEASURE_FROM)),
+        push_duration=np.where(pushed, SWEEP.duration, 0.0),
+        speed_from=np.where(
+            pushed | (kinds == "step"), t_end - SWEEP.speed_window, np.where(turn != 0, turn_from, MEASURE_FROM)
+        ),
         speed_to=t_end,
         features_from=MEASURE_FROM,
         turn_rate=turn,
@@ -175,22 +175,15 @@ def score(g, ref, cands, res, kinds, t_end, trial_list, seconds):
         + np.maximum(du - DUTY_TOL, 0) / DUTY_TOL
     )
     turn_cmd = np.array([trial_list[k].get("turn", 0.0) for k in np.repeat(np.arange(n), m)])
-    turn_err = np.where(turn_cmd != 0, np.abs(res.yaw_rate / np.where(turn_cmd != 0, turn_cmd, 1.0) - 1.0), 0.0)
-    turn_err = np.where(np.isfinite(turn_err), turn_err, 1.0)
-    pspeed = np.abs(res.path_speed / tgt - 1.0)
-    pspeed = np.where(np.isfinite(pspeed), pspeed, 1.0)
-    skill_miss = np.maximum(turn_err - TURN_TOL, 0) / TURN_TOL + np.maximum(pspeed - PATH_SPEED_TOL, 0) / PATH_SPEED_TOL
-    step_miss = np.maximum(rel - STEP_SPEED_TOL, 0) / STEP_SPEED_TOL
-    miss = np.where(
-        fell,
-        10.0,
-        np.where(
-            kinds == "gait",
-            gait_miss,
-            np.where(kinds == "push", 0.0, np.where(kinds == "step", step_miss, skill_miss)),
-        ),
+    # unmeasured (inf: fell before the window) counts as 1; a fall costs 10 anyway
+    turn_err, pspeed = (
+        np.where(np.isfinite(x), x, 1.0) for x in turn_errors(turn_cmd, res.yaw_rate, res.path_speed, tgt)
     )
-    survived = ~fell & (rel <= 0.2)
+    skill_miss = np.maximum(turn_err - TURN_TOL, 0) / TURN_TOL + np.maximum(pspeed - PATH_SPEED_TOL, 0) / PATH_SPEED_TOL
+    step_miss = np.maximum(rel - SWEEP.speed_tol, 0) / SWEEP.speed_tol
+    by_kind = np.select([kinds == "gait", kinds == "push", kinds == "step"], [gait_miss, 0.0, step_miss], skill_miss)
+    miss = np.where(fell, 10.0, by_kind)
+    survived = ~fell & (rel <= SWEEP.speed_tol)
     terms = objective_terms(f, ref, target_speed=tgt, fallen=res.fallen, fall_time=res.fall_time, seconds=seconds)
     shape = (n, m)
     kind_t = np.array([t["kind"] for t in trial_list])

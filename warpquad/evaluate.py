@@ -38,13 +38,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .cases import CaseBatch, CaseResults, LocalRunner
+from .constants import SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
 from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start
-from .skills import KINDS as SKILL_KINDS
-from .skills import PATH_SPEED_TOL, SLOPES, TURN_START, TURN_TOL, TURNS, turn_errors
+from .skills import PATH_SPEED_TOL, TURN_START, TURN_TOL, turn_errors
 from .skills import trials as skill_trials
 from .terrain import Terrain
 
@@ -67,7 +67,7 @@ TRUNK_LINKS = ("pelvis", "spine1", "spine2", "spine3", "spine4", "chest")
 INFEASIBLE = 1.0e6
 FALL_WEIGHT = 10.0  # violation of a fall (plus how early in the trial it came)
 STATISTICS = ("mean", "median", "max")
-SKILL_NAMES = SKILL_KINDS + TURNS + SLOPES  # what `skills` may list: kinds or single trials
+SKILL_NAMES = SKILL_KINDS + SKILL_TURNS + SKILL_SLOPES  # what `skills` may list: kinds or single trials
 
 
 @dataclass
@@ -117,7 +117,7 @@ class TrialConfig:
         for k in self.skill_names():
             if k not in SKILL_NAMES:
                 raise WarpquadError(f"trials: skills: unknown kind or trial {k!r} (one of {', '.join(SKILL_NAMES)})")
-        if any(k in ("turn", *TURNS) for k in self.skill_names()) and self.seconds <= TURN_START + 1.0:
+        if any(k in ("turn", *SKILL_TURNS) for k in self.skill_names()) and self.seconds <= TURN_START + 1.0:
             raise WarpquadError(
                 f"trials: skills: a turn starts at {TURN_START:g} s, so seconds must exceed {TURN_START + 1:g}, "
                 f"got {self.seconds}"

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cases import CaseBatch, run_batch
-from .constants import SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
+from .constants import SKILL_SLOPES, SKILL_TURNS
 from .control.gait import load_gait
 from .terrain import Terrain
 
@@ -41,9 +41,6 @@ TURN_START = 4.0  # [s] straight before a turn: the start's speed ramp
 TURN_TOL = 0.15  # relative error of the heading rate
 PATH_SPEED_TOL = 0.15  # relative error of the speed along the path in a turn
 SECONDS = 20.0
-KINDS = SKILL_KINDS  # the trials' kinds
-TURNS = SKILL_TURNS  # the trials' names: TURNS, SLOPES and "rough"
-SLOPES = SKILL_SLOPES
 
 
 def trials(gait) -> list[dict]:
@@ -52,10 +49,10 @@ def trials(gait) -> list[dict]:
     g = load_gait(gait)
     out = []
     rate = np.radians(TURN_RATE_DEG[g.name])
-    for name, sgn in zip(TURNS, (1.0, -1.0)):
+    for name, sgn in zip(SKILL_TURNS, (1.0, -1.0)):
         out.append({"name": name, "kind": "turn", "turn": sgn * rate, "turn_start": TURN_START})
     if g.name in SLOPE_GAITS:
-        for name, ang in zip(SLOPES, (SLOPE_DEG, -SLOPE_DEG)):
+        for name, ang in zip(SKILL_SLOPES, (SLOPE_DEG, -SLOPE_DEG)):
             out.append({"name": name, "kind": "slope", "terrain": Terrain(kind="slope", angle_deg=ang)})
     rms = ROUGH_RMS.get(g.name, ROUGH_RMS_OTHER)
     # the field must cover the whole run straight ahead (and some sideways drift)
