@@ -76,10 +76,12 @@ ROOT = Path(__file__).resolve().parents[1]
 # deg/s and on the way down the slope, and its default search's best lost the right turn
 # and the climb. Its hand-set is now tuned with the skills, pushes and steps in the score
 # (tools/tune_defaults.py) and passes turns, slopes and some of the rough ground, so its
-# search adds all three skill kinds.
+# search adds all three skill kinds. The trot's search adds rough ground too: with
+# "turn,slope" (20 iterations) its best crossed 2-cm rough ground in 2 of the gate's 12
+# starts against the hand-set's 8, so only a point three quarters of the way could ship.
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
-    "trot": ["--pushes", "8", "--skills", "turn,slope"],
+    "trot": ["--pushes", "8", "--skills", "turn,slope,rough"],
     "pace": ["--skills", "turn,slope"],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
     "transverse_gallop": ["--pushes", "8"],
