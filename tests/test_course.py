@@ -269,3 +269,61 @@ def test_trot_crosses_rough_ground(dog):
     res = run_batch(dog, g, b)
     assert res.fallen.sum() <= 2, res.fall_time
     assert np.all(res.speed[~res.fallen] > 1.7)
+
+
+def _clockwork_trot(seconds=4.0, hz=100.0):
+    """A synthetic one-world trot trajectory that follows its gait graph exactly: each foot
+    on the ground for half the stride from its gait-graph footfall, the pelvis at the
+    target speed along x. Returns (course, trajectory, stride period [s])."""
+    c = make_course([(seconds, "trot", 2.0, 0.0)])
+    seg = c.segments[0]
+    T = float(seg.params[seg.gait.params.index("stride_period")])
+    time = np.arange(int(seconds * hz)) / hz
+    phase = seg.gait.footfall_phase(seg.params)
+    contact = np.zeros((len(time), 1, 4), dtype=bool)
+    for f in range(4):
+        contact[:, 0, f] = ((time / T - phase[f]) % 1.0) < 0.5
+    pos = np.zeros((len(time), 1, 1, 3))
+    pos[:, 0, 0, 0] = 2.0 * time
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(time), 1, 1, 1))
+    tr = wq.Trajectory(
+        time=time,
+        body_pos=pos,
+        body_quat=quat,
+        foot_contact=contact,
+        fallen=np.zeros(1, dtype=bool),
+        fall_time=-np.ones(1),
+        diverged=np.zeros(1, dtype=bool),
+        body_names=["pelvis"],
+    )
+    return c, tr, T
+
+
+def test_settle_counts_footfalls_not_contact_flicker():
+    """A transition settles once every stride follows the gait graph at its speed. Contact
+    flicker is no footfall (Trajectory.touchdowns' rule): a one-sample touch just after
+    lift-off and a foot due at phase 0 landing a sample before the LH leave a settled
+    gait settled (the first made the tour's walk and trot 'never settle'); a real phase
+    error in the last strides does not."""
+    from warpquad.course import settle_time, stride_errors
+
+    c, tr, T = _clockwork_trot()
+    seg = c.segments[0]
+    clean = settle_time(tr, 0, seg, 0.0, 4.0)
+    lh, err, speed = stride_errors(tr, 0, seg, 0.0, 4.0)
+    assert len(lh) >= 8 and np.all(err <= 0.02) and speed == pytest.approx(2.0, rel=0.02)
+    assert clean == pytest.approx(lh[0], abs=1e-9)
+
+    flick = tr.foot_contact.copy()
+    lift = np.flatnonzero(flick[:-1, 0, 2] & ~flick[1:, 0, 2])[-2] + 1  # a late LH lift-off
+    flick[lift + 2, 0, 2] = True  # touches for one sample 20 ms into the swing
+    rf_td = np.flatnonzero(~flick[:-1, 0, 1] & flick[1:, 0, 1])[-3] + 1
+    flick[rf_td - 1, 0, 1] = True  # RF (due at phase 0) lands a sample early
+    from dataclasses import replace
+
+    assert settle_time(replace(tr, foot_contact=flick), 0, seg, 0.0, 4.0) == pytest.approx(clean)
+
+    late = tr.foot_contact.copy()
+    shift = int(round(0.25 * T * 100))
+    late[-2 * int(T * 100) :, 0, 1] = np.roll(tr.foot_contact[:, 0, 1], shift)[-2 * int(T * 100) :]
+    assert np.isnan(settle_time(replace(tr, foot_contact=late), 0, seg, 0.0, 4.0))

@@ -226,45 +226,49 @@ def _yaw(quat: np.ndarray) -> np.ndarray:
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def _strides(contact_lh: np.ndarray, time: np.ndarray, t0: float, t1: float) -> np.ndarray:
-    """LH touch-down times [s] in [t0, t1)."""
-    c = contact_lh
-    idx = np.flatnonzero(~c[:-1] & c[1:]) + 1
-    td = time[idx]
+def _in(td: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """The touch-down times td [s] in [t0, t1)."""
     return td[(td >= t0) & (td < t1)]
+
+
+def stride_errors(traj, world: int, seg: Segment, t0: float, t1: float):
+    """The segment's left-hind strides: (LH touch-down times (S+1,) [s], each stride's worst
+    footfall-phase error against the gait graph (S,) [cycles; inf where a foot made no
+    footfall], each stride's mean speed along the pelvis's path (S,) [m/s]).
+
+    Footfalls are Trajectory.touchdowns' (a contact's flicker inside a stance or just
+    after lift-off is no footfall: the gait measures use the same rule). A foot's error
+    in a stride is that of its footfall nearest the instant the gait graph puts it at,
+    taken within half a stride either side: a foot due at phase 0 (the trot's RF) lands
+    a little before or after the LH and either way belongs to this stride."""
+    lh = _in(traj.touchdowns(world, 2), t0, t1)
+    expected = seg.gait.footfall_phase(seg.params)
+    feet = [traj.touchdowns(world, f) for f in range(4)]
+    pel = traj.body("pelvis")[0][:, world, :2]
+    err, speed = [], []
+    for a, b in pairwise(lh):
+        worst = 0.0
+        for f in (0, 1, 3):
+            due = a + expected[f] * (b - a)
+            near = _in(feet[f], due - 0.5 * (b - a), due + 0.5 * (b - a))
+            if len(near) == 0:
+                worst = np.inf
+                break
+            worst = max(worst, float(np.min(np.abs(near - due))) / (b - a))
+        err.append(worst)
+        sel = (traj.time >= a) & (traj.time <= b)
+        speed.append(np.linalg.norm(np.diff(pel[sel], axis=0), axis=1).sum() / (b - a))
+    return lh, np.array(err), np.array(speed)
 
 
 def settle_time(traj, world: int, seg: Segment, t0: float, t1: float) -> float:
     """Seconds from the segment's start to the first stride from which every stride of the
     segment follows its gait graph (footfall phases within SETTLE_PHASE_TOL) at its speed
     (within SETTLE_SPEED_TOL); nan if the segment never settles."""
-    fc = traj.foot_contact[:, world]
-    lh = _strides(fc[:, 2], traj.time, t0, t1)
+    lh, err, speed = stride_errors(traj, world, seg, t0, t1)
     if len(lh) < 3:
         return float("nan")
-    expected = seg.gait.footfall_phase(seg.params)
-    pel = traj.body("pelvis")[0][:, world, :2]
-    ok = []
-    for a, b in pairwise(lh):
-        good = True
-        for f in range(4):
-            if f == 2:
-                continue
-            tf = _strides(fc[:, f], traj.time, a, b)
-            if len(tf) == 0:
-                good = False
-                break
-            ph = (tf[0] - a) / (b - a)
-            d = abs((ph - expected[f] + 0.5) % 1.0 - 0.5)
-            if d > SETTLE_PHASE_TOL:
-                good = False
-                break
-        sel = (traj.time >= a) & (traj.time <= b)
-        path = np.linalg.norm(np.diff(pel[sel], axis=0), axis=1).sum()
-        v = path / (b - a)
-        good = good and abs(v / seg.speed - 1.0) <= SETTLE_SPEED_TOL
-        ok.append(good)
-    ok = np.array(ok)
+    ok = (err <= SETTLE_PHASE_TOL) & (np.abs(speed / seg.speed - 1.0) <= SETTLE_SPEED_TOL)
     if not ok[-1]:
         return float("nan")
     bad = np.flatnonzero(~ok)
