@@ -84,8 +84,12 @@ SEARCH_OPTIONS = {
     "trot": ["--pushes", "8", "--skills", "turn,slope,rough"],
     "pace": ["--skills", "turn,slope"],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
-    "transverse_gallop": ["--pushes", "8"],
+    "transverse_gallop": ["--pushes", "16"],
 }
+# The transverse gallop's search pushes 16 times a candidate: with 8 (40 iterations) its
+# best ran within 4.5% of its speed at half the hand-set's f_obj but kept 82.8% of the
+# gate's random pushes against 87.5% and 74 N on the sweep against 77, so only a point
+# an eighth of the way passed (and that one ran 5.4% slow).
 # The transverse gallop keeps its search without skill trials: with "--skills turn" (20 x
 # 32) no point passed the gate (each kept 66-80% of the gate's 128 random pushes against
 # the hand-set's 87.5%, and at alpha 0.5 and 0.25 ran 5.3% and 5.5% slow, the hand-set
