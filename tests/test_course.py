@@ -327,3 +327,28 @@ def test_settle_counts_footfalls_not_contact_flicker():
     shift = int(round(0.25 * T * 100))
     late[-2 * int(T * 100) :, 0, 1] = np.roll(tr.foot_contact[:, 0, 1], shift)[-2 * int(T * 100) :]
     assert np.isnan(settle_time(replace(tr, foot_contact=late), 0, seg, 0.0, 4.0))
+
+
+def test_transitions_pass_through_the_gaits_between():
+    """A transition between gaits whose speeds have ladder gaits between them passes through
+    those, each at its hand-set speed: a direct blend from the transverse gallop (4.5 m/s)
+    into the pace fell in 4 of 4 starts; through the canter and the trot none does. Within
+    one gait, and between neighbours (the tour's every transition), there is no chain."""
+    from warpquad.course import transition_chain
+
+    c = make_course([(5.0, "transverse_gallop", 4.5, 0.0), (6.0, "pace", 1.4, 0.0)])
+    assert c.via(1) == ["canter", "trot"]
+    up = make_course([(2.0, "walk", 1.0, 0.0), (2.0, "rotary_gallop", 5.5, 0.0)])
+    assert up.via(1) == ["trot", "canter", "transverse_gallop"]
+    t0, P, _ = up.schedule()
+    assert len(t0) == 5 and np.all(np.diff(t0) >= 0) and t0[-1] <= 4.0  # squeezed into its segment
+    speed = up.segments[0].gait.params.index("speed")
+    assert P[:, speed] == pytest.approx([1.0, 2.0, 3.0, 4.5, 5.5])  # each at its hand-set speed
+    same = make_course([(2.0, "trot", 2.0, 0.0), (2.0, "trot", 5.0, 0.0)])
+    assert transition_chain(*same.segments) == [] and len(same.schedule()[0]) == 2
+    tour = find_course("tour")
+    assert all(tour.via(k) == [] for k in range(len(tour.segments)))
+    tr = wq.rollout(wq.load_dog(), c, worlds=2, seed=5)
+    res = analyze(tr, c)
+    assert not any(w["fallen"] for w in res["worlds"])
+    assert res["segments"][1]["via"] == ["canter", "trot"]

@@ -17,7 +17,8 @@ A course file is TOML:
 
 Each segment runs its gait's hand-set parameters (or a parameter file's: `params =
 "FILE"` in the segment) with the segment's speed, from its start on; the controller blends
-from one segment into the next over about one stride (warpquad.control.schedule). A
+from one segment into the next over three strides (warpquad.control.schedule), through
+the gaits of the speed ladder between them when there are any (transition_chain). A
 Course goes wherever a gait goes: Rollout, rollout(), the case runners and so the push
 sweeps.
 """
@@ -82,12 +83,38 @@ class Course:
         return self.segments[0].gait
 
     def schedule(self):
-        """(t0 (K,), params (K, P), turn (K,) [rad/s]) for warpquad.control.schedule."""
-        return (
-            self.starts,
-            np.stack([s.params for s in self.segments]),
-            np.radians([s.turn_rate for s in self.segments]),
-        )
+        """(t0 (K,), params (K, P), turn (K,) [rad/s]) for warpquad.control.schedule: each
+        segment from its start, after the gaits its transition passes through
+        (transition_chain), each of those held for its own blend."""
+        from .control.schedule import BLEND_STRIDES, SPEED_CHANGE_RATE
+
+        t0, params, turn = [], [], []
+        for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
+            t = float(start)
+            if k > 0:
+                prev = self.segments[k - 1]
+                chain = transition_chain(prev, seg)
+                steps, v = [], prev.speed
+                for g in chain:
+                    p = _with_speed(g, g.params.default, g.target_speed)
+                    T = float(p[g.params.index("stride_period")])
+                    steps.append((p, max(float(BLEND_STRIDES) * T, abs(g.target_speed - v) / float(SPEED_CHANGE_RATE))))
+                    v = g.target_speed
+                # the passage takes at most CHAIN_SHARE of the segment it leads into
+                squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(d for _, d in steps), 1e-9))
+                for p, d in steps:
+                    t0.append(t)
+                    params.append(p)
+                    turn.append(seg.turn_rate)
+                    t += d * squeeze
+            t0.append(t)
+            params.append(seg.params)
+            turn.append(seg.turn_rate)
+        return np.array(t0), np.stack(params), np.radians(turn)
+
+    def via(self, k: int) -> list[str]:
+        """Names of the gaits the transition into segment k passes through ([] for k = 0)."""
+        return [] if k == 0 else [g.name for g in transition_chain(self.segments[k - 1], self.segments[k])]
 
     def describe(self) -> dict:
         """JSON-ready description."""
@@ -107,6 +134,31 @@ class Course:
                 for s in self.segments
             ],
         }
+
+
+# The gaits a dog passes through as its speed changes, in order (Hildebrand's gait
+# studies; the tour climbs and descends them). A transition between two segments whose
+# speeds have ladder gaits between them passes through those gaits, each at its hand-set
+# speed and held for its own blend: a direct blend from a gallop at 4.5-5.5 m/s into the
+# trot, pace or walk, or from the walk into the rotary gallop, fell in 3-4 of 4 starts
+# (every pair of the six, 5 s then 6 s, 4 starts); through the gaits between, in none
+# (docs/skills.md). The pace is no rung: dogs pace between the walk and the trot, but
+# the chain runs through the trot's 2 m/s as the tour's pace -> trot does.
+LADDER = ("walk", "trot", "canter", "transverse_gallop", "rotary_gallop")
+CHAIN_SHARE = 1.0  # a chain takes at most this share of the segment it leads into (squeezed)
+
+
+def transition_chain(prev: Segment, seg: Segment) -> list[Gait]:
+    """The ladder gaits (hand-set) a transition from segment prev into segment seg passes
+    through: those of another gait than either end whose target speed lies strictly
+    between the two segments' speeds, in the order the speed passes them. None within
+    one gait (a trot asked to go faster stays a trot)."""
+    if prev.gait.name == seg.gait.name:
+        return []
+    lo, hi = sorted((prev.speed, seg.speed))
+    rungs = [load_gait(n) for n in LADDER if n not in (prev.gait.name, seg.gait.name)]
+    between = [g for g in rungs if lo < g.target_speed < hi]
+    return sorted(between, key=lambda g: g.target_speed, reverse=seg.speed < prev.speed)
 
 
 def make_course(segments, *, terrain: Terrain | None = None, name: str = "course") -> Course:
@@ -195,7 +247,13 @@ def load_course(path) -> Course:
         name = str(c.get("name", name))
     if not math.isfinite(sum(s.duration for s in segs)):
         raise SceneError(file, "segment", "durations must be finite")
-    return Course(name=name, segments=segs, terrain=terrain, path=path)
+    course = Course(name=name, segments=segs, terrain=terrain, path=path)
+    n = len(course.schedule()[0])
+    if n > MAX_SEGMENTS:
+        raise SceneError(
+            file, "segment", f"at most {MAX_SEGMENTS} segments with the transitions' gaits between, got {n}"
+        )
+    return course
 
 
 def courses_dir() -> Path:
@@ -277,7 +335,8 @@ def settle_time(traj, world: int, seg: Segment, t0: float, t1: float) -> float:
 
 
 def analyze(traj, course: Course) -> dict:
-    """Per world: fallen, fall_time; per segment: gait, speed_target, speed, turn_rate_target,
+    """Per world: fallen, fall_time; per segment: gait, via (the gaits its transition passes
+    through), speed_target, speed, turn_rate_target,
     turn_rate (deg/s; speed and turn rate over the segment's second half, mean over the
     worlds that stand through it, and per world), settle_s (median over standing worlds,
     and per world), strides_to_settle."""
@@ -310,6 +369,7 @@ def analyze(traj, course: Course) -> dict:
             {
                 "segment": k,
                 "gait": seg.gait.name,
+                "via": course.via(k),
                 "start_s": float(t0),
                 "duration_s": seg.duration,
                 "speed_target": seg.speed,
@@ -354,9 +414,10 @@ def format_analysis(res: dict) -> str:
 
     for s in res["segments"]:
         strides = "" if s["strides_to_settle"] is None else f" ({s['strides_to_settle']:.1f})"
+        via = f"  via {', '.join(s['via'])}" if s.get("via") else ""
         lines.append(
             f"  {s['segment']:3d}  {s['gait']:18s} {f(s['speed'], '.2f'):>6s} ({s['speed_target']:g})"
             f"{'':12s}{f(s['turn_rate'], '.1f'):>6s} ({s['turn_rate_target']:g}){'':12s}"
-            f"{f(s['settle_s'], '.2f')}{strides}"
+            f"{f(s['settle_s'], '.2f')}{strides}{via}"
         )
     return "\n".join(lines)
