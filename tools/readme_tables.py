@@ -119,14 +119,17 @@ def robustness_table(b: dict) -> list[str]:
 
 def courses_table(b: dict) -> list[str]:
     rows = [
-        "| course | terrain | duration [s] | fell | worst segment speed error | worst turn-rate error |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| course | terrain | duration [s] | fell | worst segment speed error | worst turn-rate error "
+        "| slowest transition to settle [strides] |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in b["courses"]:
         t = r["terrain"] if isinstance(r["terrain"], str) else r["terrain"].get("kind")
+        st = r.get("worst_strides_to_settle")
         rows.append(
             f"| {r['course']} | {t} | {r['duration_s']:g} | {r['fallen_worlds']}/{r['worlds']} "
-            f"| {_pct(r['worst_speed_error'])} | {_pct(r['worst_turn_rate_error'])} |"
+            f"| {_pct(r['worst_speed_error'])} | {_pct(r['worst_turn_rate_error'])} "
+            f"| {'-' if st is None else format(st, '.1f')} |"
         )
     return rows
 
