@@ -76,12 +76,15 @@ ROOT = Path(__file__).resolve().parents[1]
 # deg/s and on the way down the slope, and its default search's best lost the right turn
 # and the climb. Its hand-set is now tuned with the skills, pushes and steps in the score
 # (tools/tune_defaults.py) and passes turns, slopes and some of the rough ground, so its
-# search adds all three skill kinds. The trot's search adds rough ground too: with
-# "turn,slope" (20 iterations) its best crossed 2-cm rough ground in 2 of the gate's 12
-# starts against the hand-set's 8, so only a point three quarters of the way could ship.
+# search adds all three skill kinds. The trot's does not add rough ground: with
+# "turn,slope,rough" (30 iterations, 53 min) its best reached f_obj 43.7 against the
+# hand-set's 55.6 on its trials, but the first point of the gate to pass lay at alpha
+# 0.375 (f_obj 50.0, 80 N on the sweep), which on the report's draws kept 86.7% of the
+# random pushes against the hand-set's 89.8%; the shipped file (turn,slope, 20
+# iterations, alpha 0.75) has f_obj 0.85 x and 93 N, so it stays.
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
-    "trot": ["--pushes", "8", "--skills", "turn,slope,rough"],
+    "trot": ["--pushes", "8", "--skills", "turn,slope"],
     "pace": ["--skills", "turn,slope"],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
     "transverse_gallop": ["--pushes", "16"],
