@@ -352,3 +352,23 @@ def test_transitions_pass_through_the_gaits_between():
     res = analyze(tr, c)
     assert not any(w["fallen"] for w in res["worlds"])
     assert res["segments"][1]["via"] == ["canter", "trot"]
+
+
+def test_a_gait_change_in_a_turn_comes_before_the_new_turn_rate():
+    """Where the gait and the turn rate both change, the gait changes at the gentler of the
+    two rates (straight if they turn opposite ways) and the turn rate after it: a canter
+    turning at 20 deg/s into a trot at 30 fell in 2 of 8 starts when both blended at
+    once, into a walk at 30 in 5 of 8; a walk at 30 into the rotary gallop (through the
+    trot, canter and transverse gallop) fell in 8 of 8 when the gallops turned at 30."""
+    c = make_course([(5.0, "canter", 3.0, 20.0), (8.0, "trot", 2.0, 30.0)])
+    t0, P, turn = c.schedule()
+    assert np.degrees(turn) == pytest.approx([20.0, 20.0, 30.0])
+    speed = c.segments[0].gait.params.index("speed")
+    assert P[1, speed] == P[2, speed] == 2.0 and t0[1] == 5.0
+    assert t0[2] - t0[1] == pytest.approx(
+        max(3.0 * c.segments[1].params[c.segments[1].gait.params.index("stride_period")], 1.0 / 0.75)
+    )
+    back = make_course([(5.0, "canter", 3.0, 20.0), (8.0, "walk", 1.0, -30.0)])
+    assert np.degrees(back.schedule()[2]) == pytest.approx([20.0, 0.0, 0.0, -30.0])  # via the trot, straight
+    same = make_course([(5.0, "trot", 2.0, 0.0), (8.0, "trot", 2.0, 45.0)])
+    assert len(same.schedule()[0]) == 2  # within one gait the turn blends as before

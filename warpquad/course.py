@@ -85,28 +85,42 @@ class Course:
     def schedule(self):
         """(t0 (K,), params (K, P), turn (K,) [rad/s]) for warpquad.control.schedule: each
         segment from its start, after the gaits its transition passes through
-        (transition_chain), each of those held for its own blend."""
-        from .control.schedule import BLEND_STRIDES, SPEED_CHANGE_RATE
+        (transition_chain), each of those held for its own blend; where the gait and the turn
+        rate both change, the gait first (at the gentler rate), then the turn."""
 
         t0, params, turn = [], [], []
         for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
             t = float(start)
+            steps = []  # (params, how long it is held [s], turn rate [deg/s]) before the segment's own
             if k > 0:
                 prev = self.segments[k - 1]
-                chain = transition_chain(prev, seg)
-                steps, v = [], prev.speed
-                for g in chain:
+                # where the gait and the turn rate both change, the gait changes at the gentler
+                # of the two rates (straight if they turn opposite ways), the turn after it
+                sequenced = prev.gait.name != seg.gait.name and prev.turn_rate != seg.turn_rate
+                hold = seg.turn_rate
+                if sequenced:
+                    gentle = min(abs(prev.turn_rate), abs(seg.turn_rate))
+                    hold = gentle * math.copysign(1.0, seg.turn_rate) if prev.turn_rate * seg.turn_rate > 0 else 0.0
+                v = prev.speed
+                for g in transition_chain(prev, seg):
                     p = _with_speed(g, g.params.default, g.target_speed)
-                    T = float(p[g.params.index("stride_period")])
-                    steps.append((p, max(float(BLEND_STRIDES) * T, abs(g.target_speed - v) / float(SPEED_CHANGE_RATE))))
+                    steps.append((p, _blend_time(p, g.params.index("stride_period"), g.target_speed - v), hold))
                     v = g.target_speed
-                # the passage takes at most CHAIN_SHARE of the segment it leads into
-                squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(d for _, d in steps), 1e-9))
-                for p, d in steps:
-                    t0.append(t)
-                    params.append(p)
-                    turn.append(seg.turn_rate)
-                    t += d * squeeze
+                if sequenced:
+                    steps.append(
+                        (
+                            seg.params,
+                            _blend_time(seg.params, seg.gait.params.index("stride_period"), seg.speed - v),
+                            hold,
+                        )
+                    )
+            # the passage takes at most CHAIN_SHARE of the segment it leads into
+            squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(d for _, d, _ in steps), 1e-9))
+            for p, d, r in steps:
+                t0.append(t)
+                params.append(p)
+                turn.append(r)
+                t += d * squeeze
             t0.append(t)
             params.append(seg.params)
             turn.append(seg.turn_rate)
@@ -146,6 +160,14 @@ class Course:
 # the chain runs through the trot's 2 m/s as the tour's pace -> trot does.
 LADDER = ("walk", "trot", "canter", "transverse_gallop", "rotary_gallop")
 CHAIN_SHARE = 1.0  # a chain takes at most this share of the segment it leads into (squeezed)
+
+
+def _blend_time(params: np.ndarray, period_index: int, dv: float) -> float:
+    """[s] how long the schedule's blend into `params` takes for a speed change dv [m/s]:
+    BLEND_STRIDES of its strides, or as long as SPEED_CHANGE_RATE needs."""
+    from .control.schedule import BLEND_STRIDES, SPEED_CHANGE_RATE
+
+    return max(float(BLEND_STRIDES) * float(params[period_index]), abs(dv) / float(SPEED_CHANGE_RATE))
 
 
 def transition_chain(prev: Segment, seg: Segment) -> list[Gait]:
