@@ -139,7 +139,13 @@ def test_course_files_load_and_bad_ones_name_the_key(tmp_path, capsys):
         "terrain.rms": '[[segment]]\nduration = 1\ngait = "trot"\nspeed = 1\n[terrain]\nkind = "rough"\nrms = "x"\n',
         "segment": "[course]\nname = 'empty'\n",
     }
-    for key, text in bad.items():
+    # 11 segments fit the schedule's 32 slots, but walk <-> rotary gallop passes 3 gaits each way
+    hops = "".join(
+        f'[[segment]]\nduration = 5\ngait = "{g}"\nspeed = {v}\n'
+        for g, v in [("walk", 1.0), ("rotary_gallop", 5.5)] * 6
+    )
+    bad_many = {"segment": hops}
+    for key, text in [*bad.items(), *bad_many.items()]:
         p = tmp_path / "c.toml"
         p.write_text(text)
         with pytest.raises(wq.SceneError) as e:
