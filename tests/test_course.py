@@ -352,6 +352,10 @@ def test_transitions_pass_through_the_gaits_between():
     assert P[:, speed] == pytest.approx([1.0, 2.0, 3.0, 4.5, 5.5])  # each at its hand-set speed
     same = make_course([(2.0, "trot", 2.0, 0.0), (2.0, "trot", 5.0, 0.0)])
     assert transition_chain(*same.segments) == [] and len(same.schedule()[0]) == 2
+    fast_trot = make_course([(2.0, "trot", 3.5, 0.0), (2.0, "walk", 1.0, 0.0)])
+    assert fast_trot.via(1) == []  # no rung between the trot and the walk, whatever the speeds
+    pace_up = make_course([(2.0, "pace", 1.4, 0.0), (2.0, "canter", 3.0, 0.0)])
+    assert pace_up.via(1) == ["trot"]  # the pace is no rung: its speed places it
     tour = find_course("tour")
     assert all(tour.via(k) == [] for k in range(len(tour.segments)))
     tr = wq.rollout(wq.load_dog(), c, worlds=2, seed=5)

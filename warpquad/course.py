@@ -173,13 +173,19 @@ def _blend_time(params: np.ndarray, period_index: int, dv: float) -> float:
 def transition_chain(prev: Segment, seg: Segment) -> list[Gait]:
     """The ladder gaits (hand-set) a transition from segment prev into segment seg passes
     through: those of another gait than either end whose target speed lies strictly
-    between the two segments' speeds, in the order the speed passes them. None within
-    one gait (a trot asked to go faster stays a trot)."""
+    between the two segments' speeds (and, where both ends are ladder gaits, whose rung
+    lies between theirs), in the order the speed passes them. None within one gait (a
+    trot asked to go faster stays a trot)."""
     if prev.gait.name == seg.gait.name:
         return []
     lo, hi = sorted((prev.speed, seg.speed))
-    rungs = [load_gait(n) for n in LADDER if n not in (prev.gait.name, seg.gait.name)]
-    between = [g for g in rungs if lo < g.target_speed < hi]
+    names = [n for n in LADDER if n not in (prev.gait.name, seg.gait.name)]
+    if prev.gait.name in LADDER and seg.gait.name in LADDER:
+        # two rungs: only the rungs between them (a trot at 3.5 m/s slows to a walk
+        # without cantering on the way)
+        a, b = sorted((LADDER.index(prev.gait.name), LADDER.index(seg.gait.name)))
+        names = [n for n in names if a < LADDER.index(n) < b]
+    between = [g for g in (load_gait(n) for n in names) if lo < g.target_speed < hi]
     return sorted(between, key=lambda g: g.target_speed, reverse=seg.speed < prev.speed)
 
 
