@@ -159,7 +159,11 @@ class Course:
 # (docs/skills.md). The pace is no rung: dogs pace between the walk and the trot, but
 # the chain runs through the trot's 2 m/s as the tour's pace -> trot does.
 LADDER = ("walk", "trot", "canter", "transverse_gallop", "rotary_gallop")
-CHAIN_SHARE = 1.0  # a chain takes at most this share of the segment it leads into (squeezed)
+# A passage takes at most this share of the segment it leads into (squeezed to fit, its
+# blends then quicker than their rates): squeezed into half, 10 of the 120 starts of the
+# transition matrix fell (the walk and pace into the rotary gallop, the rotary gallop
+# into the walk and pace); given the whole segment, none.
+CHAIN_SHARE = 1.0
 
 
 def _blend_time(params: np.ndarray, period_index: int, dv: float) -> float:
