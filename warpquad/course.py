@@ -87,6 +87,7 @@ class Course:
         segment from its start, after the gaits its transition passes through
         (transition_chain), each of those held for its own blend; where the gait and the turn
         rate both change, the gait first (at the gentler rate), then the turn."""
+        from .control.schedule import blend_length
 
         t0, params, turn = [], [], []
         for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
@@ -104,16 +105,12 @@ class Course:
                 v = prev.speed
                 for g in transition_chain(prev, seg):
                     p = _with_speed(g, g.params.default, g.target_speed)
-                    steps.append((p, _blend_time(p, g.params.index("stride_period"), g.target_speed - v), hold))
+                    T = p[g.params.index("stride_period")]
+                    steps.append((p, blend_length(T, g.target_speed - v), hold))
                     v = g.target_speed
                 if sequenced:
-                    steps.append(
-                        (
-                            seg.params,
-                            _blend_time(seg.params, seg.gait.params.index("stride_period"), seg.speed - v),
-                            hold,
-                        )
-                    )
+                    T = seg.params[seg.gait.params.index("stride_period")]
+                    steps.append((seg.params, blend_length(T, seg.speed - v), hold))
             # the passage takes at most CHAIN_SHARE of the segment it leads into
             squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(d for _, d, _ in steps), 1e-9))
             for p, d, r in steps:
@@ -164,14 +161,6 @@ LADDER = ("walk", "trot", "canter", "transverse_gallop", "rotary_gallop")
 # transition matrix fell (the walk and pace into the rotary gallop, the rotary gallop
 # into the walk and pace); given the whole segment, none.
 CHAIN_SHARE = 1.0
-
-
-def _blend_time(params: np.ndarray, period_index: int, dv: float) -> float:
-    """[s] how long the schedule's blend into `params` takes for a speed change dv [m/s]:
-    BLEND_STRIDES of its strides, or as long as SPEED_CHANGE_RATE needs."""
-    from .control.schedule import BLEND_STRIDES, SPEED_CHANGE_RATE
-
-    return max(float(BLEND_STRIDES) * float(params[period_index]), abs(dv) / float(SPEED_CHANGE_RATE))
 
 
 def transition_chain(prev: Segment, seg: Segment) -> list[Gait]:
@@ -331,9 +320,9 @@ def stride_errors(traj, world: int, seg: Segment, t0: float, t1: float):
     in a stride is that of its footfall nearest the instant the gait graph puts it at,
     taken within half a stride either side: a foot due at phase 0 (the trot's RF) lands
     a little before or after the LH and either way belongs to this stride."""
-    lh = _in(traj.touchdowns(world, 2), t0, t1)
-    expected = seg.gait.footfall_phase(seg.params)
     feet = [traj.touchdowns(world, f) for f in range(4)]
+    lh = _in(feet[2], t0, t1)
+    expected = seg.gait.footfall_phase(seg.params)
     pel = traj.body("pelvis")[0][:, world, :2]
     err, speed = [], []
     for a, b in pairwise(lh):

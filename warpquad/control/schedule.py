@@ -103,6 +103,14 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
     return sch.turn[w, k - 1] + a_turn * (sch.turn[w, k] - sch.turn[w, k - 1])
 
 
+def blend_length(stride_period: float, dv: float) -> float:
+    """[s] how long schedule_step's blend into a segment of this stride period [s] takes
+    for a desired-speed change dv [m/s]: BLEND_STRIDES of its strides, or as long as
+    SPEED_CHANGE_RATE needs (the host's reading of the kernel's rule, for schedules
+    planned on the host: warpquad.course's passages)."""
+    return max(float(BLEND_STRIDES) * float(stride_period), abs(float(dv)) / float(SPEED_CHANGE_RATE))
+
+
 def circular_mask() -> np.ndarray:
     """(P,) 1 where a parameter's unit is a phase."""
     return np.array([1 if PARAMS[n][0] == "phase" else 0 for n in PARAM_NAMES], dtype=np.int32)
