@@ -101,6 +101,12 @@ SEARCH_OPTIONS = {
 # 0.75 missed only by running 5.1% slow (alpha 1: 1.8%) and a climb, and the canter's at
 # 0.25 only by the sweep (89.5 N against 101.9), where a point between may pass.
 GATE_ALPHAS = (1.0, 0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
+# Between the first passing eighth and the failing one above it the gate bisects twice
+# (to 1/32): the walk's point at 0.875 passed with f_obj 0.756 x the hand-set's and the
+# one at 1 missed by running 5.3% slow; the transverse gallop's at 0.625 passed with
+# 0.769 x and the one at 0.75 (0.725 x) missed one left turn of 12. Each bisection costs
+# one gate measurement (about a minute on one core).
+GATE_REFINE = 2
 SPEED_TOL = 0.05  # the issue's "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
 GATE_STARTS = 8  # unpushed starts x 20 s
@@ -194,11 +200,14 @@ def _gate_measures(dog, gait, params) -> dict:
 def gate(dog, gait, searched: np.ndarray):
     """(alpha, parameters, rows tried): the largest alpha in GATE_ALPHAS whose point
     hand-set + alpha (searched - hand-set) beats the hand-set on every measure over the
-    gate's own draws; if none does, fallback_alpha's choice among those tried."""
+    gate's own draws, then refined by GATE_REFINE bisections between it and the failing
+    alpha above it (the largest passing point wins); if none passes, fallback_alpha's
+    choice among those tried."""
     h = gait.params.default.copy()
     ref = _gate_measures(dog, gait, None)
     rows = [{"alpha": 0.0, **ref}]
-    for alpha in GATE_ALPHAS:
+
+    def tried(alpha):
         # measured as the file will hold it: the push sweep's weakest push is a threshold,
         # and the canter's point at alpha 0.25 held 89.5 N unrounded, 86.4 N as written
         p = as_written(h + alpha * (searched - h))
@@ -207,8 +216,22 @@ def gate(dog, gait, searched: np.ndarray):
         ok = v["all"]
         rows.append({"alpha": alpha, **m, "beats": ok, "missed": [k for k, x in v.items() if k != "all" and not x]})
         print(f"  gate {gait.name} alpha {alpha:g}: {m} -> {'pass' if ok else 'no'}", flush=True)
-        if ok:
-            return alpha, p, rows
+        return ok, p
+
+    for i, alpha in enumerate(GATE_ALPHAS):
+        ok, p = tried(alpha)
+        if not ok:
+            continue
+        if i > 0:  # bisect towards the failing alpha above: f_obj falls as alpha grows
+            lo, hi = alpha, GATE_ALPHAS[i - 1]
+            for _ in range(GATE_REFINE):
+                mid = 0.5 * (lo + hi)
+                ok_mid, p_mid = tried(mid)
+                if ok_mid:
+                    lo, p = mid, p_mid
+                else:
+                    hi = mid
+        return lo if i > 0 else alpha, p, rows
     alpha = fallback_alpha(rows)
     return alpha, as_written(h + alpha * (searched - h)), rows
 
@@ -539,7 +562,8 @@ def report(res) -> str:
         out += [
             "",
             "Gate alpha: the shipped file is hand-set + alpha x (search's best - hand-set), the largest alpha of "
-            f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} that beat the hand-set on every measure over the gate's own "
+            f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} (then {GATE_REFINE} bisections towards the failing one above) "
+            "that beat the hand-set on every measure over the gate's own "
             f"draws ({GATE_PUSHES} random pushes, {GATE_STARTS} starts x 20 s, the skill trials from "
             f"{SKILL_STARTS} other starts; not the ones above) and on the 8-push sweep (no draw: the same sweep "
             "as the bench's).",
