@@ -243,6 +243,7 @@ def test_cma_es_on_a_tiny_budget(dog, tmp_path):
     assert "cma_state" in json.loads((tmp_path / "b" / "checkpoint.json").read_text())
     assert a["history"][-1]["best_score"] <= a["history"][0]["best_score"]
     assert a["cases"] == 3 * 3 * 3 + 3  # the start point, then population x trials per iteration
+    assert b["cases"] == a["cases"]  # a resumed search counts its earlier runs' cases too
 
 
 def test_kill_9_then_resume(tmp_path):

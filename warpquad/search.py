@@ -291,8 +291,10 @@ def optimize(
         "history": history,
         "gait": gait.name,
         "method": config.method,
-        "cases": ev.cases_run,
-        "simulated_s": ev.sim_seconds,
+        # over all of the search's runs, as wall_s (a resumed run's own evaluator saw only
+        # its iterations): the start point's trials + population x trials per iteration
+        "cases": ev.trials_per_candidate + history[-1]["cases"] if history else ev.cases_run,
+        "simulated_s": ev.sim_seconds,  # this run's
         "wall_s": history[-1]["seconds"] if history else 0.0,
     }
 
