@@ -80,8 +80,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # "turn,slope,rough" (30 iterations, 53 min) its best reached f_obj 43.7 against the
 # hand-set's 55.6 on its trials, but the first point of the gate to pass lay at alpha
 # 0.375 (f_obj 50.0, 80 N on the sweep), which on the report's draws kept 86.7% of the
-# random pushes against the hand-set's 89.8%; the shipped file (turn,slope, 20
-# iterations, alpha 0.75) has f_obj 0.85 x and 93 N, so it stays.
+# random pushes against the hand-set's 89.8%; the shipped file (turn,slope, 40
+# iterations, alpha 0.5625) has f_obj 0.79 x and 111 N, so it stays. (Its best, 0.67 x,
+# falls on the rough ground in every gate start; points past 0.5625 fall in 7-12 of 12.)
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
     "trot": ["--pushes", "8", "--skills", "turn,slope"],
