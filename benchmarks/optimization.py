@@ -104,9 +104,11 @@ SEARCH_OPTIONS = {
 GATE_ALPHAS = (1.0, 0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
 # Between the first passing eighth and the failing one above it the gate bisects twice
 # (to 1/32): the walk's point at 0.875 passed with f_obj 0.756 x the hand-set's and the
-# one at 1 missed by running 5.3% slow; the transverse gallop's at 0.625 passed with
-# 0.769 x and the one at 0.75 (0.725 x) missed one left turn of 12. Each bisection costs
-# one gate measurement (about a minute on one core).
+# one at 1 ran 5.3% slow and lost two climbs and two descents of 12; the transverse
+# gallop's at 0.625 passed with 0.769 x and the one at 0.75 (0.725 x) missed one left
+# turn of 12. Each bisection costs one gate measurement (about 1.5 minutes on one core).
+# With it the pace moved from 0.75 to 0.875 and the transverse gallop to 0.65625; the
+# walk's 0.90625 and 0.9375 lost climbs and descents, so it stayed at 0.875.
 GATE_REFINE = 2
 SPEED_TOL = 0.05  # the "mean speed within 5% of target" (relative)
 GATE_PUSHES = 128
