@@ -225,16 +225,16 @@ def gate(dog, gait, searched: np.ndarray):
         ok, p = tried(alpha)
         if not ok:
             continue
-        if i > 0:  # bisect towards the failing alpha above: f_obj falls as alpha grows
-            lo, hi = alpha, GATE_ALPHAS[i - 1]
-            for _ in range(GATE_REFINE):
-                mid = 0.5 * (lo + hi)
-                ok_mid, p_mid = tried(mid)
-                if ok_mid:
-                    lo, p = mid, p_mid
-                else:
-                    hi = mid
-        return lo if i > 0 else alpha, p, rows
+        # bisect towards the failing alpha above (none above alpha 1): f_obj falls as alpha grows
+        lo, hi = alpha, (GATE_ALPHAS[i - 1] if i > 0 else None)
+        for _ in range(GATE_REFINE if hi is not None else 0):
+            mid = 0.5 * (lo + hi)
+            ok_mid, p_mid = tried(mid)
+            if ok_mid:
+                lo, p = mid, p_mid
+            else:
+                hi = mid
+        return lo, p, rows
     alpha = fallback_alpha(rows)
     return alpha, as_written(h + alpha * (searched - h)), rows
 

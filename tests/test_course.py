@@ -144,8 +144,7 @@ def test_course_files_load_and_bad_ones_name_the_key(tmp_path, capsys):
         f'[[segment]]\nduration = 5\ngait = "{g}"\nspeed = {v}\n'
         for g, v in [("walk", 1.0), ("rotary_gallop", 5.5)] * 6
     )
-    bad_many = {"segment": hops}
-    for key, text in [*bad.items(), *bad_many.items()]:
+    for key, text in [*bad.items(), ("segment", hops)]:
         p = tmp_path / "c.toml"
         p.write_text(text)
         with pytest.raises(wq.SceneError) as e:

@@ -79,3 +79,31 @@ def test_rebuilt_best_undoes_the_gate_alpha(tmp_path, opt):
     np.testing.assert_allclose((h + 0.5 * (best - h))[inside], shipped[inside], atol=1e-12)
     assert np.all(best >= g.params.lower) and np.all(best <= g.params.upper)
     assert src["row"] is not None and "alpha 0.5" in src["how"]
+
+
+def test_gate_bisects_towards_the_failing_eighth_above(opt, monkeypatch):
+    """The gate takes the first eighth that passes, then bisects GATE_REFINE times towards
+    the failing one above it and ships the largest point that passed; a pass at alpha 1
+    is shipped as it is, and with no pass the fallback decides. The measures here are
+    stand-ins: a point passes where its alpha is at most a threshold."""
+
+    class Gait:
+        name = "stand-in"
+        params = type("P", (), {"default": np.zeros(1)})()
+
+    monkeypatch.setattr(opt, "as_written", lambda p: p)
+    monkeypatch.setattr(opt, "_gate_measures", lambda dog, gait, p: {"alpha": 0.0 if p is None else float(p[0])})
+    monkeypatch.setattr(opt, "fallback_alpha", lambda rows: 0.0)
+    for threshold, shipped, tried in (
+        (1.0, 1.0, [1.0]),
+        (0.9, 0.875, [1.0, 0.875, 0.9375, 0.90625]),
+        (0.66, 0.65625, [1.0, 0.875, 0.75, 0.625, 0.6875, 0.65625]),
+        (0.05, 0.0, list(opt.GATE_ALPHAS)),
+    ):
+        monkeypatch.setattr(
+            opt, "compare_measures", lambda h, m, t=threshold: {"x": m["alpha"] <= t, "all": m["alpha"] <= t}
+        )
+        alpha, p, rows = opt.gate(None, Gait(), np.ones(1))
+        assert alpha == shipped and [r["alpha"] for r in rows[1:]] == tried
+        if shipped > 0:
+            assert p[0] == shipped  # the parameters of the point shipped, not of the last one tried
