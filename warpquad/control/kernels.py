@@ -72,6 +72,11 @@ SPEED_INT_MAX = wp.constant(1.0)
 # The swing's horizontal path completes at no earlier than this fraction of the swing,
 # however large swing_retract (a zero-length horizontal phase would be a jump).
 SWING_MIN_REACH = wp.constant(0.5)
+# Crossover guard (cross_guard): a swing foot may land at most this far [m] past its leg
+# frame's midline, on the other leg's side. A trot's or pace's own steps, turns included,
+# cross by up to about 8 cm at the rear (the inner hind foot in a 45 deg/s turn), so 0 cost
+# the trot its turns; at 5 cm it keeps them (measured, docs/controller.md)
+CROSS_MARGIN = wp.constant(0.05)
 # Stance virtual forces are kept inside this fraction of the friction cone (mu of the
 # ground): the stance-hip torques and the legs' own dynamics add ground force the virtual
 # force does not count, so asking for the whole cone would make the paw slip.
@@ -566,6 +571,14 @@ def control(
             # after a sideways shove, step wider (away from the body's midline)
             side = wp.sign(wp.dot(p_hip - p_lf, lateral))
             target = target + lateral * (side * p[w, L.P_STANCE_WIDEN] * wp.abs(v_side))
+            # crossover guard: after a shove the velocity feedback above asks the far leg
+            # to cross under the body (a trot's right hind, 30 cm past the left one after
+            # a 150-N push from the right), where it holds the trunk rolled and the near
+            # leg then has nowhere to go; a foot is kept from landing more than
+            # CROSS_MARGIN past the midline, so the near leg's next step catches the body
+            cross = CROSS_MARGIN + wp.dot(target - p_lf, lateral) * side
+            if cross < 0.0 and p[w, L.P_CROSS_GUARD] > 0.0:
+                target = target - lateral * (side * p[w, L.P_CROSS_GUARD] * cross)
             start = st.liftoff_pos[w, leg]
             # swing-leg retraction: the horizontal path completes early and the foot
             # comes straight down, landing without sliding
