@@ -71,7 +71,7 @@ P_SWING_RETRACT = wp.constant(60)  # [-] last fraction of the swing in which the
 P_STANCE_WIDEN = wp.constant(61)  # [s] sideways foot placement away from the body per m/s of sideways speed
 P_TURN_SPINE = wp.constant(62)  # [-] fraction of a turn's geometric spine bend (chest heading ahead of the pelvis's)
 P_LOAD_RAMP = wp.constant(63)  # [s] a stance leg's load share ramps up over this after touch-down, down before lift-off
-P_CROSS_GUARD = wp.constant(64)  # [-] share of a swing foot's crossing past CROSS_MARGIN over the frame's midline undone
+P_CROSS_GUARD = wp.constant(64)  # [-] share undone of a swing foot's crossing past CROSS_MARGIN over the midline
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)

@@ -63,7 +63,7 @@ PARAMS: dict[str, tuple[str, str]] = {
     "stance_widen": ("s", "sideways foot placement away from the body per m/s of sideways speed"),
     "turn_spine": ("-", "fraction of a turn's geometric spine bend (chest heading ahead of the pelvis's)"),
     "load_ramp": ("s", "a stance leg's load share ramps up over this after touch-down, down before lift-off"),
-    "cross_guard": ("-", "share of a swing foot's crossing past CROSS_MARGIN over the frame's midline undone"),
+    "cross_guard": ("-", "share undone of a swing foot's crossing past CROSS_MARGIN over the midline"),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
