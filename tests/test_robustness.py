@@ -161,3 +161,34 @@ def test_random_pushes_are_seeded_and_judged(dog, tmp_path, capsys):
     assert out[0]["n"] == 4 and out[0]["force_n"] == 50.0 and len(out[0]["cases"]) == 4
     assert (tmp_path / "random_pushes_trot.png").stat().st_size > 0
     assert main(["push", "--gait", "trot", "--force", "50"]) == 2  # --force is for --random
+
+
+def test_crossover_guard_keeps_the_far_hind_foot_from_crossing_under(dog):
+    # a 150-N push from the right at the pelvis, held 0.2 s from the start of a trot cycle:
+    # unguarded, the velocity feedback sends the right hind foot far across under the body
+    # (landing on the left of the left hind one) and the dog falls within 2 s; with the
+    # guard no hind foot stands more than CROSS_MARGIN (plus what the body's roll and yaw
+    # add after landing) past the pelvis's midline, and the dog recovers
+    from warpquad.control.kernels import CROSS_MARGIN
+    from warpquad.rollout import rollout
+    from warpquad.robustness import push_start
+
+    g = load_gait("trot")
+    P = np.tile(g.params.default, (2, 1))
+    P[:, g.params.index("cross_guard")] = [0.0, 1.0]
+    t0 = float(push_start(g, P[0], 0.0, 4.0))
+    push = dict(link=dog.link_index("pelvis"), force=(0.0, 150.0, 0.0), start=t0, duration=0.2, frame="heading")
+    tr = rollout(dog, g, seconds=t0 + 2.5, params=P, worlds=2, seed=None, pushes=[push], record_hz=100)
+    pel, q = tr.body("pelvis")
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    lateral = np.stack([-np.sin(yaw), np.cos(yaw)], -1)  # (T, W, 2)
+    k = (tr.time > t0) & (tr.time < t0 + 1.2)
+    crossing = []
+    for name, side, leg in (("lh_toe", 1.0, 2), ("rh_toe", -1.0, 3)):
+        off = np.einsum("twi,twi->tw", tr.body(name)[0][..., :2] - pel[..., :2], lateral) * side
+        standing = tr.foot_contact[:, :, leg] & k[:, None]
+        crossing.append(np.where(standing, -off, -np.inf).max(axis=0))
+    crossing = np.max(crossing, axis=0)  # (W,) [m] furthest a standing hind foot crossed
+    assert crossing[0] > 0.2 and tr.fallen[0], f"unguarded: crossed {crossing[0]:.2f} m, fell {tr.fallen[0]}"
+    assert crossing[1] < CROSS_MARGIN + 0.05 and not tr.fallen[1], f"guarded: crossed {crossing[1]:.2f} m"
