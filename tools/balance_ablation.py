@@ -31,6 +31,7 @@ MECHANISMS = {
     "integral speed feedback": ("speed_ki",),
     "swing-leg retraction": ("swing_retract",),
     "wider steps after a shove": ("stance_widen",),
+    "crossover guard (cross_guard)": ("cross_guard",),
     "lateral foot placement (sfp_lateral)": ("sfp_lateral",),
     "load sharing (load_ramp)": ("load_ramp",),
 }
