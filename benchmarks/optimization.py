@@ -166,6 +166,40 @@ def redo_rows(dog, a, key: str, measure):
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
 
 
+def rescore_rows(dog, a):
+    """--rescore: measure the listed gaits' committed optimized files, and their hand-sets,
+    again on every measure of the report (the search's trials, 16 starts x 20 s, the random
+    pushes, the 8-push sweep, the skill trials, the held-out f_d), without a search or a
+    gate: for after a hand-set changes and its optimized file does not (a parameter the
+    file leaves off, so its trajectories are unchanged). The search and gate records stay
+    as they were; the gate's were measured against the hand-set of their day."""
+    path = Path(a.out) / "optimization.json"
+    res = json.loads(path.read_text())
+    for row in res["gaits"]:
+        if row["gait"] not in a.gaits:
+            continue
+        gait = wq.load_gait(row["gait"])
+        best = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
+        ev = Evaluator(dog, gait, SearchConfig.from_dict(row["settings"]).trials)
+        s = ev(np.stack([gait.params.default, best]))
+        ev.close()
+        row["trials"] = {"hand_set": s.row(0), "optimized": s.row(1)}
+        for k, p in (("hand_set", None), ("optimized", best)):
+            row[k] = evaluate_controller(dog, gait, p, seconds=20.0, worlds=16, after=5.0)
+        row["random_pushes"] = push_measure(dog, gait, best, a.pushes)
+        row["weakest_push_n"] = {"hand_set": weakest_push(dog, gait, None), "optimized": weakest_push(dog, gait, best)}
+        row["skills"] = skills_measure(dog, gait, best)
+        if gait.name in HELD_OUT:
+            hs, win = held_out_f_d(dog, gait, None)
+            op, _ = held_out_f_d(dog, gait, best)
+            row["held_out"] = {"window": win, "f_d_hand_set": hs, "f_d_optimized": op}
+        row["rescored"] = {"machine": machine_info(), "why": a.rescore}
+        row["beats_hand_set"] = beats(row)
+        print(row["gait"], row["weakest_push_n"], row["random_pushes"], row["beats_hand_set"], flush=True)
+    atomic_write_text(path, json.dumps(res, indent=2) + "\n")
+    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+
+
 def weakest_push(dog, gait, params) -> float:
     """The weakest of the bench's 8 pushes [N] (warpquad.robustness.sweep with the full
     bench's settings: 0.2 s, weakest of 4 phases). Deterministic: no draw to keep apart."""
@@ -374,8 +408,17 @@ def main():
         help="only redo the skill trials (and the verdict) of the rows in OUT/optimization.json",
     )
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
+    ap.add_argument(
+        "--rescore",
+        metavar="WHY",
+        default=None,
+        help="measure the committed optimized files and their hand-sets again, no search or gate "
+        "(WHY, recorded: what changed in the hand-set)",
+    )
     a = ap.parse_args()
     dog = wq.load_dog()
+    if a.rescore:
+        return rescore_rows(dog, a)
     if a.pushes_only:
         return redo_rows(dog, a, "random_pushes", lambda d, g, b: push_measure(d, g, b, a.pushes))
     if a.skills_only:
@@ -560,6 +603,14 @@ def report(res) -> str:
             f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} | "
             f"{push_cell(r)} | {sweep_cell(r)} | {skills_cell(r)} | {verdict(r)} | {targets_cell(r)} | {gate_cell(r)} |"
         )
+    for r in res["gaits"]:
+        if "rescored" in r:
+            x = r["rescored"]
+            out += [
+                "",
+                f"{r['gait']}: measured again at commit {x['machine']['commit']} (`--rescore`), its file unchanged, "
+                f"because its hand-set changed: {x['why']}. Its gate alpha was chosen against the hand-set before.",
+            ]
     held = [r for r in res["gaits"] if "held_out" in r]
     if held:
         out += [
