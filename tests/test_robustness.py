@@ -170,8 +170,8 @@ def test_crossover_guard_keeps_the_far_hind_foot_from_crossing_under(dog):
     # guard no hind foot stands more than CROSS_MARGIN (plus what the body's roll and yaw
     # add after landing) past the pelvis's midline, and the dog recovers
     from warpquad.control.kernels import CROSS_MARGIN
-    from warpquad.rollout import rollout
     from warpquad.robustness import push_start
+    from warpquad.rollout import rollout
 
     g = load_gait("trot")
     P = np.tile(g.params.default, (2, 1))
