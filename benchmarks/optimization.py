@@ -147,57 +147,75 @@ def push_measure(dog, gait, best, n: int) -> dict:
     return {"n": n, "force_n": res["hand_set"]["force_n"], **{k: r["survived_fraction"] for k, r in res.items()}}
 
 
+def shipped_rows(a):
+    """(report, [(row, Gait, committed optimized parameters)]) for the gaits listed in a.gaits
+    among the rows of OUT/optimization.json."""
+    res = json.loads((Path(a.out) / "optimization.json").read_text())
+    out = []
+    for row in res["gaits"]:
+        if row["gait"] in a.gaits:
+            gait = wq.load_gait(row["gait"])
+            out.append((row, gait, load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)))
+    return res, out
+
+
+def write_report(res, a):
+    atomic_write_text(Path(a.out) / "optimization.json", json.dumps(res, indent=2) + "\n")
+    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+
+
 def redo_rows(dog, a, key: str, measure):
     """--pushes-only / --skills-only: row[key] = measure(dog, gait, shipped file) again for
     the listed gaits' rows of OUT/optimization.json, and their verdicts (the gate rows stay
     as they were)."""
-    path = Path(a.out) / "optimization.json"
-    res = json.loads(path.read_text())
-    for row in res["gaits"]:
-        if row["gait"] not in a.gaits:
-            continue
-        gait = wq.load_gait(row["gait"])
-        best = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
+    res, rows = shipped_rows(a)
+    for row, gait, best in rows:
         row[key] = measure(dog, gait, best)
         row["beats_hand_set"] = beats(row)
         print(row["gait"], row[key], row["beats_hand_set"], flush=True)
     res[f"machine_{key}"] = machine_info()
-    atomic_write_text(path, json.dumps(res, indent=2) + "\n")
-    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+    write_report(res, a)
+
+
+def measure_both(dog, gait, best, settings: dict, pushes: int, weakest=None) -> tuple[dict, int]:
+    """The report's measures of the hand-set and of `best`: the search's trials (settings:
+    the search's recorded config), 16 starts x 20 s, `pushes` random pushes, the 8-push
+    sweep (weakest: (hand-set, best) [N] already measured, e.g. by the gate), the skill
+    trials and, where the gait has one, the held-out f_d. Returns (those row entries, the
+    search's trials per candidate)."""
+    ev = Evaluator(dog, gait, SearchConfig.from_dict(settings).trials)
+    s = ev(np.stack([gait.params.default, best]))
+    ev.close()
+    if weakest is None:
+        weakest = (weakest_push(dog, gait, None), weakest_push(dog, gait, best))
+    m = {
+        "trials": {"hand_set": s.row(0), "optimized": s.row(1)},
+        "hand_set": evaluate_controller(dog, gait, None, seconds=20.0, worlds=16, after=5.0),
+        "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
+        "random_pushes": push_measure(dog, gait, best, pushes),
+        "weakest_push_n": {"hand_set": weakest[0], "optimized": weakest[1]},
+        "skills": skills_measure(dog, gait, best),
+    }
+    if gait.name in HELD_OUT:
+        hs, win = held_out_f_d(dog, gait, None)
+        op, _ = held_out_f_d(dog, gait, best)
+        m["held_out"] = {"window": win, "f_d_hand_set": hs, "f_d_optimized": op}
+    return m, ev.trials_per_candidate
 
 
 def rescore_rows(dog, a):
     """--rescore: measure the listed gaits' committed optimized files, and their hand-sets,
-    again on every measure of the report (the search's trials, 16 starts x 20 s, the random
-    pushes, the 8-push sweep, the skill trials, the held-out f_d), without a search or a
-    gate: for after a hand-set changes and its optimized file does not (a parameter the
-    file leaves off, so its trajectories are unchanged). The search and gate records stay
-    as they were; the gate's were measured against the hand-set of their day."""
-    path = Path(a.out) / "optimization.json"
-    res = json.loads(path.read_text())
-    for row in res["gaits"]:
-        if row["gait"] not in a.gaits:
-            continue
-        gait = wq.load_gait(row["gait"])
-        best = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
-        ev = Evaluator(dog, gait, SearchConfig.from_dict(row["settings"]).trials)
-        s = ev(np.stack([gait.params.default, best]))
-        ev.close()
-        row["trials"] = {"hand_set": s.row(0), "optimized": s.row(1)}
-        for k, p in (("hand_set", None), ("optimized", best)):
-            row[k] = evaluate_controller(dog, gait, p, seconds=20.0, worlds=16, after=5.0)
-        row["random_pushes"] = push_measure(dog, gait, best, a.pushes)
-        row["weakest_push_n"] = {"hand_set": weakest_push(dog, gait, None), "optimized": weakest_push(dog, gait, best)}
-        row["skills"] = skills_measure(dog, gait, best)
-        if gait.name in HELD_OUT:
-            hs, win = held_out_f_d(dog, gait, None)
-            op, _ = held_out_f_d(dog, gait, best)
-            row["held_out"] = {"window": win, "f_d_hand_set": hs, "f_d_optimized": op}
+    again on every measure of the report (measure_both), without a search or a gate: for
+    after a hand-set changes and its optimized file does not (a parameter the file leaves
+    off, so its trajectories are unchanged). The search and gate records stay as they
+    were; the gate's were measured against the hand-set of their day."""
+    res, rows = shipped_rows(a)
+    for row, gait, best in rows:
+        row.update(measure_both(dog, gait, best, row["settings"], a.pushes)[0])
         row["rescored"] = {"machine": machine_info(), "why": a.rescore}
         row["beats_hand_set"] = beats(row)
         print(row["gait"], row["weakest_push_n"], row["random_pushes"], row["beats_hand_set"], flush=True)
-    atomic_write_text(path, json.dumps(res, indent=2) + "\n")
-    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+    write_report(res, a)
 
 
 def weakest_push(dog, gait, params) -> float:
@@ -467,32 +485,19 @@ def main():
         else:
             # (its cases already count the start point's)
             search = {k: source["row"][k] for k in ("command", "settings", "search_wall_s", "cases")}
-        cfg = SearchConfig.from_dict(search["settings"])
-        ev = Evaluator(dog, gait, cfg.trials)
-        s = ev(np.stack([gait.params.default, best]))
-        ev.close()
+        weakest = None
+        if gate_rows is not None:  # the gate measured both (the sweep has no draw: the same again)
+            chosen = next(t for t in gate_rows if t["alpha"] == alpha)
+            weakest = (gate_rows[0]["weakest_push_n"], chosen["weakest_push_n"])
+        m, per_candidate = measure_both(dog, gait, best, search["settings"], a.pushes, weakest)
         row = {
             "gait": name,
             **search,
-            "cases": search["cases"] + (ev.trials_per_candidate if source is None else 0),  # + the start point's
-            "trials": {"hand_set": s.row(0), "optimized": s.row(1)},
-            "hand_set": evaluate_controller(dog, gait, None, seconds=20.0, worlds=16, after=5.0),
-            "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
+            "cases": search["cases"] + (per_candidate if source is None else 0),  # + the start point's
+            **m,
+            "gate": None if gate_rows is None else {"alpha": alpha, "tried": gate_rows},
         }
-        row["random_pushes"] = push_measure(dog, gait, best, a.pushes)
-        if gate_rows is not None:  # the gate measured both (the sweep has no draw: the same again)
-            chosen = next(t for t in gate_rows if t["alpha"] == alpha)
-            w = (gate_rows[0]["weakest_push_n"], chosen["weakest_push_n"])
-        else:
-            w = (weakest_push(dog, gait, None), weakest_push(dog, gait, best))
-        row["weakest_push_n"] = {"hand_set": w[0], "optimized": w[1]}
-        row["gate"] = None if gate_rows is None else {"alpha": alpha, "tried": gate_rows}
-        row["skills"] = skills_measure(dog, gait, best)
         row["beats_hand_set"] = beats(row)
-        if name in HELD_OUT:
-            hs, win = held_out_f_d(dog, gait, None)
-            op, _ = held_out_f_d(dog, gait, best)
-            row["held_out"] = {"window": win, "f_d_hand_set": hs, "f_d_optimized": op}
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "settings"}), flush=True)
     old_path = Path(a.out) / "optimization.json"

@@ -73,9 +73,9 @@ SPEED_INT_MAX = wp.constant(1.0)
 # however large swing_retract (a zero-length horizontal phase would be a jump).
 SWING_MIN_REACH = wp.constant(0.5)
 # Crossover guard (cross_guard): a swing foot may land at most this far [m] past its leg
-# frame's midline, on the other leg's side. A trot's or pace's own steps, turns included,
-# cross by up to about 8 cm at the rear (the inner hind foot in a 45 deg/s turn), so 0 cost
-# the trot its turns; at 5 cm it keeps them (measured, docs/controller.md)
+# frame's midline, on the other leg's side. A trot's own steps cross too (its inner hind
+# foot in a 45 deg/s turn by up to 8 cm): 0 lost both turns of the tuner's trials, and 5 cm
+# still costs left turns (7 of 12 starts against 10 unguarded; docs/controller.md)
 CROSS_MARGIN = wp.constant(0.05)
 # Stance virtual forces are kept inside this fraction of the friction cone (mu of the
 # ground): the stance-hip torques and the legs' own dynamics add ground force the virtual
@@ -572,7 +572,7 @@ def control(
             side = wp.sign(wp.dot(p_hip - p_lf, lateral))
             target = target + lateral * (side * p[w, L.P_STANCE_WIDEN] * wp.abs(v_side))
             # crossover guard: after a shove the velocity feedback above asks the far leg
-            # to cross under the body (a trot's right hind, 30 cm past the left one after
+            # to cross under the body (a trot's right hind, 33 cm past the midline after
             # a 150-N push from the right), where it holds the trunk rolled and the near
             # leg then has nowhere to go; a foot is kept from landing more than
             # CROSS_MARGIN past the midline, so the near leg's next step catches the body
