@@ -63,6 +63,7 @@ def main():
             rows.append(
                 {
                     "gait": name,
+                    "commit": machine_info("cpu")["commit"],
                     "variant": label,
                     "weakest_n": w["max_force"],
                     "weakest": f"{w['leg_frame']}/{w['direction']}",
@@ -73,25 +74,35 @@ def main():
             print(
                 f"{name:6s} {label:42s} weakest {w['max_force']:6.0f} N ({w['leg_frame']}/{w['direction']})", flush=True
             )
-    res = {"machine": machine_info("cpu"), "config": cfg.__dict__, "rows": rows, "wall_s": time.time() - t0}
     out = Path(a.out)
+    old = out / "balance_ablation.json"
+    if old.exists():  # a run over some gaits keeps the other gaits' rows (and says when they were made)
+        prev = json.loads(old.read_text())
+        kept = [
+            dict(r, commit=r.get("commit", prev["machine"]["commit"])) for r in prev["rows"] if r["gait"] not in a.gaits
+        ]
+        rows = sorted(kept + rows, key=lambda r: list(wq.GAITS).index(r["gait"]))
+    res = {"machine": machine_info("cpu"), "config": cfg.__dict__, "rows": rows, "wall_s": time.time() - t0}
     atomic_write_text(out / "balance_ablation.json", json.dumps(res, indent=2) + "\n")
     m = res["machine"]
     lines = [
         "# Balance mechanisms: what each buys",
         "",
-        f"Machine: {m['cpu']} ({m['cores']} cores), commit {m['commit']}; `python tools/balance_ablation.py`. "
+        f"Machine: {m['cpu']} ({m['cores']} cores); `python tools/balance_ablation.py`, each gait's rows at the "
+        f"commit its column names (this run: {m['commit']}). "
         "The 8-push sweep (0.2 s, weakest of 4 phases, to 5 N; docs/robustness.md) of each gait's hand-set "
         "defaults, then with one mechanism switched off (its parameters at 0).",
         "",
-        "| gait | controller | weakest push [N] | weakest | " + " | ".join(f"{lf}/{d}" for lf, d in PUSHES) + " |",
-        "| --- | --- | --- | --- |" + " --- |" * len(PUSHES),
+        "| gait | commit | controller | weakest push [N] | weakest | "
+        + " | ".join(f"{lf}/{d}" for lf, d in PUSHES)
+        + " |",
+        "| --- | --- | --- | --- | --- |" + " --- |" * len(PUSHES),
     ]
     for r in rows:
         base = next(x for x in rows if x["gait"] == r["gait"])
         diff = "" if r is base else f" ({r['weakest_n'] - base['weakest_n']:+.0f})"
         lines.append(
-            f"| {r['gait']} | {r['variant']} | {r['weakest_n']:.0f}{diff} | {r['weakest']} | "
+            f"| {r['gait']} | {r['commit']} | {r['variant']} | {r['weakest_n']:.0f}{diff} | {r['weakest']} | "
             + " | ".join(f"{r['by_push'][f'{lf}/{d}']:.0f}" for lf, d in PUSHES)
             + " |"
         )

@@ -73,10 +73,11 @@ SPEED_INT_MAX = wp.constant(1.0)
 # however large swing_retract (a zero-length horizontal phase would be a jump).
 SWING_MIN_REACH = wp.constant(0.5)
 # Crossover guard (cross_guard): a swing foot may land at most this far [m] past its leg
-# frame's midline, on the other leg's side. A trot's own steps cross too (its inner hind
-# foot in a 45 deg/s turn by up to 8 cm): 0 lost both turns of the tuner's trials, and 5 cm
-# still costs left turns (7 of 12 starts against 10 unguarded; docs/controller.md)
-CROSS_MARGIN = wp.constant(0.05)
+# frame's midline, on the other leg's side. A trot's own steps cross too: its inner hind
+# foot in a 45 deg/s turn stands up to 8 cm past the midline. Measured on the trot (12
+# starts of each skill trial, seed 5; the 8-push sweep): 5 cm held 123 N but turned left
+# from 7 starts of 12 (10 unguarded), 12 cm holds 130 N and turns from 12 both ways
+CROSS_MARGIN = wp.constant(0.12)
 # Stance virtual forces are kept inside this fraction of the friction cone (mu of the
 # ground): the stance-hip torques and the legs' own dynamics add ground force the virtual
 # force does not count, so asking for the whole cone would make the paw slip.
