@@ -83,6 +83,11 @@ ROOT = Path(__file__).resolve().parents[1]
 # random pushes against the hand-set's 89.8%; the shipped file (turn,slope, 40
 # iterations, alpha 0.5625) has f_obj 0.79 x and 111 N, so it stays. (Its best, 0.67 x,
 # falls on the rough ground in every gate start; points past 0.5625 fall in 7-12 of 12.)
+# With the crossover guard on and its 12-cm margin the trot's hand-set crosses the rough
+# ground (11 of 12), so a search with "turn,slope,rough" was tried again (30 iterations,
+# 41.8 min, best f_obj 45.16 against the hand-set's 55.65 on its trials): every gate
+# point kept turns, slopes and most rough ground, but none the hand-set's pushes (80-111
+# N on the sweep against 130, 79-91% of the gate's random pushes), so the file stays.
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
     "trot": ["--pushes", "8", "--skills", "turn,slope"],
