@@ -45,6 +45,7 @@ from .constants import LEGS
 from .errors import WarpquadError
 from .mocap import FOOT_JOINTS, JOINTS, Clip, _touchdowns, foot_contacts
 from .reference import ClipScale, clip_scale
+from .resources import shown_path
 from .trajectory import phase_distance
 
 SAMPLES = 50  # points of the normalized cycle
@@ -618,7 +619,7 @@ def compare(
     result = {
         "gait": gait.name,
         "clip": {
-            "path": str(full.path),
+            "path": shown_path(full.path),
             "name": Path(str(full.path)).name,
             "window": list(window) if window is not None else None,
             "note": note,

@@ -38,3 +38,17 @@ def scenes_dir() -> Path:
 def data_dir() -> Path:
     """The bundled data folder: mocap/ (the shipped clips, CC BY-NC 4.0)."""
     return _package_dir("warpquad.data", "data")
+
+
+def shown_path(path) -> str:
+    """How results and reports name a file: a bundled one by its place in the repository
+    layout ("scenes/gaits/trot.toml", "data/mocap/dog_walk03_joint_pos.txt"), the same
+    wherever the package or the checkout lives, so committed results do not carry this
+    machine's paths; any other file as given."""
+    p = Path(path).resolve()
+    for folder, name in ((scenes_dir(), "scenes"), (data_dir(), "data")):
+        try:
+            return (Path(name) / p.relative_to(folder.resolve())).as_posix()
+        except ValueError:
+            continue
+    return str(path)

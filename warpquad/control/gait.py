@@ -10,7 +10,7 @@ import numpy as np
 from ..constants import LEGS
 from ..errors import SceneError
 from ..io import read_toml
-from ..resources import scenes_dir
+from ..resources import scenes_dir, shown_path
 from .params import PARAM_NAMES, ParamSpace
 
 GAITS = ("walk", "trot", "pace", "canter", "transverse_gallop", "rotary_gallop")
@@ -128,12 +128,12 @@ def controllers(gait, params_file=None, compare: bool = True) -> list[tuple[str,
     """[(label, source, params)] to evaluate for a gait: the given parameter file
     ("params"), or the hand-set defaults ("hand_set", params None) and, where the
     optimizer has written one and compare is set, scenes/gaits/optimized/<gait>.toml
-    ("optimized")."""
+    ("optimized"). source: the file, as resources.shown_path names it."""
     g = load_gait(gait)
     if params_file is not None:
-        return [("params", str(params_file), load_params_file(params_file, g))]
-    out = [("hand_set", str(g.path), None)]
+        return [("params", shown_path(params_file), load_params_file(params_file, g))]
+    out = [("hand_set", shown_path(g.path), None)]
     opt = optimized_params_path(g) if compare else None
     if opt is not None:
-        out.append(("optimized", str(opt), load_params_file(opt, g)))
+        out.append(("optimized", shown_path(opt), load_params_file(opt, g)))
     return out
