@@ -118,3 +118,18 @@ def test_footfalls_kernel_and_host_agree(dog):
     host = tr.footfall_phase(4.0)
     kern = tr.features["footfall_phase"]
     assert np.all(np.abs(phase_distance(host, kern)) < 0.04), (host, kern)
+
+
+def test_results_name_bundled_files_by_their_repository_place(tmp_path):
+    """Committed results must not carry this machine's paths: a bundled gait file is named
+    scenes/gaits/<gait>.toml wherever the checkout or the wheel lives; a user's own file
+    keeps the path it was given."""
+    from warpquad.control.gait import controllers, load_gait
+    from warpquad.resources import shown_path
+
+    srcs = {label: src for label, src, _ in controllers("trot")}
+    assert srcs["hand_set"] == "scenes/gaits/trot.toml"
+    assert srcs.get("optimized", "scenes/gaits/optimized/trot.toml") == "scenes/gaits/optimized/trot.toml"
+    own = tmp_path / "my_trot.toml"
+    own.write_text(load_gait("trot").path.read_text())
+    assert shown_path(own) == str(own)
