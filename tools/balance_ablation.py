@@ -44,6 +44,7 @@ def main():
     a = ap.parse_args()
     dog = wq.load_dog()
     cfg = SweepConfig()
+    machine = machine_info("cpu")  # this run's; each row records its commit
     rows = []
     t0 = time.time()
     for name in a.gaits:
@@ -63,7 +64,7 @@ def main():
             rows.append(
                 {
                     "gait": name,
-                    "commit": machine_info("cpu")["commit"],
+                    "commit": machine["commit"],
                     "variant": label,
                     "weakest_n": w["max_force"],
                     "weakest": f"{w['leg_frame']}/{w['direction']}",
@@ -82,7 +83,7 @@ def main():
             dict(r, commit=r.get("commit", prev["machine"]["commit"])) for r in prev["rows"] if r["gait"] not in a.gaits
         ]
         rows = sorted(kept + rows, key=lambda r: list(wq.GAITS).index(r["gait"]))
-    res = {"machine": machine_info("cpu"), "config": cfg.__dict__, "rows": rows, "wall_s": time.time() - t0}
+    res = {"machine": machine, "config": cfg.__dict__, "rows": rows, "wall_s": time.time() - t0}
     atomic_write_text(out / "balance_ablation.json", json.dumps(res, indent=2) + "\n")
     m = res["machine"]
     lines = [
