@@ -1,8 +1,8 @@
 """The README's result tables, made from the results they report (one home for each number).
 
 Each generated block of README.md sits between `<!-- generated: NAME -->` and
-`<!-- /generated -->`; this script rewrites those blocks from results/bench.json and
-results/optimization.json. The prose around them is written by hand and says what the
+`<!-- /generated -->`; this script rewrites those blocks from results/bench.json,
+results/optimization.json and results/footing.json. The prose around them is written by hand and says what the
 numbers mean.
 
     python tools/readme_tables.py            # rewrite the blocks in place
@@ -24,6 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import optimization as opt  # noqa: E402  (the report's own cells: one formatting of each)
+
+from warpquad.bench.footing import table_lines as footing_table  # noqa: E402
 
 BEGIN = re.compile(r"^<!-- generated: ([a-z_]+) -->$")
 END = "<!-- /generated -->"
@@ -138,6 +140,7 @@ def blocks(results: Path) -> dict[str, list[str]]:
     """NAME -> the block's lines, from the results folder's JSON files."""
     b = json.loads((results / "bench.json").read_text())
     res = json.loads((results / "optimization.json").read_text())
+    footing = json.loads((results / "footing.json").read_text())
     return {
         "bench": bench_table(b),
         "throughput": throughput_text(b),
@@ -145,6 +148,7 @@ def blocks(results: Path) -> dict[str, list[str]]:
         "held_out": held_out_table(res),
         "robustness": robustness_table(b),
         "courses": courses_table(b),
+        "footing": footing_table(footing),
     }
 
 

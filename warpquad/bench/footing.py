@@ -105,6 +105,13 @@ def format_report(res: dict, command: str | None = None) -> str:
         f"{t['slip_m_s']:g} m/s, rest penetration <= {t['rest_penetration_m'] * 1e3:g} mm. Standing rest "
         f"penetration: **{res['rest_penetration_m'] * 1e3:.2f} mm**.",
         "",
+    ]
+    return "\n".join(out + table_lines(res)) + "\n"
+
+
+def table_lines(res: dict) -> list[str]:
+    """The footing table's Markdown lines (the report's, and the README's generated block)."""
+    out = [
         "| gait | fell | max penetration [mm] "
         + " ".join(LEGS)
         + " | median slip [m/s] "
@@ -130,7 +137,7 @@ def format_report(res: dict, command: str | None = None) -> str:
             + ("yes" if r["pass"] else "no")
             + " |"
         )
-    return "\n".join(out) + "\n"
+    return out
 
 
 def write_results(res: dict, out_dir: Path, argv=None) -> list[Path]:
