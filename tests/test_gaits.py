@@ -133,3 +133,10 @@ def test_results_name_bundled_files_by_their_repository_place(tmp_path):
     own = tmp_path / "my_trot.toml"
     own.write_text(load_gait("trot").path.read_text())
     assert shown_path(own) == str(own)
+    # a course's description (warpquad run --json) names its bundled files the same way
+    from warpquad.course import load_course
+    from warpquad.resources import scenes_dir
+
+    d = load_course(scenes_dir() / "courses" / "tour.toml").describe()
+    assert d["path"] == "scenes/courses/tour.toml"
+    assert d["segments"][0]["params"] == "scenes/gaits/walk.toml"

@@ -35,6 +35,7 @@ import numpy as np
 from .control.gait import Gait, load_gait, load_params_file
 from .errors import SceneError
 from .io import number, read_toml
+from .resources import shown_path
 from .terrain import Terrain, from_table
 
 MAX_SPEED = 8.0  # m/s: faster than any dog of this size runs
@@ -131,7 +132,7 @@ class Course:
         """JSON-ready description."""
         return {
             "name": self.name,
-            "path": str(self.path) if self.path else None,
+            "path": shown_path(self.path) if self.path else None,
             "duration_s": self.duration,
             "terrain": self.terrain.describe(),
             "segments": [
@@ -140,7 +141,7 @@ class Course:
                     "gait": s.gait.name,
                     "speed": s.speed,
                     "turn_rate": s.turn_rate,
-                    "params": s.params_source,
+                    "params": shown_path(s.params_source) if s.params_source else s.params_source,
                 }
                 for s in self.segments
             ],
