@@ -381,3 +381,32 @@ def test_a_gait_change_in_a_turn_comes_before_the_new_turn_rate():
     assert np.degrees(back.schedule()[2]) == pytest.approx([20.0, 0.0, 0.0, -30.0])  # via the trot, straight
     same = make_course([(5.0, "trot", 2.0, 0.0), (8.0, "trot", 2.0, 45.0)])
     assert len(same.schedule()[0]) == 2  # within one gait the turn blends as before
+
+
+def test_slope_carry_climbs_and_touches_nothing_else(dog):
+    """slope_carry (docs/controller.md): the walk climbs 8 degrees at about 0.4 m/s of its
+    1.0 without it and about 0.7 with its default; on flat ground and on a height field
+    the parameter changes no rollout, bit for bit."""
+    from warpquad.cases import CaseBatch, run_batch
+
+    g = wq.load_gait("walk")
+    i = g.params.index("slope_carry")
+    assert g.params.default[i] > 0.5
+    off = g.params.default.copy()
+    off[i] = 0.0
+    up = Terrain(kind="slope", angle_deg=8.0)
+    b = CaseBatch.make(
+        np.stack([g.params.default, g.params.default, off, off]),
+        seconds=12.0,
+        start_seed=[3, 4, 3, 4],
+        terrain=[up] * 4,
+        speed_from=8.0,
+        speed_to=12.0,
+    )
+    res = run_batch(dog, g, b)
+    assert not res.fallen.any(), res.fall_time
+    assert np.all(res.speed[:2] > 0.6) and np.all(res.speed[2:] < 0.55), res.speed
+    for t in (None, Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=2)):
+        on = wq.rollout(dog, g, 2.0, params=g.params.default, worlds=1, seed=3, terrain=t)
+        no = wq.rollout(dog, g, 2.0, params=off, worlds=1, seed=3, terrain=t)
+        assert np.array_equal(on.body_pos, no.body_pos)

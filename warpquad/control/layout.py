@@ -72,8 +72,9 @@ P_STANCE_WIDEN = wp.constant(61)  # [s] sideways foot placement away from the bo
 P_TURN_SPINE = wp.constant(62)  # [-] fraction of a turn's geometric spine bend (chest heading ahead of the pelvis's)
 P_LOAD_RAMP = wp.constant(63)  # [s] a stance leg's load share ramps up over this after touch-down, down before lift-off
 P_CROSS_GUARD = wp.constant(64)  # [-] share undone of a swing foot's crossing past CROSS_MARGIN over the midline
+P_SLOPE_CARRY = wp.constant(65)  # [-] share of a slope's rise, stance foot to leg frame, added to the frame's ground
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)
 P_SWING = wp.constant(8)
-P_COUNT = wp.constant(65)
+P_COUNT = wp.constant(66)

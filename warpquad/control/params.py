@@ -64,6 +64,10 @@ PARAMS: dict[str, tuple[str, str]] = {
     "turn_spine": ("-", "fraction of a turn's geometric spine bend (chest heading ahead of the pelvis's)"),
     "load_ramp": ("s", "a stance leg's load share ramps up over this after touch-down, down before lift-off"),
     "cross_guard": ("-", "share undone of a swing foot's crossing past CROSS_MARGIN over the midline"),
+    "slope_carry": (
+        "-",
+        "share of a slope's rise, stance foot to leg frame, added to the frame's ground",
+    ),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
