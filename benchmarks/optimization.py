@@ -169,16 +169,21 @@ def write_report(res, a):
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
 
 
+REDO_FLAGS = {"random_pushes": "--pushes-only", "skills": "--skills-only"}
+
+
 def redo_rows(dog, a, key: str, measure):
     """--pushes-only / --skills-only: row[key] = measure(dog, gait, shipped file) again for
     the listed gaits' rows of OUT/optimization.json, and their verdicts (the gate rows stay
     as they were)."""
     res, rows = shipped_rows(a)
+    machine = machine_info()
     for row, gait, best in rows:
         row[key] = measure(dog, gait, best)
         row["beats_hand_set"] = beats(row)
+        row.setdefault("redone", {})[key] = {"machine": machine, "why": a.why}
         print(row["gait"], row[key], row["beats_hand_set"], flush=True)
-    res[f"machine_{key}"] = machine_info()
+    res[f"machine_{key}"] = machine
     write_report(res, a)
 
 
@@ -218,6 +223,7 @@ def rescore_rows(dog, a):
     for row, gait, best in rows:
         row.update(measure_both(dog, gait, best, row["settings"], a.pushes)[0])
         row["rescored"] = {"machine": machine_info(), "why": a.rescore}
+        row.pop("redone", None)  # every measure is new
         row["beats_hand_set"] = beats(row)
         print(row["gait"], row["weakest_push_n"], row["random_pushes"], row["beats_hand_set"], flush=True)
     write_report(res, a)
@@ -430,6 +436,7 @@ def main():
         action="store_true",
         help="only redo the skill trials (and the verdict) of the rows in OUT/optimization.json",
     )
+    ap.add_argument("--why", default=None, help="with --pushes-only / --skills-only: what changed (recorded)")
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
     ap.add_argument(
         "--rescore",
@@ -620,6 +627,14 @@ def report(res) -> str:
                 "",
                 f"{r['gait']}: measured again at commit {x['machine']['commit']} (`--rescore`), its file unchanged, "
                 f"because its hand-set changed: {x['why']}. Its gate alpha was chosen against the hand-set before.",
+            ]
+        for key, x in r.get("redone", {}).items():
+            what = key.replace("_", " ")
+            out += [
+                "",
+                f"{r['gait']}: {what} measured again at commit {x['machine']['commit']} (`{REDO_FLAGS[key]}`)"
+                + (f": {x['why']}" if x.get("why") else "")
+                + ". The other columns are as they were.",
             ]
     held = [r for r in res["gaits"] if "held_out" in r]
     if held:
