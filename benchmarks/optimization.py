@@ -88,6 +88,13 @@ ROOT = Path(__file__).resolve().parents[1]
 # 41.8 min, best f_obj 45.16 against the hand-set's 55.65 on its trials): every gate
 # point kept turns, slopes and most rough ground, but none the hand-set's pushes (80-111
 # N on the sweep against 130, 79-91% of the gate's random pushes), so the file stays.
+# A third (24 x 16, with the sweep's 8 pushes at 4 phases at 130 N, the level the
+# hand-set's bisection sweep reported: --sweep-phases 4 --push-force 130 --population 16,
+# 49.9 min, best 0.88 x) failed the gate too: every point lost random pushes or rough
+# ground, and at alpha 1 the bisection sweep found 83 N. On a 5-N ladder (every force up
+# to F survived), the hand-set holds 85 N, the shipped file 110 and that search's best
+# 130: survival is not monotone in force, and the bisection had missed the hand-set's
+# failure at 90 N. The sweep now climbs that ladder (warpquad.robustness).
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
     "trot": ["--pushes", "8", "--skills", "turn,slope"],
@@ -169,11 +176,11 @@ def write_report(res, a):
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
 
 
-REDO_FLAGS = {"random_pushes": "--pushes-only", "skills": "--skills-only"}
+REDO_FLAGS = {"random_pushes": "--pushes-only", "skills": "--skills-only", "weakest_push_n": "--sweep-only"}
 
 
 def redo_rows(dog, a, key: str, measure):
-    """--pushes-only / --skills-only: row[key] = measure(dog, gait, shipped file) again for
+    """--pushes-only / --skills-only / --sweep-only: row[key] = measure(dog, gait, shipped file) again for
     the listed gaits' rows of OUT/optimization.json, and their verdicts (the gate rows stay
     as they were)."""
     res, rows = shipped_rows(a)
@@ -436,6 +443,11 @@ def main():
         action="store_true",
         help="only redo the skill trials (and the verdict) of the rows in OUT/optimization.json",
     )
+    ap.add_argument(
+        "--sweep-only",
+        action="store_true",
+        help="only redo the 8-push sweep of both controllers (and the verdict) of the rows in OUT/optimization.json",
+    )
     ap.add_argument("--why", default=None, help="with --pushes-only / --skills-only: what changed (recorded)")
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
     ap.add_argument(
@@ -453,6 +465,13 @@ def main():
         return redo_rows(dog, a, "random_pushes", lambda d, g, b: push_measure(d, g, b, a.pushes))
     if a.skills_only:
         return redo_rows(dog, a, "skills", skills_measure)
+    if a.sweep_only:
+        return redo_rows(
+            dog,
+            a,
+            "weakest_push_n",
+            lambda d, g, b: {"hand_set": weakest_push(d, g, None), "optimized": weakest_push(d, g, b)},
+        )
     rows = []
     for name in a.gaits:
         gait = wq.load_gait(name)

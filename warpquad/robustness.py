@@ -11,11 +11,14 @@ A push is survived when, counted from the end of the push,
   - its mean forward speed over the last `speed_window` seconds (2 s) of that interval is
     within `speed_tol` (20%) of the gait's target speed.
 
-sweep() finds, for every (push, phase), the largest force survived by a batched k-ary
-search: each round runs one batched rollout with `forces_per_round` forces inside every
-case's bracket [last survived, first failed] and shrinks the bracket by that factor + 1,
-so a whole sweep is 3-4 launches of a few hundred worlds. The weakest phase sets each
-push's result. grid() runs a forces x phases table for plots.
+sweep() finds, for every (push, phase), the largest force F such that every force up to
+F survives, on a ladder of `tol` steps (5, 10, 15, ... N up to `max_force`): each round
+runs one batched rollout of the next `forces_per_round` rungs for every case that has not
+yet failed, and a case stops at its first failure. Survival is not monotone in force (a
+push that lands a foot well can be survived at 130 N and one that does not can fail at
+90), so a bisection, which tries few forces, can report a force above one that fails:
+it gave the trot's hand-set 130 N where the ladder finds a failure at 90. The weakest
+phase sets each push's result. grid() runs a forces x phases table for plots.
 
 All worlds start from the same unperturbed standing pose, so, before its push, every
 world is the same dog; the result is deterministic (the rollouts are bit-identical
@@ -56,9 +59,11 @@ class SweepConfig:
     recover: float = 5.0  # the dog must not fall for this long after the push [s]
     speed_window: float = 2.0  # mean speed measured over the last part of `recover` [s]
     speed_tol: float = 0.2  # relative speed error allowed at the end
-    max_force: float = 2000.0  # top of the search [N]; survived there -> reported as ">="
-    tol: float = 5.0  # the search stops when every bracket is this narrow [N]
-    forces_per_round: int = 8  # forces tried inside each bracket per batched rollout
+    # top of the ladder [N]; survived there -> reported as ">=" (above the 150-N target and
+    # every weakest push measured; a 2000-N top would cost 400 rungs at 5 N)
+    max_force: float = 200.0
+    tol: float = 5.0  # the ladder's step [N]
+    forces_per_round: int = 8  # rungs per case in each batched rollout
     record_hz: float = 20.0  # pelvis sampling for the speed check [Hz]
 
     def check(self):
@@ -261,8 +266,11 @@ def _result_rows(
                 "impulse": f * cfg.duration,  # [N s]
                 "delta_v": f * cfg.duration / mass,  # [m/s] of the whole body
                 "at_search_limit": bool(censored[k, weakest]),  # survived max_force: a lower bound
-                "failed_force": None if censored[k, weakest] else float(failed[k, weakest]),  # [N] the bracket's top
+                "failed_force": None
+                if censored[k, weakest]
+                else float(failed[k, weakest]),  # [N] the first rung failed
                 "weakest_phase": weakest / cfg.phases,
+                # per phase, the ladder's force reached (a phase stops at the weakest's failure)
                 "max_force_by_phase": [float(x) for x in best[k]],
                 "survives_unpushed": bool(baseline_ok[weakest]),
             }
@@ -277,7 +285,7 @@ def sweep(
     duration: float = 0.2,
     *,
     phases: int = 4,
-    max_force: float = 2000.0,
+    max_force: float = 200.0,
     tol: float = 5.0,
     forces_per_round: int = 8,
     config: SweepConfig | None = None,
@@ -286,8 +294,9 @@ def sweep(
     progress=None,
     runner=None,
 ) -> dict:
-    """Largest push force [N] held for `duration` [s] that the dog survives, for each of
-    the 8 pushes (front/rear leg frame x front/back/left/right), weakest start phase.
+    """Largest push force F [N] held for `duration` [s] such that the dog survives every
+    force up to F (on a ladder of `tol` steps), for each of the 8 pushes (front/rear leg
+    frame x front/back/left/right), weakest start phase.
 
     Args:
         dog: the Morphology.
@@ -295,13 +304,13 @@ def sweep(
         params: controller parameters (P,); None = the gait's defaults.
         duration, phases, max_force, tol, forces_per_round: see SweepConfig (config, if
             given, overrides them all).
-        progress: callback(round, widest open bracket [N], rollouts so far), after each round.
+        progress: callback(round, the ladder's force reached [N], rollouts so far), after each round.
         runner: a CaseBatch runner (default in-process; see warpquad.distributed).
 
     Returns:
         {"gait", "config", "push_start_s", "target_speed", "pushes": [8 rows {leg_frame,
         direction, link, max_force [N], impulse [N s], delta_v [m/s], at_search_limit,
-        failed_force [N] (the smallest force seen to fail at the weakest phase), weakest_phase,
+        failed_force [N] (the first rung that failed at the weakest phase), weakest_phase,
         max_force_by_phase, survives_unpushed}], "rounds", "rollouts",
         "simulated_s"}.
     """
@@ -311,21 +320,21 @@ def sweep(
     cfg.check()
     b = _Batch(dog, gait, params, cfg, threads=threads, device=device, runner=runner)
     npush, nph, K = len(PUSHES), cfg.phases, cfg.forces_per_round
-    lo = np.zeros((npush, nph))  # largest force known survived (0 once the unpushed gait is checked)
-    hi = np.full((npush, nph), np.inf)  # smallest force known to fail
-    censored = np.zeros((npush, nph), dtype=bool)
+    # the scan's forces: tol, 2 tol, ... up to max_force
+    ladder = cfg.tol * np.arange(1, int(math.floor(cfg.max_force / cfg.tol + 1e-9)) + 1)
+    best = np.zeros((npush, nph))  # largest force up to which every force on the ladder survived
+    failed = np.full((npush, nph), np.inf)  # the first force on the ladder that failed
+    done = np.zeros((npush, nph), dtype=bool)
     baseline_ok = np.ones(nph, dtype=bool)
     rnd = 0
     while True:
-        if rnd == 0:  # the unpushed gait (one world per phase) and K forces up to max_force
-            fr = cfg.max_force * np.arange(1, K + 1) / K
-            cases = [(k, p, f) for k in range(npush) for p in range(nph) for f in fr]
+        lo_i, hi_i = rnd * K, min((rnd + 1) * K, len(ladder))
+        todo = np.argwhere(~done)
+        if lo_i >= len(ladder) or len(todo) == 0:
+            break
+        cases = [(k, p, f) for k, p in todo for f in ladder[lo_i:hi_i]]
+        if rnd == 0:  # and the unpushed gait, one world per phase
             cases += [(0, p, 0.0) for p in range(nph)]
-        else:
-            active = np.argwhere((hi - lo > cfg.tol) & np.isfinite(hi))
-            if len(active) == 0:
-                break
-            cases = [(k, p, lo[k, p] + (hi[k, p] - lo[k, p]) * j / (K + 1)) for k, p in active for j in range(1, K + 1)]
         push, phase, force = (np.array(c) for c in zip(*cases))
         push, phase = push.astype(int), phase.astype(int)
         out = b.run(push, phase, force)
@@ -335,35 +344,39 @@ def sweep(
             baseline_ok[phase[base]] = ok[base]
             keep = ~base
             push, phase, force, ok = push[keep], phase[keep], force[keep], ok[keep]
-        # update each bracket: hi = the smallest failing force, lo = the largest survived below it
+        for k, p in todo:
+            if not baseline_ok[p]:  # the unpushed gait already fails at this phase: 0
+                best[k, p], failed[k, p], done[k, p] = 0.0, 0.0, True
+                continue
+            sel = (push == k) & (phase == p)
+            f, sv = force[sel], ok[sel]
+            order = np.argsort(f)
+            f, sv = f[order], sv[order]
+            if sv.all():
+                best[k, p] = f[-1]
+            else:
+                first = int(np.argmin(sv))
+                failed[k, p] = f[first]
+                if first:
+                    best[k, p] = f[first - 1]
+                done[k, p] = True
+        # a push's result is its weakest phase's: the other phases need not climb past
+        # the lowest rung that has failed at one of them (they stop there, not censored)
         for k in range(npush):
-            for p in range(nph):
-                sel = (push == k) & (phase == p)
-                if not sel.any():
-                    continue
-                f, s = force[sel], ok[sel]
-                if not baseline_ok[p]:
-                    lo[k, p], hi[k, p] = 0.0, 0.0
-                    continue
-                fails = f[~s]
-                if fails.size:
-                    hi[k, p] = min(hi[k, p], fails.min())
-                good = f[s & (f < hi[k, p])]
-                if good.size:
-                    lo[k, p] = max(lo[k, p], good.max())
-                if rnd == 0 and not fails.size:
-                    censored[k, p] = True
-                    lo[k, p] = cfg.max_force
+            if np.isfinite(failed[k]).any():
+                low = failed[k][np.isfinite(failed[k])].min()
+                stop = ~done[k] & (best[k] >= low)
+                done[k, stop] = True
         rnd += 1
         if progress is not None:
-            width = np.where(np.isfinite(hi), hi - lo, 0.0).max()
-            progress(rnd, float(width), b.rollouts)
+            progress(rnd, float(ladder[min(hi_i, len(ladder)) - 1]), b.rollouts)
+    censored = ~done  # survived every force up to max_force: a lower bound
     return {
         "gait": b.gait.name,
         "target_speed": b.gait.target_speed,
         "config": asdict(cfg),
         "push_start_s": [float(t) for t in b.starts],
-        "pushes": _result_rows(lo, hi, censored, cfg, b.mass, baseline_ok),
+        "pushes": _result_rows(best, failed, censored, cfg, b.mass, baseline_ok),
         "rounds": rnd,
         "rollouts": b.rollouts,
         "simulated_s": b.sim_seconds,

@@ -63,7 +63,7 @@ def _controller(dog, g, label, source, params, cfg, threads, device, progress, s
     def prog(rnd, width, rollouts):
         if progress:
             progress(
-                f"{g.name} {label}: round {rnd}, widest bracket {width:.0f} N, {rollouts} rollouts, "
+                f"{g.name} {label}: round {rnd}, up to {width:.0f} N, {rollouts} rollouts, "
                 f"{time.perf_counter() - t0:.0f} s"
             )
 
@@ -208,8 +208,9 @@ def describe(cfg: dict, target: float | None = None) -> str:
         f'heading frame; "from the left" pushes it to its right. Pushes start at {cfg["phases"]} evenly spaced '
         f"gait phases of the first cycle after {cfg['settle']:g} s; the weakest phase sets the result. Survived: no "
         f"fall within {cfg['recover']:g} s after the push, and mean speed over the last {cfg['speed_window']:g} s "
-        f"within {cfg['speed_tol'] * 100:.0f}%{tgt}. Batched k-ary search to {cfg['tol']:g} N, "
-        f"{cfg['forces_per_round']} forces per round, up to {cfg['max_force']:g} N."
+        f"within {cfg['speed_tol'] * 100:.0f}%{tgt}. Result: the largest force up to which every force on a "
+        f"ladder of {cfg['tol']:g}-N steps survived, up to {cfg['max_force']:g} N ({cfg['forces_per_round']} rungs "
+        "per batched round)."
     )
 
 

@@ -337,9 +337,10 @@ def format_report(res: dict, command: str | None = None) -> str:
         "",
         f"Each row: {s['worlds']} start perturbations x {s['seconds']:g} s from a standing start, measured after "
         f"{s['measured_after']:g} s; push: the weakest of the 8 (front/rear leg frame x front/back/left/right) "
-        f"held {s['push']['duration']:g} s, {s['push']['phases']} start phase(s), to {s['push']['tol']:g} N "
-        f'(search up to {s["push"]["max_force"]:g} N); "fails unpushed": with no push the controller already '
-        f"falls or runs more than {s['push']['speed_tol'] * 100:.0f}% off its target speed in the sweep's own "
+        f"held {s['push']['duration']:g} s, {s['push']['phases']} start phase(s), every force up to it survived "
+        f'(a ladder of {s["push"]["tol"]:g}-N steps up to {s["push"]["max_force"]:g} N); "fails unpushed": '
+        f"with no push the controller already falls or runs more than {s['push']['speed_tol'] * 100:.0f}% "
+        "off its target speed in the sweep's own "
         f"rollout. Throughput columns are those rollouts' own ({s['worlds']} worlds: a small batch).",
         "",
         "| gait | params | fell | speed [m/s] (target) | phase err | duty err | f_obj | f_d [m] | f_v [m/s] "

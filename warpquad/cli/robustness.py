@@ -29,10 +29,10 @@ def push_options(p):
     """The options of a push sweep (push and bench push)."""
     p.add_argument("--duration", type=positive_float, default=0.2, help="how long the force is held [s]")
     p.add_argument("--phases", type=positive_int, default=4, help="push start phases over the gait cycle")
-    p.add_argument("--max-force", type=positive_float, default=2000.0, help="top of the search [N]")
-    p.add_argument("--tol", type=positive_float, default=5.0, help="search resolution [N]")
+    p.add_argument("--max-force", type=positive_float, default=200.0, help="top of the force ladder [N]")
+    p.add_argument("--tol", type=positive_float, default=5.0, help="the ladder's step [N]")
     p.add_argument(
-        "--forces-per-round", type=positive_int, default=8, help="forces tried per bracket in each batched rollout"
+        "--forces-per-round", type=positive_int, default=8, help="ladder rungs per case in each batched rollout"
     )
 
 
