@@ -44,7 +44,10 @@ def test_default_trot_survives_50N_and_not_3000N(dog):
     assert g["fallen"][:, 1].all()
 
 
-def test_sweep_brackets_a_real_boundary_and_is_deterministic(dog):
+def test_sweep_climbs_a_ladder_and_is_deterministic(dog):
+    """Each push's result is the largest force up to which every rung of the ladder (tol,
+    2 tol, ...) survived: re-run in a fresh batch, every rung up to it survives and the
+    next one fails (survival is not monotone in force, so no bisection can promise this)."""
     cfg = SweepConfig(phases=1, max_force=600.0, tol=60.0, forces_per_round=3)
     a = sweep(dog, "trot", config=cfg)
     b = sweep(dog, "trot", config=SweepConfig(**cfg.__dict__))
@@ -52,16 +55,17 @@ def test_sweep_brackets_a_real_boundary_and_is_deterministic(dog):
     assert len(a["pushes"]) == 8 and a["rounds"] >= 2
     rows = [(k, p) for k, p in enumerate(a["pushes"]) if p["failed_force"] is not None]
     assert rows, "every push survived 600 N"
-    for _, p in rows:
-        assert p["failed_force"] - p["max_force"] <= cfg.tol + 1e-9
+    ks, fs, want = [], [], []
+    for k, p in rows:
+        assert p["failed_force"] - p["max_force"] == pytest.approx(cfg.tol)
         assert p["impulse"] == pytest.approx(p["max_force"] * cfg.duration)
         assert p["delta_v"] == pytest.approx(p["impulse"] / dog.total_mass)
-    # re-run each bracket's two ends in a fresh batch: survived below, failed at the top
-    ks = np.array([k for k, _ in rows] * 2)
-    f = np.array([p["max_force"] for _, p in rows] + [p["failed_force"] for _, p in rows])
-    out = run_cases(dog, "trot", None, ks, np.zeros(len(ks)), f, cfg)
-    n = len(rows)
-    assert out["survived"][:n].all() and not out["survived"][n:].any()
+        rungs = np.arange(cfg.tol, p["max_force"] + 1e-9, cfg.tol)
+        ks += [k] * (len(rungs) + 1)
+        fs += [*rungs, p["failed_force"]]
+        want += [True] * len(rungs) + [False]
+    out = run_cases(dog, "trot", None, np.array(ks), np.zeros(len(ks)), np.array(fs), cfg)
+    assert list(out["survived"]) == want
 
 
 def test_sweep_config_errors():
