@@ -73,6 +73,8 @@ def test_sweep_config_errors():
         SweepConfig(duration=0.0).check()
     with pytest.raises(WarpquadError, match="speed_window"):
         SweepConfig(recover=1.0, speed_window=2.0).check()
+    with pytest.raises(WarpquadError, match="max_force"):
+        SweepConfig(max_force=4.0, tol=5.0).check()
 
 
 def test_cli_push_json(capsys):

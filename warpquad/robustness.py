@@ -76,6 +76,8 @@ class SweepConfig:
             raise WarpquadError(f"push sweep: speed_window {self.speed_window} must not exceed recover {self.recover}")
         if not 0 < self.speed_tol < 1:
             raise WarpquadError(f"push sweep: speed_tol must be in (0, 1), got {self.speed_tol}")
+        if self.max_force < self.tol:  # the ladder would have no rung
+            raise WarpquadError(f"push sweep: max_force {self.max_force:g} N must be >= tol {self.tol:g} N")
         if self.phases < 1 or self.forces_per_round < 1:
             raise WarpquadError("push sweep: phases and forces_per_round must be >= 1")
 
@@ -266,9 +268,8 @@ def _result_rows(
                 "impulse": f * cfg.duration,  # [N s]
                 "delta_v": f * cfg.duration / mass,  # [m/s] of the whole body
                 "at_search_limit": bool(censored[k, weakest]),  # survived max_force: a lower bound
-                "failed_force": None
-                if censored[k, weakest]
-                else float(failed[k, weakest]),  # [N] the first rung failed
+                # [N] the first rung that failed
+                "failed_force": None if censored[k, weakest] else float(failed[k, weakest]),
                 "weakest_phase": weakest / cfg.phases,
                 # per phase, the ladder's force reached (a phase stops at the weakest's failure)
                 "max_force_by_phase": [float(x) for x in best[k]],
@@ -349,9 +350,7 @@ def sweep(
                 best[k, p], failed[k, p], done[k, p] = 0.0, 0.0, True
                 continue
             sel = (push == k) & (phase == p)
-            f, sv = force[sel], ok[sel]
-            order = np.argsort(f)
-            f, sv = f[order], sv[order]
+            f, sv = force[sel], ok[sel]  # this round's rungs, in ladder order
             if sv.all():
                 best[k, p] = f[-1]
             else:
@@ -362,14 +361,11 @@ def sweep(
                 done[k, p] = True
         # a push's result is its weakest phase's: the other phases need not climb past
         # the lowest rung that has failed at one of them (they stop there, not censored)
-        for k in range(npush):
-            if np.isfinite(failed[k]).any():
-                low = failed[k][np.isfinite(failed[k])].min()
-                stop = ~done[k] & (best[k] >= low)
-                done[k, stop] = True
+        low = failed.min(axis=1, keepdims=True)  # [N] each push's lowest failed rung (inf: none yet)
+        done |= best >= low
         rnd += 1
         if progress is not None:
-            progress(rnd, float(ladder[min(hi_i, len(ladder)) - 1]), b.rollouts)
+            progress(rnd, float(ladder[hi_i - 1]), b.rollouts)
     censored = ~done  # survived every force up to max_force: a lower bound
     return {
         "gait": b.gait.name,

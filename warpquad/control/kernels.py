@@ -26,7 +26,7 @@ Parts, in the order computed:
 import warp as wp
 
 from ..constants import JointType
-from ..sim.kernels import Model, Scratch, ground_height, ground_normal, smooth_ground, terrain_uneven
+from ..sim.kernels import Model, Scratch, ground_height, ground_normal, slope_run, smooth_ground, terrain_uneven
 from ..sim.spatial import quat_rotvec, quat_wxyz
 from . import layout as L
 
@@ -506,15 +506,15 @@ def control(
     for leg in range(4):
         if st.swing[w, leg] == 0:
             f_leg = foot_position(m, sc, cm, w, leg)
-            y = wp.dot(f_leg - sc.p[w, cm.leg_frame[leg]], lateral)
+            p_frame = sc.p[w, cm.leg_frame[leg]]
+            y = wp.dot(f_leg - p_frame, lateral)
             gz_leg = float(0.0)
             if uneven:  # only uneven ground uses the frame's mean ground (stance, below)
                 # on a slope, slope_carry of the plane's rise from the foot on to under
                 # the frame: the frame climbs as it passes over its planted feet (held at
                 # the feet's own ground, the PD pulls it down through each stance: the
                 # walk ran at 0.40 m/s of 1.0 up 8 degrees; docs/skills.md)
-                x_lf = sc.p[w, cm.leg_frame[leg]][0]
-                rise = m.slope[w] * (wp.max(x_lf - m.slope_x0[w], 0.0) - wp.max(f_leg[0] - m.slope_x0[w], 0.0))
+                rise = m.slope[w] * (slope_run(m, w, p_frame[0]) - slope_run(m, w, f_leg[0]))
                 gz_leg = ground_height(m, w, f_leg[0], f_leg[1]) + p[w, L.P_SLOPE_CARRY] * rise
             wl = load_weight(p, w, leg, st.stance_t[w, leg], frac(p[w, L.P_LIFTOFF + leg] - phi) * T)
             if cm.leg_front[leg] != 0:

@@ -191,13 +191,19 @@ def field_height(m: Model, f: int, x: float, y: float):
 
 
 @wp.func
+def slope_run(m: Model, w: int, x: float):
+    """How far [m] along x world w's slope has run at x (0 before it starts); its height
+    there is m.slope[w] times this."""
+    return wp.max(x - m.slope_x0[w], 0.0)
+
+
+@wp.func
 def smooth_ground(m: Model, w: int, x: float, y: float):
     """(height [m], dh/dx, dh/dy) of world w's slope and height field at (x, y)."""
-    h = float(0.0)
+    h = m.slope[w] * slope_run(m, w, x)
     gx = float(0.0)
     gy = float(0.0)
     if x > m.slope_x0[w]:
-        h = m.slope[w] * (x - m.slope_x0[w])
         gx = m.slope[w]
     f = m.hf_index[w]
     if f >= 0:
