@@ -6,8 +6,8 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
 - `pushes` pushed trials, each a draw from a fixed distribution: a uniformly random
   horizontal direction (in the dog's heading frame), a random trunk link (pelvis, a spine
   link or the chest), a random gait phase of the first cycle after `settle`, and a force
-  uniform in [PUSH_FORCE_LOW, 1] x the push level the gait must keep (GAIT_PUSH_LEVEL),
-  held `push_duration`;
+  uniform in [push_floor, 1] x the push level the gait must keep (GAIT_PUSH_LEVEL),
+  held `push_duration` (push_floor defaults to PUSH_FORCE_LOW, 0.5);
 - `sweep_phases` x 8 sweep trials: the push sweep's own 8 pushes (warpquad.robustness:
   the chest or the pelvis, from ahead, behind, left or right) at the full push level, at
   phases k / sweep_phases. Random draws can miss the one push a candidate cannot take,
@@ -59,7 +59,7 @@ GAIT_PUSH_LEVEL = {
     "transverse_gallop": 100.0,
     "rotary_gallop": 100.0,
 }
-PUSH_FORCE_LOW = 0.5  # pushed trials draw their force from [0.5, 1] x the level
+PUSH_FORCE_LOW = 0.5  # by default pushed trials draw their force from [0.5, 1] x the level
 # the links a trial may push: the trunk
 TRUNK_LINKS = ("pelvis", "spine1", "spine2", "spine3", "spine4", "chest")
 # Ranking: an infeasible candidate scores INFEASIBLE + its violation, above any f_obj a
@@ -79,6 +79,9 @@ class TrialConfig:
     seconds: float = 12.0  # horizon of every trial: long enough to see late falls
     push_force: float | None = None  # the push level; None: GAIT_PUSH_LEVEL of the gait
     push_duration: float = 0.2
+    # pushed trials draw their force uniformly from [push_floor, 1] x the level: 1 pushes
+    # every trial at the full level, as `warpquad push --random` and the gate do
+    push_floor: float = PUSH_FORCE_LOW
     settle: float = 4.0  # pushes start in the first gait cycle after this
     speed_window: float = 4.0  # speed measured over the last this-many seconds
     speed_tol: float = 0.05  # relative: a trial off its target speed by more is infeasible
@@ -112,6 +115,8 @@ class TrialConfig:
                 raise WarpquadError(f"trials: {k} must be > 0, got {v}")
         if self.push_force is not None and not (math.isfinite(self.push_force) and self.push_force >= 0):
             raise WarpquadError(f"trials: push_force must be >= 0, got {self.push_force}")
+        if not (math.isfinite(self.push_floor) and 0 <= self.push_floor <= 1):
+            raise WarpquadError(f"trials: push_floor must be in [0, 1], got {self.push_floor}")
         if self.statistic not in STATISTICS:
             raise WarpquadError(f"trials: statistic must be one of {', '.join(STATISTICS)}, got {self.statistic!r}")
         for k in self.skill_names():
@@ -143,7 +148,8 @@ class TrialSet:
         angle = rng.uniform(0.0, 2.0 * np.pi, n)
         link_names = [TRUNK_LINKS[i] for i in rng.integers(0, len(TRUNK_LINKS), n)]
         phase = rng.uniform(0.0, 1.0, n)
-        force = rng.uniform(PUSH_FORCE_LOW, 1.0, n) * level
+        # (scaled from a U(0, 1) draw, so the stream is the same whatever the floor)
+        force = (cfg.push_floor + (1.0 - cfg.push_floor) * rng.uniform(0.0, 1.0, n)) * level
         push_dir = np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1)
         kind = ["start" if not p else "push" for p in pushed]
         # the sweep trials (appended, from a stream of their own: the drawn trials stay

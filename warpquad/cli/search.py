@@ -36,6 +36,12 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         help="push level [N] (default: the gait's: 150 walk/trot/pace, 100 canter/gallops)",
     )
     g.add_argument(
+        "--push-floor",
+        type=float,
+        default=0.5,
+        help="pushed trials draw their force from [this, 1] x the push level (default 0.5; 1: all at the level)",
+    )
+    g.add_argument(
         "--speed-window",
         type=positive_float,
         default=None,
@@ -72,6 +78,7 @@ def trial_config(args):
         pushes=args.pushes,
         seconds=args.seconds,
         push_force=args.push_force,
+        push_floor=args.push_floor,
         speed_window=args.speed_window or third,
         settle=args.settle or third,
         speed_tol=args.speed_tol,
