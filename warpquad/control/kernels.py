@@ -90,6 +90,11 @@ SWING_LOOKAHEAD_SAMPLES = wp.constant(8)
 # point above its lowest, relative to the line from lift-off to landing). Trot on 2 cm
 # rough ground, 24 runs: 1x fell in 17, 2x in 6, 3x in 14 (a high paw lands late).
 SWING_RELIEF_GAIN = wp.constant(2.0)
+# A paw that stepped down a step and has not touched the lower level when its swing
+# window ends stays in swing, reaching down, for up to this fraction of its swing time
+# more: in stance, its hip would take its share of the leg frame's torque with no ground
+# to push on and swing the paw back onto the edge (the walk, 4-cm steps down).
+LATE_STRIKE = wp.constant(0.5)
 # A stance foot this far [m] above the ground under it, and not touching, has missed its
 # footing and reaches down for the ground (rough ground only, see there).
 STANCE_REACH_GAP = wp.constant(0.02)
@@ -188,6 +193,46 @@ def foot_position(m: Model, sc: Scratch, cm: ControlModel, w: int, leg: int):
     """Centre of the leg's foot sphere in world coordinates [m] (from this step's kinematics)."""
     toe = cm.leg_links[leg, 3]
     return sc.p[w, toe] + sc.R[w, toe] @ m.cp_pos[cm.foot_cp[leg]]
+
+
+@wp.func
+def step_grade(m: Model, sc: Scratch, cm: ControlModel, st: ControlState, w: int, heading: wp.vec3):
+    """The grade [rad] (+ uphill) a step puts between the leg frames: the rise from the
+    ground the rear frame stands on to the ground the front frame stands on, over the
+    distance between them. A leg stands on the ground under its foot in stance and, in
+    swing, on the ground it lifted off from (so a frame in flight keeps the ground it left,
+    and the grade changes only as feet land); a frame stands on the mean of its two legs'.
+    The stance legs hold each frame at its height above the ground under its feet, so with
+    the front feet on the step and the hind feet below it the trunk is pitched nose up; a
+    level orientation target then fights the height targets (the shoulders' torques that
+    pitch the chest down push the front feet forward against the ground: a brake, and the
+    walk stopped dead at a 5-cm step). 0 off steps."""
+    if m.step_h[w] == 0.0:
+        return float(0.0)
+    gf = float(0.0)
+    gr = float(0.0)
+    for leg in range(4):
+        f = st.liftoff_pos[w, leg]
+        if st.swing[w, leg] == 0:
+            f = foot_position(m, sc, cm, w, leg)
+        if cm.leg_front[leg] != 0:
+            gf = gf + 0.5 * ground_height(m, w, f[0], f[1])
+        else:
+            gr = gr + 0.5 * ground_height(m, w, f[0], f[1])
+    d = sc.p[w, cm.chest] - sc.p[w, cm.pelvis]
+    run = wp.max(wp.dot(d, heading), 0.5 * wp.length(d))
+    return wp.atan((gf - gr) / run)
+
+
+@wp.func
+def stepped_down(m: Model, sc: Scratch, cm: ControlModel, st: ControlState, w: int, leg: int):
+    """True where a step's ground under the leg's foot is lower than where the foot last
+    lifted off: it swung from the top down over the edge (False off steps)."""
+    if m.step_h[w] == 0.0:
+        return False
+    f = foot_position(m, sc, cm, w, leg)
+    a = st.liftoff_pos[w, leg]
+    return ground_height(m, w, a[0], a[1]) > ground_height(m, w, f[0], f[1])
 
 
 @wp.func
@@ -409,7 +454,11 @@ def control(
         phi_sw = s / sw
         foot_down = contact_active[w, cm.foot_cp[leg]] != 0
         if st.swing[w, leg] != 0:
-            if (not in_window) or (phi_sw > EARLY_STRIKE and foot_down):
+            ends = (not in_window) or (phi_sw > EARLY_STRIKE and foot_down)
+            # (late strike: a paw that stepped down keeps reaching for the lower level)
+            if ends and not foot_down and s < sw * (1.0 + LATE_STRIKE) and stepped_down(m, sc, cm, st, w, leg):
+                ends = False
+            if ends:
                 st.swing[w, leg] = 0
                 st.stance_t[w, leg] = 0.0
         else:
@@ -426,6 +475,8 @@ def control(
     bend = wp.clamp(bend, -TURN_MAX_BEND, TURN_MAX_BEND)
     mid = 0.5 * (sc.p[w, cm.chest] + p_pel)
     grade = terrain_grade(m, w, mid, heading, wp.length(sc.p[w, cm.chest] - p_pel))
+    if p[w, L.P_STEP_PITCH] != 0.0:
+        grade = grade + p[w, L.P_STEP_PITCH] * step_grade(m, sc, cm, st, w, heading)
     q_front_d = quat_z(yaw + 0.5 * bend) * quat_y(leg_frame_pitch(p, w, 1, phi) - grade)
     q_rear_d = quat_z(yaw - 0.5 * bend) * quat_y(leg_frame_pitch(p, w, 0, phi) - grade)
     tau_lf_front = wp.vec3()
@@ -604,6 +655,13 @@ def control(
                 # over relief (on a step that cost the trot and the pace 2 cm, see there)
                 ahead, relief = swing_terrain(m, w, pos, start, target, g_lift, g_land)
                 gz = wp.max(gz, ahead)
+                if m.step_h[w] != 0.0:
+                    # ... and the paw is a sphere: it clears an edge once its centre is
+                    # its radius past it, not before (a paw stepping down caught the
+                    # corner with its back and hung on it through its stance)
+                    r = cm.foot_radius
+                    gz = wp.max(gz, ground_height(m, w, pos[0] - r, pos[1]))
+                    gz = wp.max(gz, ground_height(m, w, pos[0] + r, pos[1]))
                 if uneven:
                     hsw = hsw + SWING_RELIEF_GAIN * relief
             # the height profile ends SWING_REACH_DEPTH below the ground (see there)
@@ -641,10 +699,14 @@ def control(
             # hollows: there a stance foot in the air was lifted by the body (a push, a
             # turn's roll, a trot's flight), and reaching pushes the body further (the
             # trot turning left at 45 deg/s fell in 3 of 4 starts with it, the optimized
-            # trot going down an 8-degree slope in 4 of 4)
+            # trot going down an 8-degree slope in 4 of 4). On a step, a foot whose swing
+            # began on the top and ended over the lower level has missed the ground the
+            # same way (the walk's swing ended 11 cm above the lower level of a 4-cm step
+            # down, then the stance hip swung the paw back onto the top)
             goal = foot
-            if m.hf_index[w] >= 0 and contact_active[w, cm.foot_cp[leg]] == 0:
-                g_foot = ground_height(m, w, foot[0], foot[1])
+            g_foot = ground_height(m, w, foot[0], foot[1])
+            missed = m.hf_index[w] >= 0 or stepped_down(m, sc, cm, st, w, leg)
+            if missed and contact_active[w, cm.foot_cp[leg]] == 0:
                 if foot[2] - (g_foot + cm.foot_radius) > STANCE_REACH_GAP:
                     goal = wp.vec3(foot[0], foot[1], g_foot + cm.foot_radius - SWING_REACH_DEPTH)
             d = wp.transpose(R_lf) @ (goal - hip_des)
