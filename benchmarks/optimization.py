@@ -97,7 +97,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # failure at 90 N. The sweep now climbs that ladder (warpquad.robustness).
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
-    "trot": ["--pushes", "8", "--skills", "turn,slope"],
+    "trot": ["--pushes", "16", "--push-floor", "1", "--skills", "turn,slope,rough"],
     "pace": ["--skills", "turn,slope"],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
     "transverse_gallop": ["--pushes", "16"],
@@ -585,6 +585,9 @@ def sweep_cell(r) -> str:
 def search_cell(r) -> str:
     s, t = r["settings"], r["settings"]["trials"]
     level = "" if t["push_force"] is None else f", pushes to {t['push_force']:g} N"
+    floor = t.get("push_floor", 0.5)
+    if floor != 0.5:
+        level += f", pushes at {floor:g}-1 x the level"
     sw = t.get("sweep_phases", 0)
     sweep = f" + {8 * sw} sweep" if sw else ""
     sk = t.get("skills", "")
