@@ -100,6 +100,23 @@ def test_fallen_worlds_stop_costing(dog):
     np.testing.assert_array_equal(res.fall_time, res_on.fall_time)  # stopping changes no verdict
 
 
+def test_push_floor_scales_only_the_forces(dog):
+    """push_floor: pushed trials draw their force from [floor, 1] x the level; the other
+    draws (starts, directions, links, phases) stay what they were, and 1 pushes every
+    trial at the level."""
+    g = wq.load_gait("trot")
+    cfg = replace(TINY, pushes=6)
+    half, full = Evaluator(dog, g, cfg).trials, Evaluator(dog, g, replace(cfg, push_floor=1.0)).trials
+    for k in ("start_seed", "push_link", "push_phase", "push_dir"):
+        np.testing.assert_array_equal(getattr(half, k), getattr(full, k))
+    pushed = half.pushed
+    assert np.all((half.push_magnitude[pushed] >= 20.0) & (half.push_magnitude[pushed] <= 40.0))
+    assert len(np.unique(half.push_magnitude[pushed])) == 6
+    np.testing.assert_allclose(full.push_magnitude[pushed], 40.0)
+    with pytest.raises(wq.WarpquadError, match="push_floor"):
+        replace(cfg, push_floor=1.5).check()
+
+
 def test_sweep_trials_are_the_sweeps_pushes_appended(dog):
     """sweep_phases adds the push sweep's 8 pushes at the full level per phase, after the
     drawn trials, which stay what they were; a candidate that falls to them is infeasible."""
