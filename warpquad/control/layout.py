@@ -73,7 +73,7 @@ P_TURN_SPINE = wp.constant(62)  # [-] fraction of a turn's geometric spine bend 
 P_LOAD_RAMP = wp.constant(63)  # [s] a stance leg's load share ramps up over this after touch-down, down before lift-off
 P_CROSS_GUARD = wp.constant(64)  # [-] share undone of a swing foot's crossing past CROSS_MARGIN over the midline
 P_SLOPE_CARRY = wp.constant(65)  # [-] share of a slope's rise, stance foot to leg frame, added to the frame's ground
-P_STEP_PITCH = wp.constant(66)  # [-] share of a step's rise, rear frame's ground to front frame's, in the leg frames' pitch
+P_STEP_PITCH = wp.constant(66)  # [-] share of a step's rise, rear to front frame's ground, in the leg frames' pitch
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)

@@ -68,7 +68,7 @@ PARAMS: dict[str, tuple[str, str]] = {
         "-",
         "share of a slope's rise, stance foot to leg frame, added to the frame's ground",
     ),
-    "step_pitch": ("-", "share of a step's rise, rear frame's ground to front frame's, in the leg frames' pitch"),
+    "step_pitch": ("-", "share of a step's rise, rear to front frame's ground, in the leg frames' pitch"),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
