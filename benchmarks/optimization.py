@@ -95,6 +95,14 @@ ROOT = Path(__file__).resolve().parents[1]
 # to F survived), the hand-set holds 85 N, the shipped file 110 and that search's best
 # 130: survival is not monotone in force, and the bisection had missed the hand-set's
 # failure at 90 N. The sweep now climbs that ladder (warpquad.robustness).
+# Each of those searches drew its pushed trials from 0.5-1 x 150 N, where the gate and
+# the report push at 150 N: their bests kept the gate's random pushes no better than the
+# hand-set. The fourth pushes every trial at the full level (--push-floor 1), 16 of them
+# (30 iterations, 59.3 min, best 0.79 x on its trials). Its gate points kept 93-95% of
+# the gate's random pushes against the hand-set's, but the rough ground from 7-10 of 12
+# starts (the search had one rough trial); alpha 0.75 passed, and ships: on the report's
+# draws 92.6% of the random pushes against 90.2%, 110 N against 85, and 10 of 12
+# rough-ground starts against 11, at f_obj 0.84 x.
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
     "trot": ["--pushes", "16", "--push-floor", "1", "--skills", "turn,slope,rough"],
@@ -488,6 +496,16 @@ def main():
             subprocess.run([sys.executable, "-m", "warpquad", *cmd[1:], *resume], check=True, cwd=ROOT)
         if a.skip_search and not (out / "best.toml").exists():
             searched, source = reconstructed_best(gait, a.out)
+            # only the search the row records can be rebuilt: one with other options
+            # (SEARCH_OPTIONS changed) writes elsewhere, and gating the old line instead
+            # would pass for gating the new search
+            if f"--out {rel_out}" not in source["row"]["command"]:
+                print(
+                    f"benchmarks/optimization.py: {name}: {rel_out}/best.toml not found, and "
+                    f"{Path(a.out) / 'optimization.json'} records another search ({source['row']['command']})",
+                    file=sys.stderr,
+                )
+                return 2
         else:
             searched, source = load_params_file(out / "best.toml", gait), None
         alpha, best, gate_rows = (1.0, searched, None) if a.no_gate else gate(dog, gait, searched)
@@ -683,4 +701,4 @@ def report(res) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
