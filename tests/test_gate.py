@@ -81,6 +81,21 @@ def test_rebuilt_best_undoes_the_gate_alpha(tmp_path, opt):
     assert src["row"] is not None and "alpha 0.5" in src["how"]
 
 
+def test_skip_search_refuses_to_rebuild_another_search(tmp_path, opt, monkeypatch, capsys):
+    """--skip-search with no search output rebuilds only the search the row records: a row
+    of a search with other options (SEARCH_OPTIONS changed since) is refused in one line,
+    exit 2, and nothing is written."""
+    monkeypatch.setattr(opt, "ROOT", tmp_path)  # no out/ there
+    row = {"gait": "pace", "gate": {"alpha": 0.5}, "command": "warpquad optimize --gait pace --out out/optimize-pace-x"}
+    (tmp_path / "optimization.json").write_text(json.dumps({"gaits": [row]}))
+    before = sorted(p.name for p in tmp_path.iterdir())
+    monkeypatch.setattr("sys.argv", ["optimization.py", "--gaits", "pace", "--skip-search", "--out", str(tmp_path)])
+    assert opt.main() == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "pace" in err[0] and "best.toml not found" in err[0] and "optimize-pace-x" in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
 def test_gate_bisects_towards_the_failing_eighth_above(opt, monkeypatch):
     """The gate takes the first eighth that passes, then bisects GATE_REFINE times towards
     the failing one above it and ships the largest point that passed; a pass at alpha 1
