@@ -40,6 +40,7 @@ import warpquad as wq  # noqa: E402
 from warpquad.bench.machine import machine_info  # noqa: E402
 from warpquad.bench.suite import FULL, evaluate_controller  # noqa: E402
 from warpquad.compare import WINDOWS  # noqa: E402
+from warpquad.constants import PUSH_FORCE_LOW  # noqa: E402
 from warpquad.control.gait import gaits_dir, load_params_file  # noqa: E402
 from warpquad.evaluate import Evaluator  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
@@ -603,8 +604,8 @@ def sweep_cell(r) -> str:
 def search_cell(r) -> str:
     s, t = r["settings"], r["settings"]["trials"]
     level = "" if t["push_force"] is None else f", pushes to {t['push_force']:g} N"
-    floor = t.get("push_floor", 0.5)
-    if floor != 0.5:
+    floor = t.get("push_floor", PUSH_FORCE_LOW)
+    if floor != PUSH_FORCE_LOW:
         level += f", pushes at {floor:g}-1 x the level"
     sw = t.get("sweep_phases", 0)
     sweep = f" + {8 * sw} sweep" if sw else ""

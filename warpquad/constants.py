@@ -32,6 +32,11 @@ SKILL_KINDS = ("turn", "slope", "rough")
 SKILL_TURNS = ("turn left", "turn right")
 SKILL_SLOPES = ("slope up", "slope down")
 
+# The robust evaluator's pushed trials draw their force from [PUSH_FORCE_LOW, 1] x the
+# gait's push level by default (TrialConfig.push_floor, `--push-floor`). Here, not in
+# evaluate.py, so the command line shows the default without importing the simulator.
+PUSH_FORCE_LOW = 0.5
+
 
 class JointType(enum.IntEnum):
     """Joint of a link to its parent (MuJoCo's qpos/qvel layout)."""

@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .cases import CaseBatch, CaseResults, LocalRunner
-from .constants import SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
+from .constants import PUSH_FORCE_LOW, SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .objective import objective_terms
@@ -59,7 +59,6 @@ GAIT_PUSH_LEVEL = {
     "transverse_gallop": 100.0,
     "rotary_gallop": 100.0,
 }
-PUSH_FORCE_LOW = 0.5  # by default pushed trials draw their force from [0.5, 1] x the level
 # the links a trial may push: the trunk
 TRUNK_LINKS = ("pelvis", "spine1", "spine2", "spine3", "spine4", "chest")
 # Ranking: an infeasible candidate scores INFEASIBLE + its violation, above any f_obj a
@@ -148,8 +147,7 @@ class TrialSet:
         angle = rng.uniform(0.0, 2.0 * np.pi, n)
         link_names = [TRUNK_LINKS[i] for i in rng.integers(0, len(TRUNK_LINKS), n)]
         phase = rng.uniform(0.0, 1.0, n)
-        # (scaled from a U(0, 1) draw, so the stream is the same whatever the floor)
-        force = (cfg.push_floor + (1.0 - cfg.push_floor) * rng.uniform(0.0, 1.0, n)) * level
+        force = rng.uniform(cfg.push_floor, 1.0, n) * level
         push_dir = np.stack([np.cos(angle), np.sin(angle), np.zeros(n)], axis=1)
         kind = ["start" if not p else "push" for p in pushed]
         # the sweep trials (appended, from a stream of their own: the drawn trials stay

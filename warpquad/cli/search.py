@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..constants import SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
+from ..constants import PUSH_FORCE_LOW, SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
 from .common import common, positive_float, positive_int, quiet_warp
 
 
@@ -38,8 +38,9 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
     g.add_argument(
         "--push-floor",
         type=float,
-        default=0.5,
-        help="pushed trials draw their force from [this, 1] x the push level (default 0.5; 1: all at the level)",
+        default=PUSH_FORCE_LOW,
+        help=f"pushed trials draw their force from [this, 1] x the push level (default {PUSH_FORCE_LOW:g}; "
+        "1: all at the level)",
     )
     g.add_argument(
         "--speed-window",

@@ -704,11 +704,10 @@ def control(
             # same way (the walk's swing ended 11 cm above the lower level of a 4-cm step
             # down, then the stance hip swung the paw back onto the top)
             goal = foot
-            g_foot = ground_height(m, w, foot[0], foot[1])
-            missed = m.hf_index[w] >= 0 or stepped_down(m, sc, cm, st, w, leg)
-            in_air = contact_active[w, cm.foot_cp[leg]] == 0 and foot[2] - (g_foot + cm.foot_radius) > STANCE_REACH_GAP
-            if missed and in_air:
-                goal = wp.vec3(foot[0], foot[1], g_foot + cm.foot_radius - SWING_REACH_DEPTH)
+            if contact_active[w, cm.foot_cp[leg]] == 0 and (m.hf_index[w] >= 0 or stepped_down(m, sc, cm, st, w, leg)):
+                g_foot = ground_height(m, w, foot[0], foot[1])
+                if foot[2] - (g_foot + cm.foot_radius) > STANCE_REACH_GAP:
+                    goal = wp.vec3(foot[0], foot[1], g_foot + cm.foot_radius - SWING_REACH_DEPTH)
             d = wp.transpose(R_lf) @ (goal - hip_des)
             roll, th = leg_ik(cm, leg, d, beta_m - th_off, beta_t)
             for k in range(3):
