@@ -487,7 +487,7 @@ def main():
         out = ROOT / "out" / f"optimize-{name}"
         extra = SEARCH_OPTIONS.get(name, [])
         if extra:
-            tag = "".join(x.strip("-").replace(",", "").replace(" ", "") for x in extra)
+            tag = "".join(x.strip("-").replace(",", "").replace(" ", "").replace(":", "x") for x in extra)
             out = ROOT / "out" / f"optimize-{name}-{tag}"
         rel_out = str(out.relative_to(ROOT))  # recorded as the user would type it, from the repository root
         cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", rel_out]

@@ -117,6 +117,23 @@ def test_push_floor_scales_only_the_forces(dog):
         replace(cfg, push_floor=1.5).check()
 
 
+def test_skill_trials_from_several_starts(dog):
+    """skills "name:K" runs that skill trial from K starts: the first is the one without
+    ":K" (the other trials' draws unchanged), the others are further starts of the same
+    trial; K must be a whole number >= 1."""
+    g = wq.load_gait("trot")
+    one = Evaluator(dog, g, replace(TINY, skills="slope up,rough")).trials
+    many = Evaluator(dog, g, replace(TINY, skills="slope up,rough:3")).trials
+    assert many.n == one.n + 2
+    np.testing.assert_array_equal(many.start_seed[: one.n], one.start_seed)
+    assert many.kind[one.n :] == ["skill rough"] * 2 and many.kind[: one.n] == one.kind
+    assert len(set(many.start_seed[many.skill][1:].tolist())) == 3  # three rough starts
+    assert [t is not None for t in many.terrain[one.n :]] == [True, True]
+    for bad in ("rough:0", "rough:x", "rough:"):
+        with pytest.raises(wq.WarpquadError, match="starts must be a whole number"):
+            replace(TINY, skills=bad).check()
+
+
 def test_sweep_trials_are_the_sweeps_pushes_appended(dog):
     """sweep_phases adds the push sweep's 8 pushes at the full level per phase, after the
     drawn trials, which stay what they were; a candidate that falls to them is infeasible."""

@@ -14,7 +14,8 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   and the bench scores the weakest of these 8; a search that must keep them says so here;
 - `skills`: the gait's skill trials of the named kinds (warpquad.skills: "turn" left and
   right at the gait's rate from TURN_START, "slope" up and down, "rough" ground), one
-  each from its own seeded start. f_obj and its speed target are for straight flat
+  each from its own seeded start, or K each for an item written "name:K" ("rough:4":
+  a single rough start passes by luck what most starts fail). f_obj and its speed target are for straight flat
   running, so a skill trial only constrains: it is passed as warpquad.skills judges it
   (no fall; a turn's heading rate and path speed within TURN_TOL and PATH_SPEED_TOL).
   A search that sees only straight flat trials can buy f_obj with the turns it never
@@ -88,17 +89,31 @@ class TrialConfig:
     seed: int = 0  # the trial draws (not the search's candidates)
     sweep_phases: int = 0  # + 8 x this many trials: the sweep's 8 pushes at the full level
     # + the gait's skill trials named here, comma-separated: kinds (turn, slope, rough) or
-    # single trials (turn left, turn right, slope up, slope down)
+    # single trials (turn left, turn right, slope up, slope down), each optionally
+    # ":K", run from K starts (default 1): "turn,rough:4"
     skills: str = ""
+
+    def skill_items(self) -> tuple[tuple[str, str], ...]:
+        """The (name, starts text) pairs listed in `skills` (starts "1" when not given)."""
+        out = []
+        for item in self.skills.split(","):
+            name, _, k = item.partition(":")
+            if name.strip():
+                out.append((name.strip(), k.strip() if _ else "1"))
+        return tuple(out)
 
     def skill_names(self) -> tuple[str, ...]:
         """The kinds and trial names listed in `skills`."""
-        return tuple(k.strip() for k in self.skills.split(",") if k.strip())
+        return tuple(n for n, _ in self.skill_items())
+
+    def skill_starts(self, trial: dict) -> int:
+        """From how many starts a warpquad.skills trial runs: 0 if it is not one of this
+        config's; the most that any item naming it (its kind or its name) asks."""
+        return max([int(k) for n, k in self.skill_items() if n in (trial["kind"], trial["name"])], default=0)
 
     def takes_skill(self, trial: dict) -> bool:
         """Whether a warpquad.skills trial is one of this config's."""
-        named = self.skill_names()
-        return trial["kind"] in named or trial["name"] in named
+        return self.skill_starts(trial) > 0
 
     def check(self):
         """WarpquadError naming the bad setting."""
@@ -118,9 +133,11 @@ class TrialConfig:
             raise WarpquadError(f"trials: push_floor must be in [0, 1], got {self.push_floor}")
         if self.statistic not in STATISTICS:
             raise WarpquadError(f"trials: statistic must be one of {', '.join(STATISTICS)}, got {self.statistic!r}")
-        for k in self.skill_names():
+        for k, n in self.skill_items():
             if k not in SKILL_NAMES:
                 raise WarpquadError(f"trials: skills: unknown kind or trial {k!r} (one of {', '.join(SKILL_NAMES)})")
+            if not (n.isdigit() and int(n) >= 1):
+                raise WarpquadError(f"trials: skills: {k}: starts must be a whole number >= 1, got {n!r}")
         if any(k in ("turn", *SKILL_TURNS) for k in self.skill_names()) and self.seconds <= TURN_START + 1.0:
             raise WarpquadError(
                 f"trials: skills: a turn starts at {TURN_START:g} s, so seconds must exceed {TURN_START + 1:g}, "
@@ -163,8 +180,12 @@ class TrialSet:
             force = np.concatenate([force, np.full(ns, level)])
             push_dir = np.concatenate([push_dir, [DIRECTIONS[d] for _, d, _ in sweep]])
             kind += [f"sweep {lf}/{d}" for lf, d, _ in sweep]
-        # the skill trials (appended last, from a stream of their own)
+        # the skill trials (appended last, from a stream of their own): each trial's first
+        # start, then the further starts of those run from several (so a config without
+        # ":K" draws the same starts as before the option)
         skills = [t for t in skill_trials(self.gait) if cfg.takes_skill(t)]
+        most = max([cfg.skill_starts(t) for t in skills], default=1)
+        skills += [t for r in range(1, most) for t in skills if cfg.skill_starts(t) > r]
         nk = len(skills)
         self.turn_rate = np.zeros(n + ns + nk)  # [rad/s]
         self.turn_start = np.zeros(n + ns + nk)  # [s]

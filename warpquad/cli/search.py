@@ -26,7 +26,8 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         "--skills",
         default="",
         help="add the gait's skill trials of these kinds or names, each passed or infeasible "
-        f"(comma-separated: {', '.join(SKILL_KINDS + SKILL_TURNS + SKILL_SLOPES)}; default none)",
+        f"(comma-separated: {', '.join(SKILL_KINDS + SKILL_TURNS + SKILL_SLOPES)}; each may end in :K, "
+        "run from K starts, e.g. rough:4; default none)",
     )
     g.add_argument("--seconds", type=positive_float, default=seconds, help=f"horizon of each trial [s] ({seconds:g})")
     g.add_argument(
