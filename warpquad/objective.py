@@ -3,8 +3,9 @@
 - f_d [m]: deviation from the gait's reference: foot paths relative to the hips and
   shoulders over the normalized cycle (RMS), pelvis height profile (RMS), head height
   oscillation (RMS, mean removed: the heads differ in shape), and the gait graph's
-  timing turned into lengths: stride-period error x speed, footfall-phase and
-  duty-factor errors x stride length. Parts the reference lacks are left out.
+  timing turned into lengths: footfall-phase and duty-factor errors x the reference's
+  stride length. The stride period itself is not compared (every f_obj in results/ was
+  scored so). Parts the reference lacks are left out.
 - f_v [m/s]: || mean velocity - (v_d, 0) || over the measured window (sagittal and
   coronal).
 - f_h [m/s^2]: RMS head acceleration.
