@@ -107,8 +107,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # ground from 4 starts (--skills turn,slope,rough:4; 30 x 32, 72.3 min, 26,908 cases,
 # best 0.85 x on its trials). Its best still crossed the gate's rough ground from only 7
 # of 12 starts and turned left from 5, and along hand-set -> best the rough ground is not
-# monotone (12 starts at alpha 0.1875-0.21875, 10 at 0.25, 1 at 0.375, 3 at 0.5, 6-8 from
-# 0.625): the hand-set sits where its neighbours fall. The gate passed at alpha 0.21875,
+# monotone (the hand-set 9 starts, 11-12 at alpha 0.125-0.21875, 10 at 0.25, 1 at 0.375,
+# 3 at 0.5, 6-8 from 0.625): a few starts decide it. The gate passed at alpha 0.21875,
 # which on the report's draws beats the hand-set on every measure (92.2% of the random
 # pushes against 90.2%, 120 N against 85, 60 of 60 skill trials against 59, held-out f_d
 # 0.231 against 0.237) at f_obj 0.96 x.
