@@ -15,8 +15,9 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
 - `skills`: the gait's skill trials of the named kinds (warpquad.skills: "turn" left and
   right at the gait's rate from TURN_START, "slope" up and down, "rough" ground), one
   each from its own seeded start, or K each for an item written "name:K" ("rough:4":
-  a single rough start passes by luck what most starts fail). f_obj and its speed target are for straight flat
-  running, so a skill trial only constrains: it is passed as warpquad.skills judges it
+  a single rough start passes by luck what most starts fail). f_obj and its speed
+  target are for straight flat running, so a skill trial only constrains: it is passed
+  as warpquad.skills judges it
   (no fall; a turn's heading rate and path speed within TURN_TOL and PATH_SPEED_TOL).
   A search that sees only straight flat trials can buy f_obj with the turns it never
   tries (the canter searched at c839f96 fell in every turn of the bench's).
