@@ -266,3 +266,24 @@ def test_rollout_with_push_and_per_world_params(dog):
     )
     y = tr.body("chest")[0][-1, :, 1]
     assert y[0] > y[1] + 0.01  # only world 0 was pushed (+y)
+
+
+def test_flight_comp_lifts_a_gallop_and_leaves_a_gait_without_flight(dog):
+    """flight_comp (docs/controller.md): a gallop's leg frames, each in stance about 37% of
+    the cycle, sag under a stance lift of m g; with the lift divided by that share they run
+    higher. A gait graph with no flight (the pace: one leg of each frame always down) is
+    unchanged bit for bit, whatever the parameter."""
+    g = wq.load_gait("rotary_gallop")
+    i = g.params.index("flight_comp")
+    p = np.tile(g.params.default, (2, 1))
+    p[:, i] = [0.0, 1.0]
+    tr = wq.rollout(dog, g, 4.0, params=p, worlds=2, seed=3)
+    assert not tr.fallen.any(), tr.fall_time
+    z = tr.body("chest")[0][tr.time >= 2.0, :, 2].mean(axis=0)
+    assert z[1] > z[0] + 0.03, z
+    pace = wq.load_gait("pace")
+    pace.params.upper[i] = 1.0  # its file fixes the parameter at 0: no flight to make up
+    q = np.tile(pace.params.default, (2, 1))
+    q[:, i] = [0.0, 1.0]
+    tr = wq.rollout(dog, pace, 1.5, params=q, worlds=2, seed=None)
+    assert np.array_equal(tr.body_pos[:, 0], tr.body_pos[:, 1])

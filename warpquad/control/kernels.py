@@ -98,6 +98,9 @@ LATE_STRIKE = wp.constant(0.5)
 # A stance foot this far [m] above the ground under it, and not touching, has missed its
 # footing and reaches down for the ground (rough ground only, see there).
 STANCE_REACH_GAP = wp.constant(0.02)
+# flight compensation divides a frame's weight by the share of the cycle it stands on;
+# this floor keeps a gait graph with (almost) no stance from asking for unbounded lift
+MIN_FRAME_SUPPORT = wp.constant(0.2)
 
 
 @wp.func
@@ -384,6 +387,40 @@ def swing_fraction(p: wp.array2d(dtype=float), w: int, leg: int, ramp_frac: floa
     sw = p[w, L.P_SWING + leg]
     sw0 = 1.0 - p[w, L.P_START_DUTY]
     return sw0 + (sw - sw0) * ramp_frac
+
+
+@wp.func
+def stance_overlap(a1: float, d1: float, a2: float, d2: float):
+    """Length [cycles] of the overlap of two stance windows on the gait cycle, [a1, a1 + d1)
+    and [a2, a2 + d2) (a in [0, 1), d in [0, 1]): the second shifted by -1, 0 and +1."""
+    o = float(0.0)
+    for k in range(3):
+        b = a2 + float(k - 1)
+        o = o + wp.max(0.0, wp.min(a1 + d1, b + d2) - wp.max(a1, b))
+    return o
+
+
+@wp.func
+def frame_support(p: wp.array2d(dtype=float), cm: ControlModel, w: int, front: int, ramp_frac: float):
+    """Fraction [0, 1] of the gait cycle in which the leg frame has a leg in stance, by the
+    gait graph now (its duty factors shorten as v_d ramps up): the union of its two legs'
+    stance windows. 1: never in flight (the walk, the pace); a gallop's frames: 0.37-0.4."""
+    a0 = float(0.0)
+    d0 = float(0.0)
+    a1 = float(0.0)
+    d1 = float(0.0)
+    n = int(0)
+    for leg in range(4):
+        if cm.leg_front[leg] == front:
+            sw = swing_fraction(p, w, leg, ramp_frac)
+            if n == 0:
+                a0 = frac(p[w, L.P_LIFTOFF + leg] + sw)  # touch-down
+                d0 = 1.0 - sw
+            else:
+                a1 = frac(p[w, L.P_LIFTOFF + leg] + sw)
+                d1 = 1.0 - sw
+            n = n + 1
+    return wp.min(d0 + d1 - stance_overlap(a0, d0, a1, d1), 1.0)
 
 
 @wp.func
@@ -728,8 +765,17 @@ def control(
                 wsum = wsum_front
             fn = wsum / load_weight(p, w, leg, st.stance_t[w, leg], t_to_lo)
             h = p_lf[2] - gz
+            # a frame in flight for part of the cycle has its weight carried by its stance
+            # legs alone: over a cycle they must lift frame mass x g / support, not x g,
+            # or the height PD makes up the rest by sagging (the transverse gallop's
+            # frames, in stance 40% of the cycle, ran 3-6.5 cm low at speed and 9-11 cm
+            # low while speeding up; docs/controller.md)
+            lift = float(1.0)
+            if p[w, L.P_FLIGHT_COMP] != 0.0:
+                c = wp.max(frame_support(p, cm, w, front, ramp_frac), MIN_FRAME_SUPPORT)
+                lift = 1.0 + p[w, L.P_FLIGHT_COMP] * (1.0 / c - 1.0)
             fh = (
-                -cm.frame_mass[1 - front] * g[2]
+                -cm.frame_mass[1 - front] * g[2] * lift
                 + p[w, L.P_VF_KP_HEIGHT] * (h_des - h)
                 - p[w, L.P_VF_KD_HEIGHT] * v_lf[2]
             )

@@ -69,6 +69,10 @@ PARAMS: dict[str, tuple[str, str]] = {
         "share of a slope's rise, stance foot to leg frame, added to the frame's ground",
     ),
     "step_pitch": ("-", "share of a step's rise, rear to front frame's ground, in the leg frames' pitch"),
+    "flight_comp": (
+        "-",
+        "share of the weight a leg frame's flight leaves unsupported, added to its stance legs' lift",
+    ),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
