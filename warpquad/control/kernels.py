@@ -101,6 +101,8 @@ STANCE_REACH_GAP = wp.constant(0.02)
 # flight compensation divides a frame's weight by the share of the cycle it stands on;
 # this floor keeps a gait graph with (almost) no stance from asking for unbounded lift
 MIN_FRAME_SUPPORT = wp.constant(0.2)
+# a frame's stance share this close to 1 [cycles] is 1: no flight, no extra lift
+FULL_SUPPORT_TOL = wp.constant(1.0e-5)
 
 
 @wp.func
@@ -420,7 +422,10 @@ def frame_support(p: wp.array2d(dtype=float), cm: ControlModel, w: int, front: i
                 a1 = frac(p[w, L.P_LIFTOFF + leg] + sw)
                 d1 = 1.0 - sw
             n = n + 1
-    return wp.min(d0 + d1 - stance_overlap(a0, d0, a1, d1), 1.0)
+    u = d0 + d1 - stance_overlap(a0, d0, a1, d1)
+    if u >= 1.0 - FULL_SUPPORT_TOL:
+        return 1.0  # no flight (the pace's 0.5 + 0.5 may sum to a hair under 1)
+    return u
 
 
 @wp.func
