@@ -7,9 +7,11 @@ For one gait and controller, each trial from several seeded starts:
   turn's second half is within TURN_TOL of the command, and its speed along its path
   within PATH_SPEED_TOL of the target (a turn must not cost the gait its speed);
 - **slopes** of +-SLOPE_DEG (walk, trot and pace: SLOPE_GAITS), uphill and downhill from
-  the first metre on: passed when it does not fall;
+  the first metre on;
 - **rough ground** of ROUGH_RMS (2 cm for walk, trot and pace; 1 cm for the canter and
-  the gallops), correlation length ROUGH_WAVELENGTH: passed when it does not fall.
+  the gallops), correlation length ROUGH_WAVELENGTH;
+  both passed when the dog does not fall and keeps UNEVEN_MIN_SPEED of its target speed
+  along its path over the run's second half (a dog that stops has not crossed them).
 Every trial runs SECONDS (20 s). tools/tune_defaults.py tunes the hand-set defaults on
 these trials and `warpquad bench` reports them.
 """
@@ -40,6 +42,9 @@ ROUGH_SEED = 1
 TURN_START = 4.0  # [s] straight before a turn: the start's speed ramp
 TURN_TOL = 0.15  # relative error of the heading rate
 PATH_SPEED_TOL = 0.15  # relative error of the speed along the path in a turn
+# on slopes and rough ground a dog may slow down, but one that has stopped (or crawls) has
+# not crossed them: passed also needs this share of the target speed along the path
+UNEVEN_MIN_SPEED = 0.5
 SECONDS = 20.0
 
 
@@ -102,7 +107,8 @@ def judge(gait, trial_list, tr_idx, res) -> dict:
     turn = np.array([trial_list[k].get("turn", 0.0) for k in tr_idx])
     fell = res.fallen.copy()
     turn_err, speed_err = turn_errors(turn, res.yaw_rate, res.path_speed, g.target_speed)
-    ok = ~fell & np.where(turn != 0, (turn_err <= TURN_TOL) & (speed_err <= PATH_SPEED_TOL), True)
+    moving = np.where(np.isfinite(res.path_speed), res.path_speed, 0.0) >= UNEVEN_MIN_SPEED * g.target_speed
+    ok = ~fell & np.where(turn != 0, (turn_err <= TURN_TOL) & (speed_err <= PATH_SPEED_TOL), moving)
     return {"passed": ok, "fell": fell, "turn_err": turn_err, "speed_err": speed_err}
 
 

@@ -486,6 +486,11 @@ def control(
     if ramp_frac >= 1.0:
         st.v_int[w] = wp.clamp(st.v_int[w] + (vd - v_fwd) * dt, -SPEED_INT_MAX, SPEED_INT_MAX)
     f_int = p[w, L.P_SPEED_KI] * st.v_int[w]
+    if m.hf_index[w] >= 0:
+        # rough ground slows the dog (bumps, higher paws), the integral winds up, and the
+        # harder push tipped the walk (14 of 24 runs fell at 2 cm; docs/controller.md);
+        # a dog on rough ground goes slower rather than pushing harder
+        f_int = f_int * p[w, L.P_ROUGH_KI]
 
     # -- 1. gait graph ------------------------------------------------------------------
     for leg in range(4):

@@ -73,6 +73,7 @@ PARAMS: dict[str, tuple[str, str]] = {
         "-",
         "share of the weight a leg frame's flight leaves unsupported, added to its stance legs' lift",
     ),
+    "rough_ki": ("-", "share of speed_ki used on rough ground (a height field)"),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
