@@ -410,3 +410,32 @@ def test_slope_carry_climbs_and_touches_nothing_else(dog):
         on = wq.rollout(dog, g, 2.0, params=g.params.default, worlds=1, seed=3, terrain=t)
         no = wq.rollout(dog, g, 2.0, params=off, worlds=1, seed=3, terrain=t)
         assert np.array_equal(on.body_pos, no.body_pos)
+
+
+def test_rough_ki_keeps_the_walk_up_on_rough_ground_and_touches_nothing_else(dog):
+    """rough_ki (docs/controller.md): on 2-cm rough ground the walk's speed integral winds
+    up and the harder push tips it; with its default share (0.25) of speed_ki on a height
+    field the walk crosses the field that felled every start at the full integral. On flat
+    ground the parameter changes no rollout, bit for bit."""
+    from warpquad.cases import CaseBatch, run_batch
+
+    g = wq.load_gait("walk")
+    i = g.params.index("rough_ki")
+    assert g.params.default[i] < 0.5
+    full = g.params.default.copy()
+    full[i] = 1.0
+    field = Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=1, extent=(-5.0, 34.0, -6.0, 6.0))
+    b = CaseBatch.make(
+        np.repeat(np.stack([g.params.default, full]), 8, axis=0),
+        seconds=20.0,
+        start_seed=np.tile(np.arange(8) + 3, 2),
+        terrain=[field] * 16,
+        speed_from=10.0,
+        speed_to=20.0,
+    )
+    res = run_batch(dog, g, b)
+    assert res.fallen[:8].sum() <= 1 and res.fallen[8:].sum() >= 6, res.fallen
+    assert np.all(res.path_speed[:8][~res.fallen[:8]] > 0.5 * g.target_speed), res.path_speed
+    on = wq.rollout(dog, g, 2.0, params=g.params.default, worlds=1, seed=3)
+    no = wq.rollout(dog, g, 2.0, params=full, worlds=1, seed=3)
+    assert np.array_equal(on.body_pos, no.body_pos)
