@@ -371,7 +371,7 @@ def format_report(res: dict, command: str | None = None) -> str:
             "Turning left and right at the gait's rate after 4 s straight (passed: no fall, heading rate within 15% "
             "and speed along the path within 15% over the turn's second half; the measured rate in brackets); "
             "slopes of +-8 degrees (walk, trot, pace) and rough ground (2 cm RMS walk, trot, pace; 1 cm the others): "
-            "passed = no fall.",
+            "passed = no fall and at least half the target speed along the path over the run's second half.",
             "",
             "| gait | params | turn left [deg/s] | turn right [deg/s] | slope up | slope down | rough |",
             "| --- | --- | --- | --- | --- | --- | --- |",
