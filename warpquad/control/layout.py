@@ -74,7 +74,7 @@ P_LOAD_RAMP = wp.constant(63)  # [s] a stance leg's load share ramps up over thi
 P_CROSS_GUARD = wp.constant(64)  # [-] share undone of a swing foot's crossing past CROSS_MARGIN over the midline
 P_SLOPE_CARRY = wp.constant(65)  # [-] share of a slope's rise, stance foot to leg frame, added to the frame's ground
 P_STEP_PITCH = wp.constant(66)  # [-] share of a step's rise, rear to front frame's ground, in the leg frames' pitch
-P_FLIGHT_COMP = wp.constant(67)  # [-] share of the weight a leg frame's flight leaves unsupported, added to its stance legs' lift
+P_FLIGHT_COMP = wp.constant(67)  # [-] share of the weight a frame's flight leaves unsupported, added to its lift
 P_ROUGH_KI = wp.constant(68)  # [-] share of speed_ki used on rough ground (a height field)
 
 # the first of each per-leg block

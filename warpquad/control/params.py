@@ -69,10 +69,7 @@ PARAMS: dict[str, tuple[str, str]] = {
         "share of a slope's rise, stance foot to leg frame, added to the frame's ground",
     ),
     "step_pitch": ("-", "share of a step's rise, rear to front frame's ground, in the leg frames' pitch"),
-    "flight_comp": (
-        "-",
-        "share of the weight a leg frame's flight leaves unsupported, added to its stance legs' lift",
-    ),
+    "flight_comp": ("-", "share of the weight a frame's flight leaves unsupported, added to its lift"),
     "rough_ki": ("-", "share of speed_ki used on rough ground (a height field)"),
 }
 PARAM_NAMES = tuple(PARAMS)
