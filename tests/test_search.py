@@ -254,6 +254,12 @@ def test_resume_extends_to_the_uninterrupted_run(dog, tmp_path):
             threads=2,
             progress=stop_after_first,
         )
+    # stopped after 4 iterations: resuming to 4 finishes it as a 4-iteration run, to 3 is refused
+    four = optimize(dog, SearchConfig(**dict(CFG, iterations=4)), out_dir=tmp_path / "b", resume=True, threads=2)
+    assert [h["best_score"] for h in four["history"]] == [h["best_score"] for h in five["history"][:4]]
+    assert json.loads((tmp_path / "b" / "checkpoint.json").read_text())["config"]["iterations"] == 4
+    with pytest.raises(wq.WarpquadError, match="fewer than the 4 done"):
+        optimize(dog, SearchConfig(**dict(CFG, iterations=3)), out_dir=tmp_path / "b", resume=True)
     b = optimize(dog, SearchConfig(**dict(CFG, iterations=5)), out_dir=tmp_path / "b", resume=True, threads=2)
     assert np.array_equal(five["best"], b["best"])
     assert [h["best_score"] for h in five["history"]] == [h["best_score"] for h in b["history"]]

@@ -17,7 +17,8 @@ by their own seed, every case's result is independent of the batch it runs in; s
 same seed gives the same result whatever the threads, batch slots or machines. A
 checkpoint (incumbent, history, the generators' states) is written atomically after
 every iteration; `resume` continues from it, also to a larger `iterations`, and ends
-where an uninterrupted run would. Any other changed setting is refused.
+where an uninterrupted run would (to exactly the count done, it records that count, as a
+run of that length would; to fewer, it is refused). Any other changed setting is refused.
 """
 
 from __future__ import annotations
@@ -184,7 +185,8 @@ def optimize(
         config: the SearchConfig.
         out_dir: where checkpoint.json (every iteration), best.toml, history.json and
             trials.json go.
-        resume: continue from out_dir/checkpoint.json (also to more iterations).
+        resume: continue from out_dir/checkpoint.json (also to more iterations; to the
+            count done, finish there; never to fewer).
         start: the start point (P,); default the gait's defaults.
         progress: callback(iteration, config, best_row, cases_per_s, improved, eta_s).
         say: callback(text) for the start-of-run estimate.
@@ -226,6 +228,10 @@ def optimize(
         rng.bit_generator.state = ck["rng_state"]
         cma_state = ck.get("cma_state")
         it0 = ck["iteration"] + 1
+        if config.iterations < it0:
+            raise WarpquadError(
+                f"{ckpt_path}: --resume: --iterations {config.iterations} is fewer than the {it0} done there"
+            )
     ev = Evaluator(dog, gait, config.trials, runner=runner, threads=threads, device=device)
     cma_es = None
     try:
@@ -281,6 +287,10 @@ def optimize(
             if progress is not None:
                 eta = wall * (config.iterations - it - 1)
                 progress(it, config, best_row, cases / max(wall, 1e-9), improved, eta)
+        if resume and it0 == config.iterations and out is not None:
+            # resumed exactly at its end (a run stopped after that many iterations): the
+            # checkpoint now records the count asked for, as a run of that count writes it
+            _save(out, gait, config, it0 - 1, best, best_row, history, rng, cma_es)
     finally:
         ev.close()
     best_terms = {k: best_row[k] for k in TERMS}
