@@ -17,8 +17,9 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   each from its own seeded start, or K each for an item written "name:K" ("rough:4":
   a single rough start passes by luck what most starts fail). f_obj and its speed
   target are for straight flat running, so a skill trial only constrains: it is passed
-  as warpquad.skills judges it
-  (no fall; a turn's heading rate and path speed within TURN_TOL and PATH_SPEED_TOL).
+  as warpquad.skills judges it (no fall; a turn's heading rate and path speed within
+  TURN_TOL and PATH_SPEED_TOL; a slope's or rough ground's path speed at least
+  UNEVEN_MIN_SPEED of the target).
   A search that sees only straight flat trials can buy f_obj with the turns it never
   tries (the canter searched at c839f96 fell in every turn of the bench's).
 Every candidate runs every trial, in one batch, so no score depends on the candidate's
@@ -46,7 +47,7 @@ from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
 from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start
-from .skills import PATH_SPEED_TOL, TURN_START, TURN_TOL, turn_errors
+from .skills import PATH_SPEED_TOL, TURN_START, TURN_TOL, UNEVEN_MIN_SPEED, turn_errors
 from .skills import trials as skill_trials
 from .terrain import Terrain
 
@@ -383,7 +384,17 @@ class Evaluator:
             np.maximum(path_rel - PATH_SPEED_TOL, 0.0) / PATH_SPEED_TOL
             + np.maximum(turn_rel - TURN_TOL, 0.0) / TURN_TOL,
         )
-        violation = (fallen * (FALL_WEIGHT + early)).sum(axis=0) + speed_miss.sum(axis=0) + turn_miss.sum(axis=0)
+        # a slope or rough ground (skill trial, not a turn): the path speed short of
+        # UNEVEN_MIN_SPEED of the target, in units of it (warpquad.skills.judge's floor)
+        uneven = tr.skill[:, None] & ~turning
+        path_share = np.where(np.isfinite(res.path_speed), res.path_speed, 0.0).reshape(shape) / self.gait.target_speed
+        slow_miss = np.where(fallen | ~uneven, 0.0, np.maximum(UNEVEN_MIN_SPEED - path_share, 0.0) / UNEVEN_MIN_SPEED)
+        violation = (
+            (fallen * (FALL_WEIGHT + early)).sum(axis=0)
+            + speed_miss.sum(axis=0)
+            + turn_miss.sum(axis=0)
+            + slow_miss.sum(axis=0)
+        )
         feasible = violation == 0.0
         score = np.where(feasible, out["f_obj"], INFEASIBLE + violation)
         return Scores(

@@ -635,6 +635,17 @@ def control(
         y_rear = y_rear / float(n_stance_rear)
         yy_rear = yy_rear - float(n_stance_rear) * y_rear * y_rear
         gz_rear = gz_rear / float(n_stance_rear)
+    # flight compensation: a frame in flight for part of the cycle has its weight carried
+    # by its stance legs alone; over a cycle they must lift frame mass x g / support, not
+    # x g, or the height PD makes up the rest by sagging (the transverse gallop's frames,
+    # in stance 40% of the cycle, ran 3-6.5 cm low at speed; docs/controller.md). Once
+    # per frame and step, applied to each stance leg's share below
+    lift_front = float(1.0)
+    lift_rear = float(1.0)
+    k_fl = p[w, L.P_FLIGHT_COMP]
+    if k_fl != 0.0:
+        lift_front = 1.0 + k_fl * (1.0 / wp.max(frame_support(p, cm, w, 1, ramp_frac), MIN_FRAME_SUPPORT) - 1.0)
+        lift_rear = 1.0 + k_fl * (1.0 / wp.max(frame_support(p, cm, w, 0, ramp_frac), MIN_FRAME_SUPPORT) - 1.0)
     for leg in range(4):
         front = cm.leg_front[leg]
         lf = cm.leg_frame[leg]
@@ -775,15 +786,9 @@ def control(
                 wsum = wsum_front
             fn = wsum / load_weight(p, w, leg, st.stance_t[w, leg], t_to_lo)
             h = p_lf[2] - gz
-            # a frame in flight for part of the cycle has its weight carried by its stance
-            # legs alone: over a cycle they must lift frame mass x g / support, not x g,
-            # or the height PD makes up the rest by sagging (the transverse gallop's
-            # frames, in stance 40% of the cycle, ran 3-6.5 cm low at speed and 9-11 cm
-            # low while speeding up; docs/controller.md)
-            lift = float(1.0)
-            if p[w, L.P_FLIGHT_COMP] != 0.0:
-                c = wp.max(frame_support(p, cm, w, front, ramp_frac), MIN_FRAME_SUPPORT)
-                lift = 1.0 + p[w, L.P_FLIGHT_COMP] * (1.0 / c - 1.0)
+            lift = lift_rear
+            if front != 0:
+                lift = lift_front
             fh = (
                 -cm.frame_mass[1 - front] * g[2] * lift
                 + p[w, L.P_VF_KP_HEIGHT] * (h_des - h)
