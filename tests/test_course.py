@@ -439,3 +439,25 @@ def test_rough_ki_keeps_the_walk_up_on_rough_ground_and_touches_nothing_else(dog
     on = wq.rollout(dog, g, 2.0, params=g.params.default, worlds=1, seed=3)
     no = wq.rollout(dog, g, 2.0, params=full, worlds=1, seed=3)
     assert np.array_equal(on.body_pos, no.body_pos)
+
+
+def test_skill_judge_needs_half_the_speed_on_uneven_ground():
+    """A slope or rough-ground trial passes only standing and at least UNEVEN_MIN_SPEED of
+    the target speed along the path (a dog that stops has not crossed it); a turn keeps
+    its own criteria, and a fall fails either."""
+    from types import SimpleNamespace
+
+    from warpquad import skills
+
+    g = wq.load_gait("walk")
+    tl = skills.trials(g)
+    kinds = [t["kind"] for t in tl]
+    rough, turn = kinds.index("rough"), kinds.index("turn")
+    v = g.target_speed
+    res = SimpleNamespace(
+        fallen=np.array([False, False, False, True, False]),
+        yaw_rate=np.array([0.0, 0.0, 0.0, 0.0, tl[turn]["turn"]]),
+        path_speed=np.array([0.6 * v, 0.4 * v, np.nan, 0.9 * v, 0.95 * v]),
+    )
+    j = skills.judge(g, tl, np.array([rough, rough, rough, rough, turn]), res)
+    assert j["passed"].tolist() == [True, False, False, False, True]
