@@ -670,6 +670,8 @@ def report(res) -> str:
             f"{push_cell(r)} | {sweep_cell(r)} | {skills_cell(r)} | {verdict(r)} | {targets_cell(r)} | {gate_cell(r)} |"
         )
     for r in res["gaits"]:
+        if r.get("note"):  # what the row's run did that the columns do not say (kept in the JSON)
+            out += ["", f"{r['gait']}: {r['note']}"]
         if "rescored" in r:
             x = r["rescored"]
             out += [

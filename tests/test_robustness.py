@@ -197,6 +197,9 @@ def test_crossover_guard_keeps_the_far_hind_foot_from_crossing_under(dog):
     g = load_gait("trot")
     P = np.tile(g.params.default, (2, 1))
     P[:, g.params.index("cross_guard")] = [0.0, 1.0]
+    # at the trot's earlier cadence (0.4045-s strides), where the unguarded trot does
+    # cross and fall: at the hand-set's 0.315 s its quicker steps catch this push unguarded
+    P[:, g.params.index("stride_period")] = 0.4045
     t0 = float(push_start(g, P[0], 0.0, 4.0))
     push = dict(link=dog.link_index("pelvis"), force=(0.0, 150.0, 0.0), start=t0, duration=0.2, frame="heading")
     tr = rollout(dog, g, seconds=t0 + 2.5, params=P, worlds=2, seed=None, pushes=[push], record_hz=100)
