@@ -113,6 +113,33 @@ def test_schedule_blends_over_a_stride_the_short_way_round():
     assert vals[2][1] < np.radians(15.0)  # the turn rate changes no faster than TURN_CHANGE_RATE
 
 
+def test_slowing_down_the_gait_changes_late_in_the_speed_ramp():
+    g1, g2 = wq.load_gait("transverse_gallop"), wq.load_gait("canter")
+    P = np.stack([g1.params.default, g2.params.default])
+    iv, iT, ih = (g1.params.index(n) for n in ("speed", "stride_period", "height_front"))
+    P[0, ih], P[1, ih] = 0.40, 0.50  # a parameter that blends with the gait
+    t_gait = float(schedule.BLEND_STRIDES) * P[1, iT]
+    t_speed = abs(P[1, iv] - P[0, iv]) / float(schedule.SPEED_CHANGE_RATE)
+    assert t_speed > t_gait  # the case the lag is for
+    lag = float(schedule.SLOWING_GAIT_LAG) * (t_speed - t_gait)
+    t1 = 10.0
+
+    def at(P, t):
+        sch = schedule.build(np.array([[0.0, t1]]), P[None], np.zeros((1, 2)), "cpu")
+        p = wp.array(P[:1].astype(np.float32), dtype=float)
+        wp.launch(_sched, dim=1, inputs=[sch, p, t, wp.zeros(1, dtype=float)])
+        return p.numpy()[0]
+
+    early = at(P, t1 + 0.9 * lag)
+    assert early[ih] == pytest.approx(0.40, abs=1e-5)  # still the old gait...
+    assert early[iv] < P[0, iv] - 0.01  # ... while the speed already falls
+    assert at(P, t1 + lag + 0.5 * t_gait)[ih] == pytest.approx(0.45, abs=1e-5)
+    assert at(P, t1 + lag + t_gait)[ih] == pytest.approx(0.50, abs=1e-6)
+    up = P[::-1].copy()  # speeding up: the new gait blends in from the segment's start
+    assert at(up, t1 + 0.5 * float(schedule.BLEND_STRIDES) * up[1, iT])[ih] == pytest.approx(0.45, abs=1e-5)
+    assert schedule.blend_length(P[1, iT], P[1, iv] - P[0, iv]) == pytest.approx(t_speed)
+
+
 def test_steering_follows_the_turn_rate(dog):
     """A trot commanded to turn left at 45 deg/s turns at that rate (15%) and keeps its speed."""
     c = make_course([(3.0, "trot", 2.0, 0.0), (7.0, "trot", 2.0, 45.0)])

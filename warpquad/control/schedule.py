@@ -12,7 +12,8 @@ BLEND_STRIDES x the new segment's stride period:
   changes pace smoothly;
 - the turn rate likewise, over the blend or |change| / TURN_CHANGE_RATE, whichever is
   longer;
-- the desired speed over the blend or |change| / SPEED_CHANGE_RATE, whichever is longer.
+- the desired speed over the blend or |change| / SPEED_CHANGE_RATE, whichever is longer;
+  slowing down, the gait's blend starts later in that ramp (SLOWING_GAIT_LAG).
 The blend factor follows a smoothstep, so rates of change start and end at zero.
 """
 
@@ -39,6 +40,15 @@ SPEED_CHANGE_RATE = wp.constant(0.75)
 # trot onto its nose in 5 of 48 starts; at 0.55 rad/s^2 in 3; at 0.4 (3.9 s) in none.
 # Steady turns (the skill trials) pass as often either way.
 TURN_CHANGE_RATE = wp.constant(0.4)
+# Slowing down, the dog first slows in its old gait and changes gait later in the speed
+# ramp: the gait blend starts this fraction of (ramp - blend) after the segment starts (1:
+# it ends with the ramp). Blending at the segment's start, the tour's transverse gallop
+# -> canter (4.5 -> 3 m/s: a 2-s ramp, a 1-s blend) put the canter's footfalls under a
+# dog still running 4 m/s, and 2 of its 16 starts fell there; a lag of 0.5 or 1: none.
+# Blending the gait over the whole ramp instead (the pattern halfway between the gaits
+# for longer) fell in all 16. Speeding up needs no lag: the faster gait's pattern at the
+# slower speed holds (the transition matrix's chains up: none of their starts fell).
+SLOWING_GAIT_LAG = wp.constant(0.5)
 MAX_SEGMENTS = 32  # per world
 
 
@@ -81,9 +91,14 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
             p_now[w, i] = sch.params[w, 0, i]
         return sch.turn[w, 0]
     T_new = sch.params[w, k, L.P_STRIDE_PERIOD]
-    a_all = _smoothstep((t - sch.t0[w, k]) / wp.max(BLEND_STRIDES * T_new, 1.0e-3))
-    dv = wp.abs(sch.params[w, k, L.P_SPEED] - sch.params[w, k - 1, L.P_SPEED])
-    a_speed = _smoothstep((t - sch.t0[w, k]) / wp.max(wp.max(BLEND_STRIDES * T_new, dv / SPEED_CHANGE_RATE), 1.0e-3))
+    t_gait = BLEND_STRIDES * T_new  # the gait's own blend [s]
+    dv = sch.params[w, k, L.P_SPEED] - sch.params[w, k - 1, L.P_SPEED]
+    t_speed = wp.max(t_gait, wp.abs(dv) / SPEED_CHANGE_RATE)  # the speed ramp [s]
+    a_speed = _smoothstep((t - sch.t0[w, k]) / wp.max(t_speed, 1.0e-3))
+    lag = float(0.0)  # speeding up, the new gait blends in over the ramp's first strides
+    if dv < 0.0:
+        lag = SLOWING_GAIT_LAG * (t_speed - t_gait)
+    a_all = _smoothstep((t - sch.t0[w, k] - lag) / wp.max(t_gait, 1.0e-3))
     for i in range(p_now.shape[1]):
         x0 = sch.params[w, k - 1, i]
         x1 = sch.params[w, k, i]
