@@ -31,3 +31,13 @@ def test_an_unclosed_block_names_it(tmp_path, tool):
     (tmp_path / "README.md").write_text("x\n<!-- generated: bench -->\n| a |\n")
     with pytest.raises(SystemExit, match=r"bench.*no closing"):
         tool.main(["--check", "--readme", str(tmp_path / "README.md")])
+
+
+def test_bench_courses_refuses_an_unknown_course_and_keeps_the_file(tmp_path, script, capsys):
+    tool = script("tools/bench_courses.py")
+    text = (ROOT / "results" / "bench.json").read_text()
+    (tmp_path / "bench.json").write_text(text)
+    assert tool.main(["--courses", "nope", "--why", "x", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'nope'" in err[0] and "tour" in err[0]
+    assert (tmp_path / "bench.json").read_text() == text and not (tmp_path / "BENCH.md").exists()

@@ -415,6 +415,10 @@ def format_report(res: dict, command: str | None = None) -> str:
                 f"| {pct(c['worst_speed_error'])} | {pct(c['worst_turn_rate_error'])} | {st} | "
                 f"{c['wall_s']:.0f} |"
             )
+        for c in res["courses"]:  # rows redone on their own (tools/bench_courses.py)
+            r = c.get("remeasured")
+            if r:
+                out.append(f"\n{c['course']}: measured again at commit {r['commit']} ({r['cpu']}): {r['why']}")
     out += [
         "",
         f"Throughput ({tp['scene']}, {tp['worlds']} worlds, {tp['seconds']:g} s, all cores): warpquad "
