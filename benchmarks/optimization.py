@@ -112,6 +112,13 @@ ROOT = Path(__file__).resolve().parents[1]
 # which on the report's draws beats the hand-set on every measure (92.2% of the random
 # pushes against 90.2%, 120 N against 85, 60 of 60 skill trials against 59, held-out f_d
 # 0.231 against 0.237) at f_obj 0.96 x.
+# The pace's search, run again from its faster hand-set (0.31-s strides, 99.2% of 128 random
+# 150-N pushes: 30 x 32, 48.5 min, best f_obj 0.49 x on its trials), found no gate point
+# that kept the hand-set's random pushes: along hand-set -> best they kept 95.3-97.7% of
+# the gate's 128 against its 98.4%, at 125-130 N on the sweep (the hand-set 125); past
+# alpha 0.375 they also lost climbs and rough ground. Its 4 pushed trials, at 0.5-1 x the
+# level, do not guard the random pushes; a next pace search wants the trot's full-level
+# pushes (--pushes 16 --push-floor 1).
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
     "trot": ["--pushes", "16", "--push-floor", "1", "--skills", "turn,slope,rough:4"],
