@@ -71,7 +71,10 @@ QUICK = Settings(
     measured_after=4.0,
     throughput_worlds=64,
     throughput_seconds=0.5,
-    push=SweepConfig(phases=1, max_force=600.0, tol=50.0, forces_per_round=3),
+    # 50, 100, 150 N in one round: the quick run checks the table, not the gaits' limits,
+    # and each round past 150 N (the highest level a gait must keep) cost the test run
+    # tens of seconds once the trot and the pace held it
+    push=SweepConfig(phases=1, max_force=150.0, tol=50.0, forces_per_round=3),
     random_pushes=16,
     step_heights=(0.05,),
     step_offsets=2,
