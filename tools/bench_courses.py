@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main(argv=None) -> int:
     from warpquad.bench.machine import machine_info
-    from warpquad.bench.suite import course_row, format_report
+    from warpquad.bench.suite import bench_md, course_row
     from warpquad.io import atomic_write_text
     from warpquad.morphology import load_dog
 
@@ -58,9 +58,7 @@ def main(argv=None) -> int:
             flush=True,
         )
     atomic_write_text(path, json.dumps(res, indent=2) + "\n")
-    atomic_write_text(
-        Path(a.out) / "BENCH.md", "# warpquad bench: the six gaits\n\n" + format_report(res, res.get("command"))
-    )
+    atomic_write_text(Path(a.out) / "BENCH.md", bench_md(res, res.get("command")))
     return 0
 
 

@@ -442,6 +442,11 @@ def format_report(res: dict, command: str | None = None) -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
+def bench_md(res: dict, command: str | None = None) -> str:
+    """BENCH.md's whole text: its title, then format_report."""
+    return "# warpquad bench: the six gaits\n\n" + format_report(res, command)
+
+
 def write_results(res: dict, out_dir: Path, argv=None) -> list[Path]:
     """results/BENCH.md and bench.json (quick runs: BENCH_quick.md, bench_quick.json); a
     full run also writes its push and step sweeps as results/robustness.{md,json,png}
@@ -456,9 +461,7 @@ def write_results(res: dict, out_dir: Path, argv=None) -> list[Path]:
     stem = "" if res["mode"] == "full" else "_quick"
     paths = [
         atomic_write_text(out_dir / f"bench{stem}.json", json.dumps(res, indent=2) + "\n"),
-        atomic_write_text(
-            out_dir / f"BENCH{stem}.md", "# warpquad bench: the six gaits\n\n" + format_report(res, command)
-        ),
+        atomic_write_text(out_dir / f"BENCH{stem}.md", bench_md(res, command)),
     ]
     if res["mode"] == "full" and robust is not None:
         paths += R.write_results(robust, out_dir, argv)
