@@ -292,15 +292,16 @@ def test_terrain_grade_is_the_ground_under_the_body(dog, t):
 def test_trot_crosses_rough_ground(dog):
     """2 cm RMS rough ground (0.4 m correlation), 6 fields x 2 starts x 12 s. Before the
     controller read the terrain along its swings and under its stance feet
-    (docs/controller.md, uneven ground) the trot fell in 10 of these 12 runs; now in 1."""
+    (docs/controller.md, uneven ground) the trot fell in 10 of these 12 runs; then in 1.
+    It slows for the broken ground (rough_slow), to about 85% of its target."""
     from warpquad.cases import CaseBatch, run_batch
 
     g = wq.load_gait("trot")
     fields = [Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=s) for s in range(1, 7) for _ in range(2)]
     b = CaseBatch.make(np.tile(g.params.default, (12, 1)), seconds=12.0, start_seed=[11, 12] * 6, terrain=fields)
     res = run_batch(dog, g, b)
-    assert res.fallen.sum() <= 2, res.fall_time
-    assert np.all(res.speed[~res.fallen] > 1.7)
+    assert res.fallen.sum() <= 1, res.fall_time
+    assert np.all(res.speed[~res.fallen] > 0.75 * g.target_speed), res.speed
 
 
 def _clockwork_trot(seconds=4.0, hz=100.0):
@@ -466,6 +467,32 @@ def test_rough_ki_keeps_the_walk_up_on_rough_ground_and_touches_nothing_else(dog
     on = wq.rollout(dog, g, 2.0, params=g.params.default, worlds=1, seed=3)
     no = wq.rollout(dog, g, 2.0, params=full, worlds=1, seed=3)
     assert np.array_equal(on.body_pos, no.body_pos)
+
+
+def test_rough_slow_slows_the_trot_for_broken_ground_and_touches_nothing_else(dog):
+    """rough_slow (docs/controller.md): on the rough course's field (2 cm, seed 1) the trot
+    at its full 2 m/s falls where the ground drops 11 cm in 0.7 m; slowing for the relief
+    ahead, it crosses the field from every start, slower but not stopped. On flat ground and
+    a slope (not a height field) the parameter changes no rollout, bit for bit."""
+    g = wq.load_gait("trot")
+    i = g.params.index("rough_slow")
+    assert g.params.default[i] > 0.0
+    off = g.params.default.copy()
+    off[i] = 0.0
+    field = Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=1)
+    tr = wq.rollout(dog, g, 20.0, params=np.stack([g.params.default] * 12 + [off] * 12), worlds=24, seed=0,
+                    terrain=field, record_hz=10)
+    fell = np.asarray(tr.fallen)
+    assert fell[:12].sum() == 0 and fell[12:].sum() >= 3, fell
+    x = np.asarray(tr.body_pos)[:, :12, 0, 0]
+    t = np.asarray(tr.time)
+    k = np.searchsorted(t, 10.0)
+    v = (x[-1] - x[k]) / (t[-1] - t[k])
+    assert np.all(v > 0.75 * g.target_speed) and np.all(v < 0.95 * g.target_speed), v
+    for ter in (None, Terrain(kind="slope", angle_deg=-8.0)):
+        on = wq.rollout(dog, g, 2.0, params=g.params.default, worlds=1, seed=3, terrain=ter)
+        no = wq.rollout(dog, g, 2.0, params=off, worlds=1, seed=3, terrain=ter)
+        assert np.array_equal(on.body_pos, no.body_pos)
 
 
 def test_skill_judge_needs_half_the_speed_on_uneven_ground():

@@ -86,6 +86,16 @@ FRICTION_MARGIN = wp.constant(0.8)
 # spaced along its path (8: 5-10 cm apart on a trot's step, finer than the 0.4 m bumps of
 # the rough ground; 4 let the trot stub more: 10 of 24 runs fell against 6) ...
 SWING_LOOKAHEAD_SAMPLES = wp.constant(8)
+# Slowing for rough ground (rough_slow): the ground's relief is read along the heading from
+# under the pelvis to ROUGH_AHEAD_S of travel at the commanded speed ahead of the chest
+# (0.75 s: at ROUGH_SPEED_RATE a dog slows by 0.56 m/s in that time, so it has slowed
+# when it reaches the feature), at ROUGH_SAMPLES points (12: about 15 cm apart for the
+# trot, finer than the 0.4 m bumps) ...
+ROUGH_AHEAD_S = wp.constant(0.75)
+ROUGH_SAMPLES = wp.constant(12)
+# ... and the desired speed follows the limit it sets at no more than this [m/s^2], the
+# rate at which a course's segments change speed (SPEED_CHANGE_RATE, control/schedule.py)
+ROUGH_SPEED_RATE = wp.constant(0.75)
 # ... and lifts the paw by this many times the ground's relief under the path (its highest
 # point above its lowest, relative to the line from lift-off to landing). Trot on 2 cm
 # rough ground, 24 runs: 1x fell in 17, 2x in 6, 3x in 14 (a high paw lands late).
@@ -158,6 +168,24 @@ def swing_terrain(m: Model, w: int, pos: wp.vec3, start: wp.vec3, target: wp.vec
     return ahead, hi - lo
 
 
+@wp.func
+def relief_ahead(m: Model, w: int, a: wp.vec3, b: wp.vec3):
+    """The relief [m] of the ground from a to b (world points; their heights ignored): its
+    highest point above its lowest, measured from the straight line between the ground at
+    a and at b, so a plane has none (swing_terrain's measure, over the body's path)."""
+    ga = ground_height(m, w, a[0], a[1])
+    gb = ground_height(m, w, b[0], b[1])
+    lo = float(0.0)
+    hi = float(0.0)
+    for k in range(ROUGH_SAMPLES):
+        f = float(k + 1) / float(ROUGH_SAMPLES + 1)
+        c = a * (1.0 - f) + b * f
+        dev = ground_height(m, w, c[0], c[1]) - (ga * (1.0 - f) + gb * f)
+        lo = wp.min(lo, dev)
+        hi = wp.max(hi, dev)
+    return hi - lo
+
+
 @wp.struct
 class ControlModel:
     """The controller's view of the dog (shared by all worlds)."""
@@ -189,6 +217,7 @@ class ControlState:
     yaw_d: wp.array(dtype=float)  # desired heading [rad] (turns at the commanded rate)
     path: wp.array(dtype=wp.vec3)  # the point on the desired path the dog is abreast of (world) [m]
     v_int: wp.array(dtype=float)  # integrated forward speed error [m] (speed_ki)
+    rough_share: wp.array(dtype=float)  # share of the commanded speed the rough ground ahead allows (rough_slow)
     segment: wp.array(dtype=int)  # the course segment v_int was integrated in
     stance_t: wp.array2d(dtype=float)  # [W, 4] time since the foot touched down [s] (load_ramp)
 
@@ -477,6 +506,17 @@ def control(
     heading = wp.vec3(wp.cos(yaw), wp.sin(yaw), 0.0)
     lateral = wp.vec3(-wp.sin(yaw), wp.cos(yaw), 0.0)
     p_pel = sc.p[w, cm.pelvis]
+    # slowing for rough ground: a dog slows where the ground ahead is broken rather than
+    # crossing it at its flat-ground speed (the trot at 2 m/s fell in 11 of 96 runs on 2 cm
+    # ground, at 1.6 m/s in none; docs/controller.md). The desired speed is divided by
+    # 1 + rough_slow x the relief ahead, and follows that limit at ROUGH_SPEED_RATE.
+    if m.hf_index[w] >= 0 and p[w, L.P_ROUGH_SLOW] > 0.0:
+        v_cmd = p[w, L.P_SPEED]
+        p_ahead = sc.p[w, cm.chest] + heading * (v_cmd * ROUGH_AHEAD_S)
+        share_d = 1.0 / (1.0 + p[w, L.P_ROUGH_SLOW] * relief_ahead(m, w, p_pel, p_ahead))
+        ds = ROUGH_SPEED_RATE * dt / wp.max(v_cmd, TURN_MIN_SPEED)
+        st.rough_share[w] = wp.clamp(share_d, st.rough_share[w] - ds, st.rough_share[w] + ds)
+        vd = vd * st.rough_share[w]
     e_lat = wp.dot(p_pel - st.path[w], lateral)
     vyd = wp.clamp(-p[w, L.P_PATH_KP] * e_lat, -PATH_VY_MAX, PATH_VY_MAX)
     gc = p[w, L.P_GRAVITY_COMP]
