@@ -161,3 +161,80 @@ def test_bad_skill_trials_name_the_setting(tmp_path, capsys):
     _one_line_exit_2(capsys, base + ["--seconds", "6", "--skills", "turn,tunr"], "skills: unknown kind or trial 'tunr'")
     _one_line_exit_2(capsys, base + ["--seconds", "3", "--skills", "turn left"], "seconds must exceed 5")
     assert not out.exists()
+
+
+def test_course_sources_name_the_course_key(tmp_path, capsys):
+    """A course's gait or params file that is missing or of the wrong gait, a negative
+    terrain seed: one line naming the course file and the segment's key, exit 2."""
+    seg = "[[segment]]\nduration = 1.0\nspeed = 2.0\n"
+    cases = {
+        "segment[0].gait": seg + 'gait = "nosuch.toml"\n',
+        "segment[0].params": seg + 'gait = "trot"\nparams = "nosuch_params.toml"\n',
+        "terrain.seed": seg + 'gait = "trot"\n[terrain]\nkind = "rough"\nseed = -1\n',
+        "terrain.angle_deg": seg + 'gait = "trot"\n[terrain]\nkind = "slope"\nangle_deg = 60.0\n',
+    }
+    for key, text in cases.items():
+        p = tmp_path / f"{key.replace('.', '_')}.toml"
+        p.write_text(text)
+        err = _one_line_exit_2(capsys, ["run", "--course", str(p)], p)
+        assert key in err, err
+    # a params file of another gait: named, with the key it fails on
+    p = tmp_path / "wrong_gait.toml"
+    p.write_text(seg + f'gait = "trot"\nparams = "{gaits_dir() / "optimized" / "pace.toml"}"\n')
+    err = _one_line_exit_2(capsys, ["run", "--course", str(p)], p)
+    assert "segment[0].params" in err and "params.speed" in err, err
+
+
+def test_swing_bounds_outside_0_1_are_refused(tmp_path, capsys):
+    g = tmp_path / "gait.toml"
+    text = (gaits_dir() / "trot.toml").read_text()
+    g.write_text(
+        text.replace(
+            "swing_LF = { default = 0.5500, lower = 0.5, upper = 0.6 }",
+            "swing_LF = { default = 0.5500, lower = -0.5, upper = 1.5 }",
+        )
+    )
+    assert g.read_text() != text
+    err = _one_line_exit_2(capsys, ["run", "--gait", str(g), "--seconds", "0.1"], g)
+    assert "params.swing_LF" in err
+
+
+def test_bad_seeds_windows_gaits_and_outputs_fail_before_any_work(tmp_path, capsys):
+    """Negative seeds, an infinite force, a clip window shorter than a stride, an unknown
+    gait for a reference, an output under a file: exit 2 with one line, nothing written."""
+    for argv in (
+        ["run", "--gait", "trot", "--seconds", "0.1", "--seed", "-1"],
+        ["push", "--random", "2", "--gait", "trot", "--force", "inf"],
+    ):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2
+        assert "must be" in capsys.readouterr().err
+    ref = tmp_path / "ref.toml"
+    err = _one_line_exit_2(
+        capsys, ["reference", "--clip", "dog_run00", "--window", "459:567", "--gait", "foo", "--out", str(ref)], "foo"
+    )
+    assert "unknown gait" in err
+    for argv in (
+        ["reference", "--clip", "dog_walk00", "--window", "90:100", "--gait", "walk", "--out", str(ref)],
+        ["compare", "--gait", "walk", "--clip", "dog_walk00", "--window", "90:100", "--out", str(tmp_path / "cmp")],
+    ):
+        err = _one_line_exit_2(capsys, argv, "dog_walk00")
+        assert "no whole gait cycle" in err, err
+    err = _one_line_exit_2(
+        capsys, ["reference", "--clip", "dog_walk00", "--window", "5:5", "--gait", "walk", "--out", str(ref)], "5:5"
+    )
+    assert "is empty" in err
+    assert not ref.exists() and not (tmp_path / "cmp").exists()
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    for argv in (
+        ["run", "--course", "rough", "--seconds", "0.1", "--usd", str(blocker / "x.usda")],
+        ["compare", "--gait", "trot", "--clip", "dog_trot", "--out", str(blocker / "cmp")],
+    ):
+        err = _one_line_exit_2(capsys, argv, blocker)
+        assert "is a file" in err, err
+    err = _one_line_exit_2(
+        capsys, ["push", "--random", "2", "--gait", "trot", "--link", "nose", "--no-compare"], "nose"
+    )
+    assert "no link" in err

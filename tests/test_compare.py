@@ -273,7 +273,7 @@ def test_figures_are_not_blank(cli_run):
         (["--clip", "{empty}"], r"empty\.txt: -: empty file"),
         (["--clip", "{bad}"], r"bad\.txt: line 1: expected 81 numbers"),
         (["--clip", "dog_trot", "--window", "5"], r"--window: expected A:B"),
-        (["--clip", "dog_trot", "--window", "20:10"], r"dog_trot_joint_pos\.txt: window 20:10 outside 0:33"),
+        (["--clip", "dog_trot", "--window", "20:10"], r"dog_trot_joint_pos\.txt: window 20:10 is empty"),
         (["--clip", "dog_trot", "--window", "0:99"], r"window 0:99 outside 0:33"),
         (
             ["--clip", "dog_walk03", "--window", "0:100"],

@@ -480,8 +480,16 @@ def test_rough_slow_slows_the_trot_for_broken_ground_and_touches_nothing_else(do
     off = g.params.default.copy()
     off[i] = 0.0
     field = Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=1)
-    tr = wq.rollout(dog, g, 20.0, params=np.stack([g.params.default] * 12 + [off] * 12), worlds=24, seed=0,
-                    terrain=field, record_hz=10)
+    tr = wq.rollout(
+        dog,
+        g,
+        20.0,
+        params=np.stack([g.params.default] * 12 + [off] * 12),
+        worlds=24,
+        seed=0,
+        terrain=field,
+        record_hz=10,
+    )
     fell = np.asarray(tr.fallen)
     assert fell[:12].sum() == 0 and fell[12:].sum() >= 3, fell
     x = np.asarray(tr.body_pos)[:, :12, 0, 0]
@@ -515,3 +523,18 @@ def test_skill_judge_needs_half_the_speed_on_uneven_ground():
     )
     j = skills.judge(g, tl, np.array([rough, rough, rough, rough, turn]), res)
     assert j["passed"].tolist() == [True, False, False, False, True]
+
+
+def test_a_bundled_course_is_found_by_name_or_its_repository_path(tmp_path, monkeypatch):
+    """run --course takes a bundled course's name (tour) or its path in the repository
+    (scenes/courses/tour.toml) from any directory, as --gait takes a gait's name."""
+    from warpquad.course import find_course
+
+    monkeypatch.chdir(tmp_path)
+    a = find_course("tour")
+    b = find_course("scenes/courses/tour.toml")
+    assert a.path == b.path and a.path.exists() and len(a.segments) == len(b.segments) > 1
+    mine = tmp_path / "scenes" / "courses" / "tour.toml"  # a file of one's own wins
+    mine.parent.mkdir(parents=True)
+    mine.write_text('[[segment]]\nduration = 1.0\ngait = "walk"\nspeed = 1.0\n')
+    assert len(find_course("scenes/courses/tour.toml").segments) == 1

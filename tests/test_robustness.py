@@ -182,6 +182,13 @@ def test_random_pushes_are_seeded_and_judged(dog, tmp_path, capsys):
     assert out[0]["n"] == 4 and out[0]["force_n"] == 50.0 and len(out[0]["cases"]) == 4
     assert (tmp_path / "random_pushes_trot.png").stat().st_size > 0
     assert main(["push", "--gait", "trot", "--force", "50"]) == 2  # --force is for --random
+    # other links and one direction: the phases drawn are the same as the default's
+    h = random_pushes(dog, "trot", 6, 60.0, seed=3, links=["head", "lf_upper"], direction_deg=450.0)
+    assert {x["link"] for x in h["cases"]} <= {"head", "lf_upper"} and h["links"] == ["head", "lf_upper"]
+    assert all(x["direction_deg"] == 90.0 for x in h["cases"]) and h["direction_deg"] == 90.0
+    assert [x["phase"] for x in h["cases"]] == [x["phase"] for x in a["cases"]]
+    assert h["by_direction"]["n"][4] == 6  # the 90-112.5 degree bin
+    assert main(["push", "--gait", "trot", "--link", "chest"]) == 2  # --link is for --random
 
 
 def test_crossover_guard_keeps_the_far_hind_foot_from_crossing_under(dog):

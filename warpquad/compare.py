@@ -43,7 +43,7 @@ import numpy as np
 
 from .constants import LEGS
 from .errors import WarpquadError
-from .mocap import FOOT_JOINTS, JOINTS, Clip, _touchdowns, foot_contacts
+from .mocap import FOOT_JOINTS, JOINTS, Clip, _touchdowns, foot_contacts, is_one_cycle
 from .reference import ClipScale, clip_scale
 from .resources import shown_path
 from .trajectory import phase_distance
@@ -218,6 +218,7 @@ def measure(clip: Clip, scale: ClipScale, *, looped: bool | None = None, label: 
     if looped is None:
         looped = len(_touchdowns(foot_contacts(clip)[:, 2], False)) <= 1
     contacts = foot_contacts(clip, looped=looped)
+    no_cycle = looped and not is_one_cycle(clip)  # shorter than a stride: no cycle (n == 0)
     fps = clip.fps
     p = p * scale.height  # heights, speeds and accelerations; foot paths get the leg scale below
     head = 0.5 * (p[:, _J[HEAD_POINT[0]]] + p[:, _J[HEAD_POINT[1]]])
@@ -235,7 +236,7 @@ def measure(clip: Clip, scale: ClipScale, *, looped: bool | None = None, label: 
         acc = np.concatenate([acc] * 3)
         td = _touchdowns(contacts[:, 2], False)
         starts = td[(td >= F) & (td < 2 * F)]
-        frames = [(int(a), int(a) + F) for a in starts[:1]]
+        frames = [] if no_cycle else [(int(a), int(a) + F) for a in starts[:1]]
         merged = max(0, len(starts) - 1)
     else:
         contacts, dropped = drop_blips(contacts)

@@ -238,9 +238,11 @@ def load_course(path) -> Course:
         try:
             g = load_gait(spec)
         except SceneError as e:
-            if e.file == s["gait"]:
-                raise SceneError(file, f"{key}.gait", e.problem) from None
-            raise
+            # an unknown name or an unreadable file is the course's error; a gait file that
+            # reads but is malformed keeps its own file and key, prefixed with the segment's
+            if e.file in (s["gait"], spec) and e.key in ("-", "gait"):
+                raise SceneError(file, f"{key}.gait", f"{s['gait']!r}: {e.problem}") from None
+            raise SceneError(file, f"{key}.gait", f"{e.file}: {e.key}: {e.problem}") from None
         speed = number(file, f"{key}.speed", s["speed"], positive=True)
         if speed > MAX_SPEED:
             raise SceneError(file, f"{key}.speed", f"must be <= {MAX_SPEED:g} m/s, got {speed:g}")
@@ -253,7 +255,13 @@ def load_course(path) -> Course:
                 raise SceneError(file, f"{key}.params", f"must be a parameter file path, got {s['params']!r}")
             pf = Path(s["params"])
             pf = pf if pf.is_absolute() else path.parent / pf
-            base, src = load_params_file(pf, g), str(pf)
+            try:
+                base, src = load_params_file(pf, g), str(pf)
+            except SceneError as e:
+                where = "" if e.key == "-" else f"{e.key}: "
+                raise SceneError(
+                    file, f"{key}.params", f"{s['params']!r} (for gait {g.name}): {where}{e.problem}"
+                ) from None
         segs.append(Segment(dur, g, speed, turn, _with_speed(g, base, speed), src))
     terrain = Terrain()
     if "terrain" in data:
@@ -286,10 +294,15 @@ def courses_dir() -> Path:
 
 
 def find_course(name_or_path) -> Course:
-    """A bundled course by name (scenes/courses/<name>.toml) or a course file path."""
+    """A bundled course by name (scenes/courses/<name>.toml) or a course file path; a
+    path that does not exist but names a bundled file (scenes/courses/tour.toml, given from
+    outside the repository) is the bundled one."""
     p = Path(str(name_or_path))
-    if p.suffix != ".toml" and not p.exists():
-        p = courses_dir() / f"{name_or_path}.toml"
+    if not p.exists():
+        if p.suffix != ".toml":
+            p = courses_dir() / f"{name_or_path}.toml"
+        elif p.parent.name == "courses" and (courses_dir() / p.name).exists():
+            p = courses_dir() / p.name
     return load_course(p)
 
 

@@ -8,7 +8,7 @@ import os
 import tomllib
 from pathlib import Path
 
-from .errors import SceneError
+from .errors import SceneError, WarpquadError
 
 
 def read_text(path) -> str:
@@ -84,4 +84,17 @@ def atomic_write_text(path, text: str) -> Path:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
+    return path
+
+
+def check_writable(path, option: str = "output") -> Path:
+    """path, if a file or folder could be made there: WarpquadError naming the option and
+    the path when one of its existing parents is a file (so a run fails before its work,
+    not at the end with half its outputs written)."""
+    path = Path(path)
+    for parent in path.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise WarpquadError(f"{option} {path}: cannot write there, {parent} is a file")
+            break
     return path

@@ -125,6 +125,8 @@ class Clip:
 
     def window(self, start: int, stop: int) -> Clip:
         """Frames [start, stop)."""
+        if not start < stop:
+            raise MocapError(f"{self.path}: window {start}:{stop} is empty (frames A:B need B > A)")
         if not 0 <= start < stop <= self.frames:
             raise MocapError(f"{self.path}: window {start}:{stop} outside 0:{self.frames}")
         return Clip(self.path, self.positions[start:stop], self.fps)
@@ -246,6 +248,14 @@ def _touchdowns(c: np.ndarray, looped: bool = False) -> np.ndarray:
     return np.flatnonzero(~c[:-1] & c[1:]) + 1
 
 
+def is_one_cycle(clip: Clip) -> bool:
+    """Whether a clip taken as a loop is one whole gait cycle: each foot touches down
+    exactly once around it (a window shorter than a stride has a foot that never
+    lifts or never lands, and is no cycle)."""
+    c = foot_contacts(clip, looped=True)
+    return all(len(_touchdowns(c[:, k], True)) == 1 for k in range(c.shape[1]))
+
+
 def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20, looped: bool | None = None) -> dict:
     """Gait-cycle features of a clip (a whole number of cycles works best).
 
@@ -265,6 +275,11 @@ def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20, loo
         scale = 1.0
     if looped is None:
         looped = len(_touchdowns(foot_contacts(clip), False)) <= 1
+    if looped and not is_one_cycle(clip):
+        raise WarpquadError(
+            f"{clip.path}: no whole gait cycle in {clip.frames} frames "
+            "(a one-cycle loop needs each foot to touch down once)"
+        )
     contacts = foot_contacts(clip, looped=looped)
     dt = 1.0 / clip.fps
     T = clip.frames * dt

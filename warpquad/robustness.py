@@ -510,6 +510,8 @@ def random_pushes(
     threads=None,
     device: str = "cpu",
     runner=None,
+    links=None,
+    direction_deg: float | None = None,
 ) -> dict:
     """n pushes of `force` [N] (default: the gait's push level) held cfg.duration, one batch:
     each a uniformly random horizontal direction (in the pushed link's heading frame), a
@@ -517,8 +519,14 @@ def random_pushes(
     first gait cycle after cfg.settle, from the unperturbed standing start. Seeded: the
     same seed draws the same pushes. Survived: the sweep's criterion.
 
-    Returns {"gait", "force_n", "n", "seed", "survived_fraction", "cases": [{direction_deg,
-    link, phase, survived, fell, speed}], "by_direction": {"edges_deg", "survived", "n"}}."""
+    links: the links drawn from (default the trunk's, TRUNK_LINKS; any of the dog's links,
+    e.g. ["head"] or ["lf_upper"]); direction_deg: one direction for every push instead
+    of random ones (0 = toward the dog's front, 90 = toward its left). The draws of the
+    phases do not change with either, so the same seed pushes at the same phases.
+
+    Returns {"gait", "force_n", "n", "seed", "links", "direction_deg", "survived_fraction",
+    "cases": [{direction_deg, link, phase, survived, fell, speed}], "by_direction":
+    {"edges_deg", "survived", "n"}}."""
     from .evaluate import GAIT_PUSH_LEVEL, TRUNK_LINKS
 
     cfg = config or SweepConfig()
@@ -529,10 +537,20 @@ def random_pushes(
     force = GAIT_PUSH_LEVEL.get(g.name, 100.0) if force is None else float(force)
     if not (math.isfinite(force) and force >= 0):
         raise WarpquadError(f"random pushes: force must be >= 0 N, got {force}")
+    pool = tuple(TRUNK_LINKS if links is None else links)
+    if not pool:
+        raise WarpquadError("random pushes: links must name at least one link")
+    for x in pool:
+        if x not in dog.link_names:
+            raise WarpquadError(f"random pushes: no link {x!r} (links: {', '.join(dog.link_names)})")
+    if direction_deg is not None and not math.isfinite(direction_deg):
+        raise WarpquadError(f"random pushes: direction must be a finite angle [deg], got {direction_deg}")
     rng = np.random.default_rng([seed, 3301])
     ang = rng.uniform(0.0, 2.0 * np.pi, n)
-    names = [TRUNK_LINKS[i] for i in rng.integers(0, len(TRUNK_LINKS), n)]
+    names = [pool[i] for i in rng.integers(0, len(pool), n)]
     phase = rng.uniform(0.0, 1.0, n)
+    if direction_deg is not None:
+        ang = np.full(n, np.radians(direction_deg))
     dirs = np.stack([np.cos(ang), np.sin(ang), np.zeros(n)], axis=1)
     links = np.array([dog.link_index(x) for x in names])
     out = _run(
@@ -553,6 +571,8 @@ def random_pushes(
         "duration_s": cfg.duration,
         "n": n,
         "seed": seed,
+        "links": list(pool),
+        "direction_deg": None if direction_deg is None else float(direction_deg) % 360.0,
         "survived_fraction": float(out["survived"].mean()),
         "cases": [
             {

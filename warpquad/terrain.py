@@ -82,6 +82,8 @@ class Terrain:
         if self.kind == "slope" and not abs(self.angle_deg) < 45.0:
             raise WarpquadError(f"terrain: slope angle_deg must be within +-45, got {self.angle_deg}")
         if self.kind == "rough":
+            if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+                raise WarpquadError(f"terrain: seed must be an integer >= 0, got {self.seed!r}")
             if self.rms < 0 or self.wavelength <= 0 or self.cell <= 0:
                 raise WarpquadError("terrain: rough needs rms >= 0, wavelength > 0 and cell > 0")
             x0, x1, y0, y1 = self.extent
@@ -232,15 +234,18 @@ def from_table(table: dict, *, file: str = "<terrain>", key: str = "terrain") ->
                 step_height=number(file, f"{key}.height", table.get("height", 0.05)),
             )
         if kind == "slope":
+            angle = number(file, f"{key}.angle_deg", table.get("angle_deg", 0.0))
+            if not abs(angle) < 45.0:
+                raise SceneError(file, f"{key}.angle_deg", f"must be within +-45 degrees, got {angle}")
             return Terrain(
                 kind="slope",
-                angle_deg=number(file, f"{key}.angle_deg", table.get("angle_deg", 0.0)),
+                angle_deg=angle,
                 slope_start=number(file, f"{key}.slope_start", table.get("slope_start", 1.0)),
             )
         if kind == "rough":
             seed = table.get("seed", 0)
-            if isinstance(seed, bool) or not isinstance(seed, int):
-                raise SceneError(file, f"{key}.seed", f"must be an integer, got {seed!r}")
+            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+                raise SceneError(file, f"{key}.seed", f"must be an integer >= 0, got {seed!r}")
             return Terrain(
                 kind="rough",
                 rms=number(file, f"{key}.rms", table.get("rms", 0.02), nonnegative=True),

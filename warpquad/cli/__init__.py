@@ -75,6 +75,11 @@ def main(argv=None) -> int:
     """Entry point of the `warpquad` console script."""
     args = build_parser().parse_args(argv)
     try:
+        from ..io import check_writable
+
+        for attr, opt in (("out", "--out"), ("bench_out", "--out"), ("usd", "--usd")):
+            if getattr(args, attr, None):
+                check_writable(getattr(args, attr), opt)
         return args.func(args)
     except WarpquadError as e:
         print(f"warpquad: {e}", file=sys.stderr)

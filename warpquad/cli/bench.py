@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .common import common, positive_float, positive_int, quiet_warp, say
+from .common import common, positive_float, positive_int, quiet_warp, say, seed_int
 from .robustness import push_options, sweep_config
 
 
@@ -202,7 +202,7 @@ def add_parsers(sub):
     gt.add_argument("--gaits", nargs="+", choices=GAITS, default=list(GAITS))
     gt.add_argument("--seconds", type=positive_float, default=20.0)
     gt.add_argument("--worlds", type=positive_int, default=4)
-    gt.add_argument("--seed", type=int, default=0)
+    gt.add_argument("--seed", type=seed_int, default=0)
     gt.add_argument("--out", default=None, help="folder for gaits.json and gaits.md")
     gt.set_defaults(func=cmd_bench_gaits)
 

@@ -4,6 +4,7 @@ progress printing, and the warp log level."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 
@@ -16,10 +17,26 @@ def positive_int(s):
 
 
 def positive_float(s):
-    """argparse type: a float > 0."""
+    """argparse type: a finite float > 0."""
     v = float(s)
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {s}")
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {s}")
+    return v
+
+
+def finite_float(s):
+    """argparse type: a finite float."""
+    v = float(s)
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {s}")
+    return v
+
+
+def seed_int(s):
+    """argparse type: a random seed, an int >= 0 (numpy's generators take no negative seed)."""
+    v = int(s)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {s}")
     return v
 
 

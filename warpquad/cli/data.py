@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import WarpquadError
-from .common import common, positive_float, positive_int, quiet_warp, say
+from .common import common, positive_float, positive_int, quiet_warp, say, seed_int
 
 
 def parse_window(spec: str | None):
@@ -21,20 +21,20 @@ def parse_window(spec: str | None):
 
 def cmd_reference(args) -> int:
     """Build a gait reference (scenes/reference/<gait>.toml) from a motion clip window."""
+    from ..control.gait import load_gait
     from ..mocap import load_clip
     from ..morphology import load_dog
     from ..reference import build_from_clip, write_reference
     from ..resources import scenes_dir
 
+    gait = load_gait(args.gait).name  # an unknown gait fails here, before anything is written
     clip = load_clip(args.clip)
     win = parse_window(args.window)
     if win:
         clip = clip.window(*win)
-    ref = build_from_clip(clip, args.gait, load_dog(args.dog))
-    out = args.out or scenes_dir() / "reference" / f"{args.gait}.toml"
-    note = (
-        f"Made by: warpquad reference --clip {Path(clip.path).name} --window {args.window or 'all'} --gait {args.gait}"
-    )
+    ref = build_from_clip(clip, gait, load_dog(args.dog))
+    out = args.out or scenes_dir() / "reference" / f"{gait}.toml"
+    note = f"Made by: warpquad reference --clip {Path(clip.path).name} --window {args.window or 'all'} --gait {gait}"
     print(
         f"wrote {write_reference(ref, out, note=note)}: period {ref.stride_period:.3f} s, speed {ref.speed:.2f} m/s, "
         f"duty {' '.join(f'{x:.2f}' for x in ref.duty_factor)}, "
@@ -153,7 +153,7 @@ def add_parsers(sub):
     cp.add_argument("--seconds", type=positive_float, default=10.0, help="simulated time per start [s] (default 10)")
     cp.add_argument("--settle", type=float, default=4.0, help="the start of each run left out [s] (default 4)")
     cp.add_argument("--starts", type=positive_int, default=3, help="starts per controller (default 3)")
-    cp.add_argument("--seed", type=int, default=0, help="seed of the starts' small perturbations")
+    cp.add_argument("--seed", type=seed_int, default=0, help="seed of the starts' small perturbations")
     cp.add_argument(
         "--scale",
         choices=("auto", "mocap", "none"),

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import WarpquadError
-from .common import common, positive_float, positive_int, quiet_warp, say
+from .common import common, finite_float, positive_float, positive_int, quiet_warp, say, seed_int
 
 
 def sweep_config(args):
@@ -57,6 +57,8 @@ def cmd_push_random(args, dog, gait, cfg) -> int:
                 threads=args.threads,
                 device=args.device,
                 runner=runner,
+                links=args.link.split(",") if args.link else None,
+                direction_deg=args.direction,
             )
             rows.append(dict(r, label=label, params=source))
     finally:
@@ -79,11 +81,17 @@ def cmd_push_random(args, dog, gait, cfg) -> int:
     for r in rows:
         sec = r["by_direction"]
         worst = min((k for k in range(16) if sec["n"][k]), key=lambda k: sec["survived"][k] / sec["n"][k])
+        on = "" if args.link is None else f" on {', '.join(r['links'])}"
+        if r["direction_deg"] is not None:
+            where = f"all at {r['direction_deg']:g} deg"
+        else:
+            where = (
+                f"weakest direction {sec['edges_deg'][worst]:.0f}-{sec['edges_deg'][worst + 1]:.0f} deg "
+                f"({sec['survived'][worst]}/{sec['n'][worst]})"
+            )
         print(
-            f"{gait.name} ({r['label']}): {r['n']} random pushes of {r['force_n']:g} N for {cfg.duration:g} s "
-            f"(seed {r['seed']}): {100 * r['survived_fraction']:.1f}% survived; weakest direction "
-            f"{sec['edges_deg'][worst]:.0f}-{sec['edges_deg'][worst + 1]:.0f} deg "
-            f"({sec['survived'][worst]}/{sec['n'][worst]})"
+            f"{gait.name} ({r['label']}): {r['n']} random pushes of {r['force_n']:g} N for {cfg.duration:g} s{on} "
+            f"(seed {r['seed']}): {100 * r['survived_fraction']:.1f}% survived; {where}"
         )
     return 0
 
@@ -105,6 +113,8 @@ def cmd_push(args) -> int:
         return cmd_push_random(args, dog, gait, cfg)
     if args.force is not None:
         raise WarpquadError("--force is for --random (the sweep searches the force)")
+    if args.link is not None or args.direction is not None:
+        raise WarpquadError("--link and --direction are for --random (the sweep pushes its own 8)")
     runner = distributed_runner(args, dog, gait)
     try:
         res = R.run_gait(
@@ -202,7 +212,18 @@ def add_parsers(sub):
         default=None,
         help="--random: the force [N] (default the gait's push level: 150 walk/trot/pace, 100 others)",
     )
-    pu.add_argument("--seed", type=int, default=0, help="--random: seed of the draws")
+    pu.add_argument("--seed", type=seed_int, default=0, help="--random: seed of the draws")
+    pu.add_argument(
+        "--link",
+        default=None,
+        help="--random: the link(s) pushed, comma-separated (default: pelvis, spine1-4, chest, drawn at random)",
+    )
+    pu.add_argument(
+        "--direction",
+        type=finite_float,
+        default=None,
+        help="--random: one push direction [deg] for all (0 toward the front, 90 toward the left; default random)",
+    )
     push_options(pu)
     ray_options(pu)
     pu.set_defaults(func=cmd_push)

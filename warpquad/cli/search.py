@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..constants import PUSH_FORCE_LOW, SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
-from .common import common, positive_float, positive_int, quiet_warp
+from .common import common, positive_float, positive_int, quiet_warp, seed_int
 
 
 def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
@@ -67,7 +67,7 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         default="mean",
         help="f_obj over the unpushed trials (default mean)",
     )
-    g.add_argument("--trial-seed", type=int, default=0, help="seed of the trial draws")
+    g.add_argument("--trial-seed", type=seed_int, default=0, help="seed of the trial draws")
 
 
 def trial_config(args):
@@ -233,7 +233,7 @@ def add_parsers(sub):
     )
     o.add_argument("--iterations", type=positive_int, default=40)
     o.add_argument("--population", type=positive_int, default=32)
-    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--seed", type=seed_int, default=0)
     o.add_argument("--params", default=None, help="start from this parameter file (default: the gait's)")
     o.add_argument("--out", default=None, help="output folder (default out/optimize-<gait>)")
     o.add_argument(
@@ -254,7 +254,7 @@ def add_parsers(sub):
     se.add_argument("--params", default=None, help="parameter file (e.g. best.toml); default the gait's")
     se.add_argument("--walkers", type=positive_int, default=None, help="default 2 x free parameters + 2")
     se.add_argument("--steps", type=positive_int, default=400)
-    se.add_argument("--seed", type=int, default=0)
+    se.add_argument("--seed", type=seed_int, default=0)
     se.add_argument("--out", default=None, help="default out/sensitivity-<gait>")
     se.add_argument("--resume", action="store_true", help="continue the chain (a larger --steps extends it)")
     trial_options(se, starts=1, pushes=0, seconds=6.0)

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from ..errors import WarpquadError
-from .common import common, positive_float, positive_int, quiet_warp
+from .common import common, positive_float, positive_int, quiet_warp, seed_int
 
 
 def cmd_demo(args) -> int:
@@ -71,7 +71,7 @@ def _usd_worlds(spec: str, n: int, labels):
 
 def cmd_run_course(args) -> int:
     """Run a course (segments of gaits, speeds, turns over a terrain) and report per segment."""
-    from ..course import analyze, format_analysis, load_course
+    from ..course import analyze, find_course, format_analysis
     from ..morphology import load_dog
     from ..rollout import rollout
 
@@ -79,7 +79,7 @@ def cmd_run_course(args) -> int:
         raise WarpquadError(
             "--course: its segments choose the parameters (--params and --compare-optimized are for --gait)"
         )
-    course = load_course(args.course)
+    course = find_course(args.course)
     dog = load_dog(args.dog)
     if args.usd:
         from ..usd import check_path
@@ -92,6 +92,13 @@ def cmd_run_course(args) -> int:
             print(f"\r  {done:6.1f} / {total:g} s simulated, {wall:6.1f} s wall", end="", file=sys.stderr, flush=True)
 
     seconds = args.seconds if args.seconds is not None else course.duration
+    if seconds < course.duration and not args.json:
+        unreached = [k for k, t0 in enumerate(course.starts) if t0 >= seconds]
+        print(
+            f"note: --seconds {seconds:g} stops before the course's end ({course.duration:g} s); "
+            f"segment(s) {', '.join(map(str, unreached)) or '-'} are not reached and report no speed",
+            file=sys.stderr,
+        )
     traj = rollout(
         dog,
         course,
@@ -260,7 +267,7 @@ def add_parsers(sub):
     d.add_argument("--worlds", type=positive_int, default=64)
     d.add_argument("--seconds", type=positive_float, default=3.0)
     d.add_argument("--drop", type=float, default=0.10, help="drop height [m]")
-    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--seed", type=seed_int, default=0)
     d.set_defaults(func=cmd_demo)
 
     r = sub.add_parser(
@@ -270,12 +277,15 @@ def add_parsers(sub):
         "--gait", default=None, help="walk, trot, pace, canter, transverse_gallop, rotary_gallop, or a .toml"
     )
     r.add_argument(
-        "--course", default=None, help="a course file (segments of gait, speed, turn rate; terrain): see scenes/courses"
+        "--course",
+        default=None,
+        help="a course file (segments of gait, speed, turn rate; terrain), or a bundled course's name "
+        "(tour, figure_eight, rough, slope): see scenes/courses",
     )
     r.add_argument("--seconds", type=positive_float, default=None, help="default 10 (a course: its duration)")
     r.add_argument("--worlds", type=positive_int, default=1)
     r.add_argument("--params", default=None, help="parameter file (e.g. an optimizer's best.toml)")
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--seed", type=seed_int, default=0)
     r.add_argument("--record-hz", type=positive_float, default=100.0, help="trajectory sample rate [Hz]")
     r.add_argument("--usd", default=None, help="write the run as a USD stage (.usda, .usdc or .usd)")
     r.add_argument("--usd-worlds", default="0", help="worlds to put in the stage side by side: 0,1,... or all")

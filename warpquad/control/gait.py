@@ -81,7 +81,7 @@ def load_gait(gait) -> Gait:
     space = ParamSpace(defaults, lower, upper, source=file)
     for leg in LEGS:
         i = space.index(f"swing_{leg}")
-        if not space.lower[i] > 0.0 and space.upper[i] < 1.0:
+        if not (space.lower[i] > 0.0 and space.upper[i] < 1.0):
             raise SceneError(file, f"params.swing_{leg}", "bounds must lie inside (0, 1)")
     if space.lower[space.index("stride_period")] <= 0:
         raise SceneError(file, "params.stride_period.lower", "must be > 0")

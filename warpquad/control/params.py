@@ -71,7 +71,10 @@ PARAMS: dict[str, tuple[str, str]] = {
     "step_pitch": ("-", "share of a step's rise, rear to front frame's ground, in the leg frames' pitch"),
     "flight_comp": ("-", "share of the weight a frame's flight leaves unsupported, added to its lift"),
     "rough_ki": ("-", "share of speed_ki used on rough ground (a height field)"),
-    "rough_slow": ("1/m", "rough ground: the desired speed is divided by 1 + rough_slow x the relief of the ground ahead"),
+    "rough_slow": (
+        "1/m",
+        "rough ground: the desired speed is divided by 1 + rough_slow x the relief of the ground ahead",
+    ),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
