@@ -76,9 +76,7 @@ P_SLOPE_CARRY = wp.constant(65)  # [-] share of a slope's rise, stance foot to l
 P_STEP_PITCH = wp.constant(66)  # [-] share of a step's rise, rear to front frame's ground, in the leg frames' pitch
 P_FLIGHT_COMP = wp.constant(67)  # [-] share of the weight a frame's flight leaves unsupported, added to its lift
 P_ROUGH_KI = wp.constant(68)  # [-] share of speed_ki used on rough ground (a height field)
-P_ROUGH_SLOW = wp.constant(
-    69
-)  # [1/m] rough ground: the desired speed is divided by 1 + rough_slow x the relief of the ground ahead
+P_ROUGH_SLOW = wp.constant(69)  # [1/m] rough ground: desired speed / (1 + rough_slow x the ground's relief ahead)
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)

@@ -73,7 +73,7 @@ PARAMS: dict[str, tuple[str, str]] = {
     "rough_ki": ("-", "share of speed_ki used on rough ground (a height field)"),
     "rough_slow": (
         "1/m",
-        "rough ground: the desired speed is divided by 1 + rough_slow x the relief of the ground ahead",
+        "rough ground: desired speed / (1 + rough_slow x the ground's relief ahead)",
     ),
 }
 PARAM_NAMES = tuple(PARAMS)
