@@ -273,8 +273,8 @@ def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20, loo
     """
     if scale is None:
         scale = 1.0
-    if looped is None:
-        looped = len(_touchdowns(foot_contacts(clip), False)) <= 1
+    if looped is None:  # one left-hind touch-down at most (the whole (F, 4) array counted every foot's)
+        looped = len(_touchdowns(foot_contacts(clip)[:, 2], False)) <= 1
     if looped and not is_one_cycle(clip):
         raise WarpquadError(
             f"{clip.path}: no whole gait cycle in {clip.frames} frames "
