@@ -147,43 +147,35 @@ def terrain_grade(m: Model, w: int, mid: wp.vec3, heading: wp.vec3, base: float)
 
 
 @wp.func
-def swing_terrain(m: Model, w: int, pos: wp.vec3, start: wp.vec3, target: wp.vec3, g_lift: float, g_land: float):
-    """What the ground along a swing asks of it (uneven ground): (the highest ground [m]
-    between the foot's point on its path now and its landing target, so that a foot that
-    lags its path does not stub a rising bump; the relief [m] of the ground under the whole
-    path from lift-off (start, ground g_lift) to landing (target, g_land): its highest
-    point above its lowest, measured from the straight line between the two, so a plane
-    has none). A dog lifts its paws higher over rough ground."""
-    ahead = float(-1.0e6)
+def ground_relief(m: Model, w: int, a: wp.vec3, b: wp.vec3, ga: float, gb: float, n: int):
+    """The relief [m] of the ground under the line from a to b (world points, their heights
+    ignored; ga, gb: the ground under them), read at n points (the last one at b): its
+    highest point above its lowest, measured from the straight line from ga to gb, so a
+    plane has none. The swing's and the body's path both use it."""
     lo = float(0.0)
     hi = float(0.0)
-    for k in range(SWING_LOOKAHEAD_SAMPLES):
-        f = float(k + 1) / float(SWING_LOOKAHEAD_SAMPLES)
-        a = pos * (1.0 - f) + target * f
-        ahead = wp.max(ahead, ground_height(m, w, a[0], a[1]))
-        b = start * (1.0 - f) + target * f
-        dev = ground_height(m, w, b[0], b[1]) - (g_lift * (1.0 - f) + g_land * f)
-        lo = wp.min(lo, dev)
-        hi = wp.max(hi, dev)
-    return ahead, hi - lo
-
-
-@wp.func
-def relief_ahead(m: Model, w: int, a: wp.vec3, b: wp.vec3):
-    """The relief [m] of the ground from a to b (world points; their heights ignored): its
-    highest point above its lowest, measured from the straight line between the ground at
-    a and at b, so a plane has none (swing_terrain's measure, over the body's path)."""
-    ga = ground_height(m, w, a[0], a[1])
-    gb = ground_height(m, w, b[0], b[1])
-    lo = float(0.0)
-    hi = float(0.0)
-    for k in range(ROUGH_SAMPLES):
-        f = float(k + 1) / float(ROUGH_SAMPLES + 1)
+    for k in range(n):
+        f = float(k + 1) / float(n)
         c = a * (1.0 - f) + b * f
         dev = ground_height(m, w, c[0], c[1]) - (ga * (1.0 - f) + gb * f)
         lo = wp.min(lo, dev)
         hi = wp.max(hi, dev)
     return hi - lo
+
+
+@wp.func
+def swing_terrain(m: Model, w: int, pos: wp.vec3, start: wp.vec3, target: wp.vec3, g_lift: float, g_land: float):
+    """What the ground along a swing asks of it (uneven ground): (the highest ground [m]
+    between the foot's point on its path now and its landing target, so that a foot that
+    lags its path does not stub a rising bump; the relief [m] of the ground under the whole
+    path from lift-off (start, ground g_lift) to landing (target, g_land), ground_relief).
+    A dog lifts its paws higher over rough ground."""
+    ahead = float(-1.0e6)
+    for k in range(SWING_LOOKAHEAD_SAMPLES):
+        f = float(k + 1) / float(SWING_LOOKAHEAD_SAMPLES)
+        a = pos * (1.0 - f) + target * f
+        ahead = wp.max(ahead, ground_height(m, w, a[0], a[1]))
+    return ahead, ground_relief(m, w, start, target, g_lift, g_land, SWING_LOOKAHEAD_SAMPLES)
 
 
 @wp.struct
@@ -513,7 +505,10 @@ def control(
     if m.hf_index[w] >= 0 and p[w, L.P_ROUGH_SLOW] > 0.0:
         v_cmd = p[w, L.P_SPEED]
         p_ahead = sc.p[w, cm.chest] + heading * (v_cmd * ROUGH_AHEAD_S)
-        share_d = 1.0 / (1.0 + p[w, L.P_ROUGH_SLOW] * relief_ahead(m, w, p_pel, p_ahead))
+        g_pel = ground_height(m, w, p_pel[0], p_pel[1])
+        g_ahead = ground_height(m, w, p_ahead[0], p_ahead[1])
+        relief = ground_relief(m, w, p_pel, p_ahead, g_pel, g_ahead, ROUGH_SAMPLES + 1)
+        share_d = 1.0 / (1.0 + p[w, L.P_ROUGH_SLOW] * relief)
         ds = ROUGH_SPEED_RATE * dt / wp.max(v_cmd, TURN_MIN_SPEED)
         st.rough_share[w] = wp.clamp(share_d, st.rough_share[w] - ds, st.rough_share[w] + ds)
         vd = vd * st.rough_share[w]
