@@ -47,7 +47,7 @@ from warpquad.io import atomic_write_text  # noqa: E402
 from warpquad.mocap import load_clip  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
 from warpquad.reference import build_from_clip  # noqa: E402
-from warpquad.robustness import random_pushes, sweep, weakest_force  # noqa: E402
+from warpquad.robustness import random_pushes, step_sweep, sweep, weakest_force  # noqa: E402
 from warpquad.search import SearchConfig, as_written, params_toml  # noqa: E402
 from warpquad.skills import run_skills  # noqa: E402
 
@@ -119,10 +119,27 @@ ROOT = Path(__file__).resolve().parents[1]
 # alpha 0.375 they also lost climbs and rough ground. Its 4 pushed trials, at 0.5-1 x the
 # level, do not guard the random pushes; a next pace search wants the trot's full-level
 # pushes (--pushes 16 --push-floor 1).
+# The trot's sixth search (the shipped file before this one: 16 x 32, 16 full-level
+# pushes) found no gate point that kept the hand-set's 165 N on the sweep (105-155 N from
+# alpha 1 to 0.125): its random pushes at 150 N never tried the sweep's pushes at the
+# hand-set's 165. The pace's hand-set moved to sfp_lateral 0.16 (100% of 256 random
+# pushes, 155 N), past what its last search was gated against. So both now search with the
+# sweep's 8 pushes at 4 phases at the hand-set's weakest push (165 N trot, 155 N pace:
+# --push-force, which also sets the 8 random pushed trials, all at that level), a
+# population of 16 to keep a search near 50 minutes on one core (52 and 48 trials a
+# candidate). The trot's hand-set itself falls in one of those 52 trials (the sweep's
+# push on the chest from the right at phase 0.5, from the search's start perturbation),
+# so its search starts infeasible and must first find a point that holds them all.
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
-    "trot": ["--pushes", "16", "--push-floor", "1", "--skills", "turn,slope,rough:4"],
-    "pace": ["--skills", "turn,slope"],
+    "trot": [
+        *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "165"),
+        *("--skills", "turn,slope,rough:4", "--population", "16"),
+    ],
+    "pace": [
+        *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "155"),
+        *("--skills", "turn,slope", "--population", "16"),
+    ],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
     "transverse_gallop": ["--pushes", "16"],
 }
@@ -159,6 +176,12 @@ GATE_START_SEED = 9  # the report's 16 x 20 s use evaluate_controller's seed 7
 # other starts than the report's and the bench's (seed 0).
 SKILL_STARTS = 12
 GATE_SKILL_SEED = 9
+# The gate runs each skill trial from 4 x as many starts as the report: with 12 the pace's
+# point at alpha 0.96875 crossed the gate's rough ground from 12 of 12 starts and the
+# report's from 11, and from 96 other starts (seeds 20 and 21, 48 each) it fell in 1
+# where the hand-set and the points at 0.875 and 0.75 fell in none. A failure rate near
+# 1 in 100 needs the larger draw to be seen before a point ships.
+GATE_SKILL_STARTS = 48
 REPORT_SKILL_SEED = 5
 # clip windows the references (scenes/reference, and so the searches) did not use: the
 # comparison's (warpquad.compare.WINDOWS, where each is justified)
@@ -200,13 +223,18 @@ def write_report(res, a):
     atomic_write_text(Path(a.out) / "optimization.md", report(res))
 
 
-REDO_FLAGS = {"random_pushes": "--pushes-only", "skills": "--skills-only", "weakest_push_n": "--sweep-only"}
+REDO_FLAGS = {
+    "random_pushes": "--pushes-only",
+    "skills": "--skills-only",
+    "weakest_push_n": "--sweep-only",
+    "steps": "--steps-only",
+}
 
 
 def redo_rows(dog, a, key: str, measure):
-    """--pushes-only / --skills-only / --sweep-only: row[key] = measure(dog, gait, shipped file) again for
-    the listed gaits' rows of OUT/optimization.json, and their verdicts (the gate rows stay
-    as they were)."""
+    """--pushes-only / --skills-only / --sweep-only / --steps-only: row[key] = measure(dog,
+    gait, shipped file) again for the listed gaits' rows of OUT/optimization.json, and their
+    verdicts (the gate rows stay as they were)."""
     res, rows = shipped_rows(a)
     machine = machine_info()
     for row, gait, best in rows:
@@ -218,23 +246,27 @@ def redo_rows(dog, a, key: str, measure):
     write_report(res, a)
 
 
-def measure_both(dog, gait, best, settings: dict, pushes: int, weakest=None) -> tuple[dict, int]:
+def measure_both(dog, gait, best, settings: dict, pushes: int, weakest=None, steps=None) -> tuple[dict, int]:
     """The report's measures of the hand-set and of `best`: the search's trials (settings:
     the search's recorded config), 16 starts x 20 s, `pushes` random pushes, the 8-push
-    sweep (weakest: (hand-set, best) [N] already measured, e.g. by the gate), the skill
-    trials and, where the gait has one, the held-out f_d. Returns (those row entries, the
-    search's trials per candidate)."""
+    sweep (weakest: (hand-set, best) [N] already measured, e.g. by the gate), the step
+    sweep (steps: (hand-set, best) likewise), the skill trials and, where the gait has
+    one, the held-out f_d. Returns (those row entries, the search's trials per
+    candidate)."""
     ev = Evaluator(dog, gait, SearchConfig.from_dict(settings).trials)
     s = ev(np.stack([gait.params.default, best]))
     ev.close()
     if weakest is None:
         weakest = (weakest_push(dog, gait, None), weakest_push(dog, gait, best))
+    if steps is None:
+        steps = (highest_steps(dog, gait, None), highest_steps(dog, gait, best))
     m = {
         "trials": {"hand_set": s.row(0), "optimized": s.row(1)},
         "hand_set": evaluate_controller(dog, gait, None, seconds=20.0, worlds=16, after=5.0),
         "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
         "random_pushes": push_measure(dog, gait, best, pushes),
         "weakest_push_n": {"hand_set": weakest[0], "optimized": weakest[1]},
+        "steps": {"hand_set": steps[0], "optimized": steps[1]},
         "skills": skills_measure(dog, gait, best),
     }
     if gait.name in HELD_OUT:
@@ -266,9 +298,17 @@ def weakest_push(dog, gait, params) -> float:
     return weakest_force(sweep(dog, gait, params, config=FULL.push))
 
 
-def skill_passes(dog, gait, params, seed: int) -> dict:
-    """{skill trial name: starts passed of SKILL_STARTS} (warpquad.skills, 20 s each)."""
-    r = run_skills(dog, gait, params, starts=SKILL_STARTS, seed=seed)
+def highest_steps(dog, gait, params) -> dict:
+    """{"up", "down"}: the highest step [m] passed at every edge position, with every lower
+    one, as the full bench measures it (warpquad.robustness.step_sweep with the bench's
+    heights, edge positions and survival criterion). Deterministic: no draw to keep apart."""
+    r = step_sweep(dog, gait, params, heights=FULL.step_heights, offsets=FULL.step_offsets, config=FULL.push)
+    return {"up": r["up"]["max_height"], "down": r["down"]["max_height"]}
+
+
+def skill_passes(dog, gait, params, seed: int, starts: int = SKILL_STARTS) -> dict:
+    """{skill trial name: starts passed of `starts`} (warpquad.skills, 20 s each)."""
+    r = run_skills(dog, gait, params, starts=starts, seed=seed)
     return {t["name"]: t["passed"] for t in r["trials"]}
 
 
@@ -290,7 +330,8 @@ def _gate_measures(dog, gait, params) -> dict:
         **{k: m[k] for k in keys},
         "pushes": push,
         "weakest_push_n": weakest_push(dog, gait, params),
-        "skills": skill_passes(dog, gait, params, GATE_SKILL_SEED),
+        "steps": highest_steps(dog, gait, params),
+        "skills": skill_passes(dog, gait, params, GATE_SKILL_SEED, GATE_SKILL_STARTS),
     }
 
 
@@ -354,6 +395,9 @@ def shortfall(h: dict, o: dict) -> float:
         out += (h["weakest_push_n"] - o["weakest_push_n"]) / max(h["weakest_push_n"], 1e-9)
     if not v.get("skills", True):
         out += sum(max(n - o["skills"].get(k, 0), 0) / max(n, 1) for k, n in h["skills"].items())
+    if not v.get("steps", True):  # (a hand-set passing no step counts as passing the lowest)
+        lowest = FULL.step_heights[0]
+        out += sum(max(h["steps"][d] - o["steps"][d], 0) / max(h["steps"][d], lowest) for d in ("up", "down"))
     return out
 
 
@@ -394,8 +438,8 @@ def compare_measures(h: dict, o: dict) -> dict:
     survived, weakest_push_n, f_obj): no more falls, speed error no larger (or within 5%),
     no fewer random pushes survived, a weakest of the 8 pushes no weaker (the issue's
     ">= the hand-set's", as the sweep reports it: the last force survived), lower f_obj,
-    every skill trial passed from no fewer starts; and "all". A measure a row lacks is
-    left out."""
+    every skill trial passed from no fewer starts, steps up and down no lower (the step
+    sweep's highest passed); and "all". A measure a row lacks is left out."""
     out = {
         "falls": o["fallen_worlds"] <= h["fallen_worlds"],
         "speed": o["speed_error"] <= max(h["speed_error"], SPEED_TOL),
@@ -406,6 +450,8 @@ def compare_measures(h: dict, o: dict) -> dict:
         out["push_sweep"] = o["weakest_push_n"] >= h["weakest_push_n"]
     if h.get("skills") is not None and o.get("skills") is not None:
         out["skills"] = all(o["skills"].get(k, 0) >= n for k, n in h["skills"].items())
+    if h.get("steps") is not None and o.get("steps") is not None:
+        out["steps"] = all(o["steps"][d] >= h["steps"][d] for d in ("up", "down"))
     out["all"] = all(out.values())
     return out
 
@@ -438,13 +484,21 @@ def beats(row) -> dict:
     p = row["random_pushes"]
     w = row.get("weakest_push_n", {})
     sk = row.get("skills", {})
+    st = row.get("steps", {})
     return compare_measures(
-        {**row["hand_set"], "pushes": p["hand_set"], "weakest_push_n": w.get("hand_set"), "skills": sk.get("hand_set")},
+        {
+            **row["hand_set"],
+            "pushes": p["hand_set"],
+            "weakest_push_n": w.get("hand_set"),
+            "skills": sk.get("hand_set"),
+            "steps": st.get("hand_set"),
+        },
         {
             **row["optimized"],
             "pushes": p["optimized"],
             "weakest_push_n": w.get("optimized"),
             "skills": sk.get("optimized"),
+            "steps": st.get("optimized"),
         },
     )
 
@@ -472,7 +526,12 @@ def main():
         action="store_true",
         help="only redo the 8-push sweep of both controllers (and the verdict) of the rows in OUT/optimization.json",
     )
-    ap.add_argument("--why", default=None, help="with --pushes-only / --skills-only: what changed (recorded)")
+    ap.add_argument(
+        "--steps-only",
+        action="store_true",
+        help="only redo the step sweep of both controllers (and the verdict) of the rows in OUT/optimization.json",
+    )
+    ap.add_argument("--why", default=None, help="with --pushes-only / --skills-only / ...: what changed (recorded)")
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
     ap.add_argument(
         "--rescore",
@@ -495,6 +554,13 @@ def main():
             a,
             "weakest_push_n",
             lambda d, g, b: {"hand_set": weakest_push(d, g, None), "optimized": weakest_push(d, g, b)},
+        )
+    if a.steps_only:
+        return redo_rows(
+            dog,
+            a,
+            "steps",
+            lambda d, g, b: {"hand_set": highest_steps(d, g, None), "optimized": highest_steps(d, g, b)},
         )
     rows = []
     for name in a.gaits:
@@ -550,11 +616,13 @@ def main():
         else:
             # (its cases already count the start point's)
             search = {k: source["row"][k] for k in ("command", "settings", "search_wall_s", "cases")}
-        weakest = None
-        if gate_rows is not None:  # the gate measured both (the sweep has no draw: the same again)
+        weakest = steps = None
+        if gate_rows is not None:  # the gate measured both (the sweeps have no draw: the same again)
             chosen = next(t for t in gate_rows if t["alpha"] == alpha)
             weakest = (gate_rows[0]["weakest_push_n"], chosen["weakest_push_n"])
-        m, per_candidate = measure_both(dog, gait, best, search["settings"], a.pushes, weakest)
+            if "steps" in chosen:
+                steps = (gate_rows[0]["steps"], chosen["steps"])
+        m, per_candidate = measure_both(dog, gait, best, search["settings"], a.pushes, weakest, steps)
         row = {
             "gait": name,
             **search,
@@ -616,6 +684,15 @@ def sweep_cell(r) -> str:
     return "-" if w is None else f"{w['hand_set']:.0f} / {w['optimized']:.0f}"
 
 
+def steps_cell(r) -> str:
+    """The step sweep's highest steps passed [cm], hand-set / optimized, up and down."""
+    st = r.get("steps")
+    if st is None:
+        return "-"
+    h, o = st["hand_set"], st["optimized"]
+    return f"up {100 * h['up']:g} / {100 * o['up']:g}, down {100 * h['down']:g} / {100 * o['down']:g}"
+
+
 def search_cell(r) -> str:
     s, t = r["settings"], r["settings"]["trials"]
     level = "" if t["push_force"] is None else f", pushes to {t['push_force']:g} N"
@@ -654,7 +731,8 @@ def report(res) -> str:
         f"feasible = no fall and speed within {100 * t['speed_tol']:.0f}% in every trial; f_obj "
         f"({t['statistic']} over the unpushed trials) decides among feasible ones), then the gate, then both "
         "parameter sets on 16 starts x 20 s, on random pushes at the gait's level and on the bench's 8-push "
-        "sweep and on the skill trials (warpquad.skills: turns, slopes, rough ground; 12 starts x 20 s each, "
+        "sweep, on the bench's step sweep and on the skill trials (warpquad.skills: turns, slopes, rough "
+        "ground; 12 starts x 20 s each, "
         "seed 5). Targets: beats the hand-set on every measure, 0 falls, speed within 5%, f_obj <= "
         f"{F_OBJ_RATIO_TARGET:g} x the hand-set's, and for {' and '.join(HELD_OUT_TARGET)} a lower f_d on the "
         "held-out window.",
@@ -662,8 +740,9 @@ def report(res) -> str:
         "| gait | search | search wall [min] | cases | trials: f_obj hand-set / optimized (feasible) "
         "| 20 s: fell hand-set / optimized | speed [m/s] hand-set / optimized (target) | f_obj hand-set / optimized "
         "| ratio | random pushes survived hand-set / optimized | weakest of 8 pushes [N] hand-set / optimized "
-        "| skill trials passed hand-set / optimized | beats hand-set on every measure | targets | gate alpha |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| steps passed [cm] hand-set / optimized | skill trials passed hand-set / optimized "
+        "| beats hand-set on every measure | targets | gate alpha |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         h, o = r["hand_set"], r["optimized"]
@@ -674,7 +753,8 @@ def report(res) -> str:
             f"({'yes' if th['feasible'] else 'no'}) / {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
             f"{h['fallen_worlds']}/16 / {o['fallen_worlds']}/16 | {h['mean_speed']:.2f} / {o['mean_speed']:.2f} "
             f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} | "
-            f"{push_cell(r)} | {sweep_cell(r)} | {skills_cell(r)} | {verdict(r)} | {targets_cell(r)} | {gate_cell(r)} |"
+            f"{push_cell(r)} | {sweep_cell(r)} | {steps_cell(r)} | {skills_cell(r)} | {verdict(r)} | "
+            f"{targets_cell(r)} | {gate_cell(r)} |"
         )
     for r in res["gaits"]:
         if r.get("note"):  # what the row's run did that the columns do not say (kept in the JSON)
@@ -702,8 +782,8 @@ def report(res) -> str:
             f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} (then {GATE_REFINE} bisections towards the failing one above) "
             "that beat the hand-set on every measure over the gate's own "
             f"draws ({GATE_PUSHES} random pushes, {GATE_STARTS} starts x 20 s, the skill trials from "
-            f"{SKILL_STARTS} other starts; not the ones above) and on the 8-push sweep (no draw: the same sweep "
-            "as the bench's).",
+            f"{GATE_SKILL_STARTS} other starts; not the ones above) and on the 8-push sweep and the step sweep "
+            "(no draw: the same sweeps as the bench's).",
         ]
         out += [
             "",

@@ -41,6 +41,29 @@ def test_every_measure_and_each_skill_trial_must_hold(opt):
     assert opt.skills_cell(row) == "27 / 31 of 36; fewer: turn right"
 
 
+def test_steps_up_and_down_must_each_hold(opt):
+    """The step sweep's highest steps [m]: a point that climbs higher but descends less
+    than the hand-set misses the measure, as the optimized trot along its search line did
+    (alpha 1: up 8 / down 5 cm against the hand-set's 10 / 6)."""
+    hand = {**HAND, "steps": {"up": 0.10, "down": 0.06}}
+    better = {**hand, "f_obj": 40.0}
+    assert opt.compare_measures(hand, {**better, "steps": {"up": 0.10, "down": 0.08}})["all"]
+    traded = {**better, "steps": {"up": 0.12, "down": 0.05}}
+    v = opt.compare_measures(hand, traded)
+    assert not v["steps"] and not v["all"] and v["f_obj"]
+    # what it misses by: each direction's shortfall relative to the hand-set's height
+    assert opt.shortfall(hand, traded) == pytest.approx(0.01 / 0.06)
+    lost_both = {**better, "steps": {"up": 0.08, "down": 0.05}}
+    assert opt.shortfall(hand, lost_both) == pytest.approx(0.02 / 0.10 + 0.01 / 0.06)
+    # a hand-set that passes no step down: the shortfall is scaled by the lowest step tried
+    low = {**hand, "steps": {"up": 0.10, "down": 0.0}}
+    assert opt.compare_measures(low, {**better, "steps": {"up": 0.10, "down": 0.0}})["steps"]
+    # a row without step figures (older results) is judged on the rest
+    assert "steps" not in opt.compare_measures(HAND, better)
+    row = {"steps": {"hand_set": hand["steps"], "optimized": traded["steps"]}}
+    assert opt.steps_cell(row) == "up 10 / 12, down 6 / 5"
+
+
 def test_fallback_ships_the_point_that_misses_fewest_by_least(opt):
     better = {**HAND, "f_obj": 40.0}
 
