@@ -179,8 +179,10 @@ GATE_SKILL_SEED = 9
 # The gate runs each skill trial from 4 x as many starts as the report: with 12 the pace's
 # point at alpha 0.96875 crossed the gate's rough ground from 12 of 12 starts and the
 # report's from 11, and from 96 other starts (seeds 20 and 21, 48 each) it fell in 1
-# where the hand-set and the points at 0.875 and 0.75 fell in none. A failure rate near
-# 1 in 100 needs the larger draw to be seen before a point ships.
+# where the hand-set and the points at 0.875 and 0.75 fell in none. 48 starts let a
+# point failing 5% of its starts through 8.5% of the time (12: 54%); one failing 1 in 80,
+# as that one does (2 of 156 starts over three draws), still 55% (12: 86%): it passed the
+# gate's 48 too, and shipped.
 GATE_SKILL_STARTS = 48
 REPORT_SKILL_SEED = 5
 # clip windows the references (scenes/reference, and so the searches) did not use: the
