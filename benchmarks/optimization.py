@@ -209,20 +209,37 @@ def push_measure(dog, gait, best, n: int) -> dict:
 
 
 def shipped_rows(a):
-    """(report, [(row, Gait, committed optimized parameters)]) for the gaits listed in a.gaits
-    among the rows of OUT/optimization.json."""
+    """[(row, Gait, committed optimized parameters)] for the gaits listed in a.gaits among
+    the rows of OUT/optimization.json."""
     res = json.loads((Path(a.out) / "optimization.json").read_text())
     out = []
     for row in res["gaits"]:
         if row["gait"] in a.gaits:
             gait = wq.load_gait(row["gait"])
             out.append((row, gait, load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)))
-    return res, out
+    return out
 
 
-def write_report(res, a):
-    atomic_write_text(Path(a.out) / "optimization.json", json.dumps(res, indent=2) + "\n")
-    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+def save_rows(out, rows, top: dict):
+    """Merge rows (one per gait) into OUT/optimization.json and rewrite optimization.md,
+    under a lock: runs over different gaits (a search, a redo) may end at once, and each
+    read the file when it began. The file's other gaits' rows are kept (rows of an older
+    format, without the random pushes, are dropped); `top` replaces or adds report-level
+    entries (the machine)."""
+    path = Path(out) / "optimization.json"
+    with open(Path(out) / ".optimization.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        old = json.loads(path.read_text()) if path.exists() else {}
+        done = {r["gait"] for r in rows}
+        kept = [r for r in old.get("gaits", []) if "random_pushes" in r and r["gait"] not in done]
+        res = {**old, **top, "gaits": sorted(kept + rows, key=lambda r: list(wq.GAITS).index(r["gait"]))}
+        atomic_write_text(path, json.dumps(res, indent=2) + "\n")
+        atomic_write_text(Path(out) / "optimization.md", report(res))
+
+
+def both(measure):
+    """(dog, gait, best) -> {"hand_set": measure(dog, gait, None), "optimized": measure(dog, gait, best)}."""
+    return lambda dog, gait, best: {"hand_set": measure(dog, gait, None), "optimized": measure(dog, gait, best)}
 
 
 REDO_FLAGS = {
@@ -237,38 +254,35 @@ def redo_rows(dog, a, key: str, measure):
     """--pushes-only / --skills-only / --sweep-only / --steps-only: row[key] = measure(dog,
     gait, shipped file) again for the listed gaits' rows of OUT/optimization.json, and their
     verdicts (the gate rows stay as they were)."""
-    res, rows = shipped_rows(a)
+    rows = shipped_rows(a)
     machine = machine_info()
     for row, gait, best in rows:
         row[key] = measure(dog, gait, best)
         row["beats_hand_set"] = beats(row)
         row.setdefault("redone", {})[key] = {"machine": machine, "why": a.why}
         print(row["gait"], row[key], row["beats_hand_set"], flush=True)
-    res[f"machine_{key}"] = machine
-    write_report(res, a)
+    save_rows(a.out, [row for row, _, _ in rows], {f"machine_{key}": machine})
 
 
 def measure_both(dog, gait, best, settings: dict, pushes: int, weakest=None, steps=None) -> tuple[dict, int]:
     """The report's measures of the hand-set and of `best`: the search's trials (settings:
     the search's recorded config), 16 starts x 20 s, `pushes` random pushes, the 8-push
-    sweep (weakest: (hand-set, best) [N] already measured, e.g. by the gate), the step
-    sweep (steps: (hand-set, best) likewise), the skill trials and, where the gait has
+    sweep (weakest: {"hand_set", "optimized"} [N] already measured, e.g. by the gate), the
+    step sweep (steps: likewise), the skill trials and, where the gait has
     one, the held-out f_d. Returns (those row entries, the search's trials per
     candidate)."""
     ev = Evaluator(dog, gait, SearchConfig.from_dict(settings).trials)
     s = ev(np.stack([gait.params.default, best]))
     ev.close()
-    if weakest is None:
-        weakest = (weakest_push(dog, gait, None), weakest_push(dog, gait, best))
-    if steps is None:
-        steps = (highest_steps(dog, gait, None), highest_steps(dog, gait, best))
+    weakest = weakest or both(weakest_push)(dog, gait, best)
+    steps = steps or both(highest_steps)(dog, gait, best)
     m = {
         "trials": {"hand_set": s.row(0), "optimized": s.row(1)},
         "hand_set": evaluate_controller(dog, gait, None, seconds=20.0, worlds=16, after=5.0),
         "optimized": evaluate_controller(dog, gait, best, seconds=20.0, worlds=16, after=5.0),
         "random_pushes": push_measure(dog, gait, best, pushes),
-        "weakest_push_n": {"hand_set": weakest[0], "optimized": weakest[1]},
-        "steps": {"hand_set": steps[0], "optimized": steps[1]},
+        "weakest_push_n": weakest,
+        "steps": steps,
         "skills": skills_measure(dog, gait, best),
     }
     if gait.name in HELD_OUT:
@@ -284,14 +298,14 @@ def rescore_rows(dog, a):
     after a hand-set changes and its optimized file does not (a parameter the file leaves
     off, so its trajectories are unchanged). The search and gate records stay as they
     were; the gate's were measured against the hand-set of their day."""
-    res, rows = shipped_rows(a)
+    rows = shipped_rows(a)
     for row, gait, best in rows:
         row.update(measure_both(dog, gait, best, row["settings"], a.pushes)[0])
         row["rescored"] = {"machine": machine_info(), "why": a.rescore}
         row.pop("redone", None)  # every measure is new
         row["beats_hand_set"] = beats(row)
         print(row["gait"], row["weakest_push_n"], row["random_pushes"], row["beats_hand_set"], flush=True)
-    write_report(res, a)
+    save_rows(a.out, [row for row, _, _ in rows], {})
 
 
 def weakest_push(dog, gait, params) -> float:
@@ -487,22 +501,11 @@ def beats(row) -> dict:
     w = row.get("weakest_push_n", {})
     sk = row.get("skills", {})
     st = row.get("steps", {})
-    return compare_measures(
-        {
-            **row["hand_set"],
-            "pushes": p["hand_set"],
-            "weakest_push_n": w.get("hand_set"),
-            "skills": sk.get("hand_set"),
-            "steps": st.get("hand_set"),
-        },
-        {
-            **row["optimized"],
-            "pushes": p["optimized"],
-            "weakest_push_n": w.get("optimized"),
-            "skills": sk.get("optimized"),
-            "steps": st.get("optimized"),
-        },
-    )
+
+    def side(k):
+        return {**row[k], "pushes": p[k], "weakest_push_n": w.get(k), "skills": sk.get(k), "steps": st.get(k)}
+
+    return compare_measures(side("hand_set"), side("optimized"))
 
 
 def main():
@@ -551,19 +554,9 @@ def main():
     if a.skills_only:
         return redo_rows(dog, a, "skills", skills_measure)
     if a.sweep_only:
-        return redo_rows(
-            dog,
-            a,
-            "weakest_push_n",
-            lambda d, g, b: {"hand_set": weakest_push(d, g, None), "optimized": weakest_push(d, g, b)},
-        )
+        return redo_rows(dog, a, "weakest_push_n", both(weakest_push))
     if a.steps_only:
-        return redo_rows(
-            dog,
-            a,
-            "steps",
-            lambda d, g, b: {"hand_set": highest_steps(d, g, None), "optimized": highest_steps(d, g, b)},
-        )
+        return redo_rows(dog, a, "steps", both(highest_steps))
     rows = []
     for name in a.gaits:
         gait = wq.load_gait(name)
@@ -621,9 +614,9 @@ def main():
         weakest = steps = None
         if gate_rows is not None:  # the gate measured both (the sweeps have no draw: the same again)
             chosen = next(t for t in gate_rows if t["alpha"] == alpha)
-            weakest = (gate_rows[0]["weakest_push_n"], chosen["weakest_push_n"])
-            if "steps" in chosen:
-                steps = (gate_rows[0]["steps"], chosen["steps"])
+            weakest, steps = (
+                {"hand_set": gate_rows[0][k], "optimized": chosen[k]} for k in ("weakest_push_n", "steps")
+            )
         m, per_candidate = measure_both(dog, gait, best, search["settings"], a.pushes, weakest, steps)
         row = {
             "gait": name,
@@ -635,19 +628,7 @@ def main():
         row["beats_hand_set"] = beats(row)
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k != "settings"}), flush=True)
-    old_path = Path(a.out) / "optimization.json"
-    # runs over different gaits may end at once: read, merge and write under a lock
-    lock = open(Path(a.out) / ".optimization.lock", "w")  # noqa: SIM115 (held to the end of main)
-    fcntl.flock(lock, fcntl.LOCK_EX)
-    if old_path.exists():  # a run over some gaits keeps the others' rows
-        done = {r["gait"] for r in rows}
-        # (rows of an older format, without the settings and the random pushes, are dropped)
-        kept = [r for r in json.loads(old_path.read_text())["gaits"] if "random_pushes" in r]
-        rows = [r for r in kept if r["gait"] not in done] + rows
-        rows.sort(key=lambda r: list(wq.GAITS).index(r["gait"]))
-    res = {"machine": machine_info(), "gaits": rows}
-    atomic_write_text(old_path, json.dumps(res, indent=2) + "\n")
-    atomic_write_text(Path(a.out) / "optimization.md", report(res))
+    save_rows(a.out, rows, {"machine": machine_info()})
 
 
 def push_cell(r) -> str:
