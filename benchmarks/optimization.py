@@ -138,11 +138,17 @@ SEARCH_OPTIONS = {
     ],
     "pace": [
         *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "155"),
-        *("--skills", "turn,slope", "--population", "16"),
+        *("--skills", "turn,slope,rough:4", "--population", "16"),
     ],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
     "transverse_gallop": ["--pushes", "16"],
+    "rotary_gallop": ["--step-up", "0.02", "--step-down", "0.06", "--population", "16"],
 }
+# The rotary gallop's search meets step edges: searched without them (60 x 32, 8 trials) its
+# best climbed down 2 cm against the hand-set's 6, and no point along the line kept 6 (5 cm
+# at alpha 0.5-0.875). From seeded starts the hand-set itself falls off 6 cm at 2 of the
+# 4 edge positions and that best at all 4 (4 cm: both pass), so the trials ask for more than
+# the hand-set holds; the sweep's heights are the bench's 2 cm up and 6 cm down.
 # The transverse gallop's search pushes 16 times a candidate: with 8 (40 iterations) its
 # best ran within 4.5% of its speed at half the hand-set's f_obj but kept 82.8% of the
 # gate's random pushes against 87.5% and 74 N on the sweep against 77, so only a point
@@ -686,7 +692,9 @@ def search_cell(r) -> str:
     sweep = f" + {8 * sw} sweep" if sw else ""
     sk = t.get("skills", "")
     skills = f" + skills ({sk.replace(',', ', ')})" if sk else ""
-    return f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']}{sweep}{skills} trials{level}"
+    hs = [f"{w} {100 * t[f'step_{w}']:g} cm" for w in ("up", "down") if t.get(f"step_{w}", 0.0)]
+    steps = f" + {len(hs) * t['step_offsets']} steps ({', '.join(hs)})" if hs else ""
+    return f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']}{sweep}{skills}{steps} trials{level}"
 
 
 def skills_cell(r) -> str:

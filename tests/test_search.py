@@ -209,6 +209,39 @@ def test_skill_trials_constrain_but_do_not_score(dog):
         replace(TINY, skills="turn").check()
 
 
+def test_step_trials_meet_the_sweeps_edges(dog):
+    """step_up / step_down append a step at each of the step sweep's edge positions (of the
+    hand-set, the same for every candidate) after every other trial, which stay what they
+    were; they do not score f_obj, and a candidate that falls at one is infeasible."""
+    from warpquad.robustness import step_edges
+
+    g = wq.load_gait("trot")
+    base = replace(TINY, seconds=3.0, speed_window=0.5, settle=0.5, speed_tol=0.9, pushes=0, starts=1)
+    plain = Evaluator(dog, g, replace(base, skills="rough"), threads=2)
+    ev = Evaluator(dog, g, replace(base, skills="rough", step_up=0.3, step_down=0.02, step_offsets=2), threads=2)
+    try:
+        tr, n0 = ev.trials, plain.trials.n
+        assert tr.n == n0 + 4 and tr.stepped[n0:].all() and not tr.stepped[:n0].any()
+        np.testing.assert_array_equal(tr.start_seed[:n0], plain.trials.start_seed)
+        assert tr.terrain[:n0] == plain.trials.terrain
+        edges, _ = step_edges(dog, g, None, base.settle, 2)
+        assert [(t.kind, t.step_height) for t in tr.terrain[n0:]] == [("step", 0.3)] * 2 + [("step", -0.02)] * 2
+        np.testing.assert_allclose([t.step_x for t in tr.terrain[n0:]], np.tile(edges, 2))
+        assert tr.describe()[n0]["kind"] == f"step up 30 cm at {edges[0]:.2f} m"
+        cand = g.params.default[None]
+        s0, s = plain(cand), ev(cand)
+        np.testing.assert_allclose(s.f_obj, s0.f_obj)  # the step trials do not score
+        fell = s.results.fallen.reshape(tr.n, 1)[n0:, 0]
+        assert fell[:2].all()  # a 30-cm wall across the path trips it
+        assert s.violation[0] > s0.violation[0] and not s.feasible[0]
+    finally:
+        plain.close()
+        ev.close()
+    for k, v in (("step_down", -0.1), ("step_up", float("nan")), ("step_offsets", 0)):
+        with pytest.raises(wq.WarpquadError, match=k):
+            replace(TINY, **{k: v}).check()
+
+
 def test_resume_accepts_a_checkpoint_older_than_a_setting(dog, tmp_path):
     """A checkpoint written before a trial setting existed resumes when that setting is at
     its default (it is the same search), and is refused when it is not."""

@@ -21,7 +21,12 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   TURN_TOL and PATH_SPEED_TOL; a slope's or rough ground's path speed at least
   UNEVEN_MIN_SPEED of the target).
   A search that sees only straight flat trials can buy f_obj with the turns it never
-  tries (the canter searched at c839f96 fell in every turn of the bench's).
+  tries (the canter searched at c839f96 fell in every turn of the bench's);
+- `step_up`, `step_down`: a step up and one down of these heights [m] at each of the step
+  sweep's `step_offsets` edge positions (one seeded start each), judged as straight
+  trials: no fall, the speed within `speed_tol`. The gate and the bench measure the step
+  sweep; a search that never meets an edge can lose it (the rotary gallop shipped at
+  9d22e5a climbed down 2 cm against its hand-set's 6).
 Every candidate runs every trial, in one batch, so no score depends on the candidate's
 slot in the batch (warpquad.cases).
 
@@ -46,7 +51,7 @@ from .control.gait import load_gait
 from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
-from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start
+from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start, step_edges
 from .skills import PATH_SPEED_TOL, TURN_START, TURN_TOL, UNEVEN_MIN_SPEED, turn_errors
 from .skills import trials as skill_trials
 from .terrain import Terrain
@@ -94,6 +99,16 @@ class TrialConfig:
     # single trials (turn left, turn right, slope up, slope down), each optionally
     # ":K", run from K starts (default 1): "turn,rough:4"
     skills: str = ""
+    # + step trials: an edge across the path, up `step_up` and down `step_down` [m] (0:
+    # none), each at the step sweep's `step_offsets` edge positions (warpquad.robustness.
+    # step_edges, of the hand-set), each from its own seeded start
+    step_up: float = 0.0
+    step_down: float = 0.0
+    step_offsets: int = 4
+
+    def step_heights(self) -> tuple[float, ...]:
+        """The signed heights of the step trials [m] (> 0 up, < 0 down)."""
+        return tuple(h for h in (self.step_up, -self.step_down) if h != 0.0)
 
     def skill_items(self) -> tuple[tuple[str, str], ...]:
         """The (name, starts text) pairs listed in `skills` (starts "1" when not given)."""
@@ -145,6 +160,12 @@ class TrialConfig:
                 f"trials: skills: a turn starts at {TURN_START:g} s, so seconds must exceed {TURN_START + 1:g}, "
                 f"got {self.seconds}"
             )
+        for k in ("step_up", "step_down"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and 0 <= v <= 0.5):
+                raise WarpquadError(f"trials: {k} must be in [0, 0.5] m, got {v}")
+        if self.step_offsets < 1:
+            raise WarpquadError(f"trials: step_offsets must be >= 1, got {self.step_offsets}")
         if self.speed_window >= self.seconds:
             raise WarpquadError(f"trials: speed_window {self.speed_window} must be shorter than seconds {self.seconds}")
 
@@ -206,7 +227,30 @@ class TrialSet:
                 self.turn_start[n + ns + k] = t.get("turn_start", 0.0)
             self.terrain += [t.get("terrain") for t in skills]
         self.skill = np.arange(n + ns + nk) >= n + ns
-        self.n = n + ns + nk
+        # the step trials (appended last, from a stream of their own): straight runs over
+        # an edge, judged as the straight trials are (no fall, speed within speed_tol), and
+        # no style trials (f_obj is for flat ground). The edges are the step sweep's for
+        # the hand-set, the same for every candidate
+        heights = cfg.step_heights()
+        nt = len(heights) * cfg.step_offsets
+        self.stepped = np.zeros(n + ns + nk + nt, dtype=bool)
+        if nt:
+            edges, _ = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
+            trng = np.random.default_rng([cfg.seed, 7414])
+            start_seed = np.concatenate([start_seed, trng.integers(0, 2**31 - 1, nt)])
+            pushed = np.concatenate([pushed, np.zeros(nt, dtype=bool)])
+            link_names += [TRUNK_LINKS[0]] * nt  # (unused: not pushed)
+            phase = np.concatenate([phase, np.zeros(nt)])
+            force = np.concatenate([force, np.zeros(nt)])
+            push_dir = np.concatenate([push_dir, np.zeros((nt, 3))])
+            steps = [(h, x) for h in heights for x in edges]
+            kind += [f"step {'up' if h > 0 else 'down'} {abs(h) * 100:g} cm at {x:.2f} m" for h, x in steps]
+            self.terrain += [Terrain(kind="step", step_x=float(x), step_height=float(h)) for h, x in steps]
+            self.turn_rate = np.concatenate([self.turn_rate, np.zeros(nt)])
+            self.turn_start = np.concatenate([self.turn_start, np.zeros(nt)])
+            self.skill = np.concatenate([self.skill, np.zeros(nt, dtype=bool)])
+            self.stepped[n + ns + nk :] = True
+        self.n = n + ns + nk + nt
         self.start_seed, self.pushed, self.push_phase = start_seed, pushed, phase
         self.push_dir, self.kind = push_dir, kind
         self.push_force = np.where(pushed[:, None], push_dir * force[:, None], 0.0)
@@ -359,7 +403,7 @@ class Evaluator:
         )
         shape = (n, m)  # trial-major
         tr = self.trials
-        unpushed = ~tr.pushed & ~tr.skill  # the style trials: straight, flat, unpushed
+        unpushed = ~tr.pushed & ~tr.skill & ~tr.stepped  # the style trials: straight, flat, unpushed
         stat = {"mean": np.mean, "median": np.median, "max": np.max}[cfg.statistic]
         out = {k: stat(terms[k].reshape(shape)[unpushed], axis=0) for k in TERMS}
         fallen = res.fallen.reshape(shape)

@@ -419,6 +419,31 @@ def grid(
     }
 
 
+# the step sweep's first edge lies this far ahead of where the pelvis is at the settle time
+STEP_EDGE_AHEAD = 0.9  # [m]: ahead of the fore feet, so that the dog meets it running
+
+
+def step_edges(
+    dog: Morphology, gait, params, settle: float, offsets: int, *, record_hz=20.0, threads=None, device="cpu"
+):
+    """(edges, offsets) [m]: the x of `offsets` step edges across the path, STEP_EDGE_AHEAD
+    plus k / offsets of a stride length (target speed x the stride period of `params`,
+    k = 0 .. offsets - 1, so that different feet meet them first) ahead of where the
+    pelvis of the unperturbed dog running `params` is at `settle` [s] (one probe rollout)."""
+    g = load_gait(gait)
+    P = g.params.batch(params, 1)[0]
+    T = float(P[g.params.index("stride_period")])
+    probe = Rollout(dog, g, worlds=1, threads=threads, device=device)
+    try:
+        probe.reset(P, seed=None)
+        tr = probe.run(settle, record_hz=record_hz)
+    finally:
+        probe.close()
+    x_settle = float(tr.body("pelvis")[0][-1, 0, 0])
+    offs = STEP_EDGE_AHEAD + g.target_speed * T * np.arange(offsets) / offsets
+    return x_settle + offs, offs
+
+
 def step_sweep(
     dog: Morphology,
     gait,
@@ -432,11 +457,11 @@ def step_sweep(
 ) -> dict:
     """Which steps up and down [m] the gait runs over, in one batched rollout.
 
-    The edge lies across the path, 0.9 m (plus k / offsets of a stride length, k = 0 ..
-    offsets - 1, so that different feet meet it first) ahead of where the pelvis is at
-    cfg.settle. Survived: no fall over the whole run, which goes on cfg.recover after
-    the pelvis is due at the edge, and the mean speed over its last cfg.speed_window
-    within cfg.speed_tol of the target.
+    The edge lies across the path at one of step_edges' `offsets` positions
+    (STEP_EDGE_AHEAD plus k / offsets of a stride ahead of where the pelvis is at
+    cfg.settle). Survived: no fall over the whole run, which goes on cfg.recover after the
+    pelvis is due at the edge, and the mean speed over its last cfg.speed_window within
+    cfg.speed_tol of the target.
 
     Returns {"gait", "heights" [m], "offsets_m", "step_x" (probe-based, per offset),
     "up": {"survived": [per height: offsets survived], "max_height": [m] (the largest
@@ -453,17 +478,7 @@ def step_sweep(
     g = load_gait(gait)
     P = g.params.batch(params, 1)[0]
     speed = g.target_speed
-    T = float(P[g.params.index("stride_period")])
-    # where the unpushed dog is when the gait has settled (the same dog in every world)
-    probe = Rollout(dog, g, worlds=1, threads=threads, device=device)
-    try:
-        probe.reset(P, seed=None)
-        tr = probe.run(cfg.settle, record_hz=cfg.record_hz)
-    finally:
-        probe.close()
-    x_settle = float(tr.body("pelvis")[0][-1, 0, 0])
-    offs = 0.9 + speed * T * np.arange(offsets) / offsets
-    edge = x_settle + offs
+    edge, offs = step_edges(dog, g, P, cfg.settle, offsets, record_hz=cfg.record_hz, threads=threads, device=device)
     seconds = float(cfg.settle + (offs.max() + 0.3) / speed + cfg.recover)
     signs = np.array([1.0, -1.0])
     s_i, h_i, o_i = (

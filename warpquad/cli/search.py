@@ -29,6 +29,24 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         f"(comma-separated: {', '.join(SKILL_KINDS + SKILL_TURNS + SKILL_SLOPES)}; each may end in :K, "
         "run from K starts, e.g. rough:4; default none)",
     )
+    g.add_argument(
+        "--step-up",
+        type=float,
+        default=0.0,
+        help="add a step up of this height [m] at each of --step-offsets edge positions (default 0: none)",
+    )
+    g.add_argument(
+        "--step-down",
+        type=float,
+        default=0.0,
+        help="add a step down of this height [m] at each of --step-offsets edge positions (default 0: none)",
+    )
+    g.add_argument(
+        "--step-offsets",
+        type=positive_int,
+        default=4,
+        help="edge positions of each step, a stride / this apart, as the step sweep's (default 4)",
+    )
     g.add_argument("--seconds", type=positive_float, default=seconds, help=f"horizon of each trial [s] ({seconds:g})")
     g.add_argument(
         "--push-force",
@@ -88,6 +106,9 @@ def trial_config(args):
         seed=args.trial_seed,
         sweep_phases=args.sweep_phases,
         skills=args.skills,
+        step_up=args.step_up,
+        step_down=args.step_down,
+        step_offsets=args.step_offsets,
     )
     cfg.check()
     return cfg
