@@ -142,13 +142,19 @@ SEARCH_OPTIONS = {
     ],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
     "transverse_gallop": ["--pushes", "16"],
-    "rotary_gallop": ["--step-up", "0.02", "--step-down", "0.06", "--population", "16"],
+    "rotary_gallop": [
+        *("--step-up", "0.02", "--step-down", "0.06", "--population", "16"),
+        *("--params", "data/search_starts/rotary_gallop.toml"),
+    ],
 }
 # The rotary gallop's search meets step edges: searched without them (60 x 32, 8 trials) its
 # best climbed down 2 cm against the hand-set's 6, and no point along the line kept 6 (5 cm
 # at alpha 0.5-0.875). From seeded starts the hand-set itself falls off 6 cm at 2 of the
 # 4 edge positions and that best at all 4 (4 cm: both pass), so the trials ask for more than
-# the hand-set holds; the sweep's heights are the bench's 2 cm up and 6 cm down.
+# the hand-set holds; the sweep's heights are the bench's 2 cm up and 6 cm down. From the
+# hand-set (36 x 16) the search stalled from iteration 10 on at one fall, to a push the
+# hand-set also falls to, with f_obj 77.2 against the hand-set's 70.7, so it starts from the
+# best of the search without steps (shipped at 9d22e5a: f_obj 52.5, every push).
 # The transverse gallop's search pushes 16 times a candidate: with 8 (40 iterations) its
 # best ran within 4.5% of its speed at half the hand-set's f_obj but kept 82.8% of the
 # gate's random pushes against 87.5% and 74 N on the sweep against 77, so only a point
@@ -569,7 +575,9 @@ def main():
         out = ROOT / "out" / f"optimize-{name}"
         extra = SEARCH_OPTIONS.get(name, [])
         if extra:
-            tag = "".join(x.strip("-").replace(",", "").replace(" ", "").replace(":", "x") for x in extra)
+            tag = "".join(
+                x.strip("-").replace(",", "").replace(" ", "").replace(":", "x").replace("/", "_") for x in extra
+            )
             out = ROOT / "out" / f"optimize-{name}-{tag}"
         rel_out = str(out.relative_to(ROOT))  # recorded as the user would type it, from the repository root
         cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", rel_out]
@@ -694,7 +702,12 @@ def search_cell(r) -> str:
     skills = f" + skills ({sk.replace(',', ', ')})" if sk else ""
     hs = [f"{w} {100 * t[f'step_{w}']:g} cm" for w in ("up", "down") if t.get(f"step_{w}", 0.0)]
     steps = f" + {len(hs) * t['step_offsets']} steps ({', '.join(hs)})" if hs else ""
-    return f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']}{sweep}{skills}{steps} trials{level}"
+    cmd = r.get("command", "").split()
+    start = f", from {cmd[cmd.index('--params') + 1]}" if "--params" in cmd else ""
+    return (
+        f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']}{sweep}{skills}{steps} trials{level}"
+        f"{start}"
+    )
 
 
 def skills_cell(r) -> str:
