@@ -203,54 +203,57 @@ class TrialSet:
             force = np.concatenate([force, np.full(ns, level)])
             push_dir = np.concatenate([push_dir, [DIRECTIONS[d] for _, d, _ in sweep]])
             kind += [f"sweep {lf}/{d}" for lf, d, _ in sweep]
-        # the skill trials (appended last, from a stream of their own): each trial's first
-        # start, then the further starts of those run from several (so a config without
-        # ":K" draws the same starts as before the option)
+        # unpushed trials appended after those, in groups, each from a stream of its own
+        # (so a group leaves the other trials' draws as they were): (group, stream,
+        # [(kind, turn rate [rad/s], turn start [s], terrain)])
+        # - the skill trials: each trial's first start, then the further starts of those
+        #   run from several (so a config without ":K" draws the same starts as before
+        #   the option);
+        # - the step trials: straight runs over an edge, judged as the straight trials are
+        #   (no fall, speed within speed_tol), and no style trials (f_obj is for flat
+        #   ground). The edges are the step sweep's for the hand-set, the same for every
+        #   candidate
         skills = [t for t in skill_trials(self.gait) if cfg.takes_skill(t)]
         most = max([cfg.skill_starts(t) for t in skills], default=1)
         skills += [t for r in range(1, most) for t in skills if cfg.skill_starts(t) > r]
-        nk = len(skills)
-        self.turn_rate = np.zeros(n + ns + nk)  # [rad/s]
-        self.turn_start = np.zeros(n + ns + nk)  # [s]
-        self.terrain = [None] * (n + ns)
-        if nk:
-            krng = np.random.default_rng([cfg.seed, 7413])
-            start_seed = np.concatenate([start_seed, krng.integers(0, 2**31 - 1, nk)])
-            pushed = np.concatenate([pushed, np.zeros(nk, dtype=bool)])
-            link_names += [TRUNK_LINKS[0]] * nk  # (unused: not pushed)
-            phase = np.concatenate([phase, np.zeros(nk)])
-            force = np.concatenate([force, np.zeros(nk)])
-            push_dir = np.concatenate([push_dir, np.zeros((nk, 3))])
-            kind += [f"skill {t['name']}" for t in skills]
-            for k, t in enumerate(skills):
-                self.turn_rate[n + ns + k] = t.get("turn", 0.0)
-                self.turn_start[n + ns + k] = t.get("turn_start", 0.0)
-            self.terrain += [t.get("terrain") for t in skills]
-        self.skill = np.arange(n + ns + nk) >= n + ns
-        # the step trials (appended last, from a stream of their own): straight runs over
-        # an edge, judged as the straight trials are (no fall, speed within speed_tol), and
-        # no style trials (f_obj is for flat ground). The edges are the step sweep's for
-        # the hand-set, the same for every candidate
-        heights = cfg.step_heights()
-        nt = len(heights) * cfg.step_offsets
-        self.stepped = np.zeros(n + ns + nk + nt, dtype=bool)
-        if nt:
+        rows = [(f"skill {t['name']}", t.get("turn", 0.0), t.get("turn_start", 0.0), t.get("terrain")) for t in skills]
+        groups = [("skill", 7413, rows)]
+        if cfg.step_heights():
             edges, _ = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
-            trng = np.random.default_rng([cfg.seed, 7414])
-            start_seed = np.concatenate([start_seed, trng.integers(0, 2**31 - 1, nt)])
-            pushed = np.concatenate([pushed, np.zeros(nt, dtype=bool)])
-            link_names += [TRUNK_LINKS[0]] * nt  # (unused: not pushed)
-            phase = np.concatenate([phase, np.zeros(nt)])
-            force = np.concatenate([force, np.zeros(nt)])
-            push_dir = np.concatenate([push_dir, np.zeros((nt, 3))])
-            steps = [(h, x) for h in heights for x in edges]
-            kind += [f"step {'up' if h > 0 else 'down'} {abs(h) * 100:g} cm at {x:.2f} m" for h, x in steps]
-            self.terrain += [Terrain(kind="step", step_x=float(x), step_height=float(h)) for h, x in steps]
-            self.turn_rate = np.concatenate([self.turn_rate, np.zeros(nt)])
-            self.turn_start = np.concatenate([self.turn_start, np.zeros(nt)])
-            self.skill = np.concatenate([self.skill, np.zeros(nt, dtype=bool)])
-            self.stepped[n + ns + nk :] = True
-        self.n = n + ns + nk + nt
+            steps = [(h, float(x)) for h in cfg.step_heights() for x in edges]
+            rows = [
+                (
+                    f"step {'up' if h > 0 else 'down'} {abs(h) * 100:g} cm at {x:.2f} m",
+                    0.0,
+                    0.0,
+                    Terrain(kind="step", step_x=x, step_height=h),
+                )
+                for h, x in steps
+            ]
+            groups.append(("step", 7414, rows))
+        group = ["drawn"] * (n + ns)
+        turn_rate, turn_start, self.terrain = [0.0] * (n + ns), [0.0] * (n + ns), [None] * (n + ns)
+        for name, stream, rows in groups:
+            k = len(rows)
+            if not k:
+                continue
+            grng = np.random.default_rng([cfg.seed, stream])
+            start_seed = np.concatenate([start_seed, grng.integers(0, 2**31 - 1, k)])
+            pushed = np.concatenate([pushed, np.zeros(k, dtype=bool)])
+            link_names += [TRUNK_LINKS[0]] * k  # (unused: not pushed)
+            phase = np.concatenate([phase, np.zeros(k)])
+            force = np.concatenate([force, np.zeros(k)])
+            push_dir = np.concatenate([push_dir, np.zeros((k, 3))])
+            group += [name] * k
+            for label, rate, t0, ground in rows:
+                kind.append(label)
+                turn_rate.append(rate)
+                turn_start.append(t0)
+                self.terrain.append(ground)
+        self.turn_rate, self.turn_start = np.array(turn_rate), np.array(turn_start)  # [rad/s], [s]
+        self.skill = np.array(group) == "skill"
+        self.stepped = np.array(group) == "step"
+        self.n = len(group)
         self.start_seed, self.pushed, self.push_phase = start_seed, pushed, phase
         self.push_dir, self.kind = push_dir, kind
         self.push_force = np.where(pushed[:, None], push_dir * force[:, None], 0.0)

@@ -29,18 +29,13 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         f"(comma-separated: {', '.join(SKILL_KINDS + SKILL_TURNS + SKILL_SLOPES)}; each may end in :K, "
         "run from K starts, e.g. rough:4; default none)",
     )
-    g.add_argument(
-        "--step-up",
-        type=float,
-        default=0.0,
-        help="add a step up of this height [m] at each of --step-offsets edge positions (default 0: none)",
-    )
-    g.add_argument(
-        "--step-down",
-        type=float,
-        default=0.0,
-        help="add a step down of this height [m] at each of --step-offsets edge positions (default 0: none)",
-    )
+    for way in ("up", "down"):
+        g.add_argument(
+            f"--step-{way}",
+            type=float,
+            default=0.0,
+            help=f"add a step {way} of this height [m] at each of --step-offsets edge positions (default 0: none)",
+        )
     g.add_argument(
         "--step-offsets",
         type=positive_int,
