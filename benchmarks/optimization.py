@@ -194,8 +194,13 @@ GATE_SKILL_SEED = 9
 # where the hand-set and the points at 0.875 and 0.75 fell in none. 48 starts let a
 # point failing 5% of its starts through 8.5% of the time (12: 54%); one failing 1 in 80,
 # as that one does (2 of 156 starts over three draws), still 55% (12: 86%): it passed the
-# gate's 48 too, and shipped.
-GATE_SKILL_STARTS = 48
+# gate's 48 too, and shipped. From 96 more starts (seed 77) that point crossed from 94
+# (4 of 252 over four draws: 1.6%), the hand-set and the points at 0.9375, 0.875 and 0.75
+# from all 96. So the gate now runs 16 x the report's starts: 192 let a point failing
+# 1.6% of its starts through 4.5% of the time, one failing 1 in 80 9% (48: 46% and 55%).
+# It costs a gait's 3-5 trials 192 x 20 s each per point: 2-3 min on 2 cores. (The pace's
+# point passed the 192 nonetheless, and ships again: 392 of 396 starts over every draw.)
+GATE_SKILL_STARTS = 192
 REPORT_SKILL_SEED = 5
 # clip windows the references (scenes/reference, and so the searches) did not use: the
 # comparison's (warpquad.compare.WINDOWS, where each is justified)
@@ -520,6 +525,16 @@ def beats(row) -> dict:
     return compare_measures(side("hand_set"), side("optimized"))
 
 
+# a search's extra options as a folder name: "--skills turn,rough:4" -> "skillsturnroughx4"
+_TAG_CHARS = str.maketrans({",": None, " ": None, ":": "x", "/": "_"})
+
+
+def out_tag(extra: list[str]) -> str:
+    """The out/optimize-<gait>-<tag> folder's tag of a search's SEARCH_OPTIONS (each option
+    without its dashes, joined; the committed rows' commands name these folders)."""
+    return "".join(x.strip("-").translate(_TAG_CHARS) for x in extra)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--gaits", nargs="+", default=list(wq.GAITS))
@@ -575,10 +590,7 @@ def main():
         out = ROOT / "out" / f"optimize-{name}"
         extra = SEARCH_OPTIONS.get(name, [])
         if extra:
-            tag = "".join(
-                x.strip("-").replace(",", "").replace(" ", "").replace(":", "x").replace("/", "_") for x in extra
-            )
-            out = ROOT / "out" / f"optimize-{name}-{tag}"
+            out = ROOT / "out" / f"optimize-{name}-{out_tag(extra)}"
         rel_out = str(out.relative_to(ROOT))  # recorded as the user would type it, from the repository root
         cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", rel_out]
         if not a.skip_search:
