@@ -145,3 +145,15 @@ def test_gate_bisects_towards_the_failing_eighth_above(opt, monkeypatch):
         assert alpha == shipped and [r["alpha"] for r in rows[1:]] == tried
         if shipped > 0:
             assert p[0] == shipped  # the parameters of the point shipped, not of the last one tried
+
+
+def test_out_tag_names_the_folders_the_committed_rows_record(opt):
+    """--skip-search rebuilds a search only where the committed row's command names the
+    folder SEARCH_OPTIONS gives (out/optimize-<gait>-<tag>): the tag maps each option to
+    a folder-safe word, and every committed row's folder comes out as it was recorded."""
+    assert opt.out_tag(["--skills", "turn,rough:4", "--params", "data/x.toml"]) == "skillsturnroughx4paramsdata_x.toml"
+    rows = json.loads((opt.ROOT / "results" / "optimization.json").read_text())["gaits"]
+    for row in rows:
+        extra = opt.SEARCH_OPTIONS.get(row["gait"], [])
+        if extra:
+            assert f"--out out/optimize-{row['gait']}-{opt.out_tag(extra)}" in row["command"], row["gait"]
