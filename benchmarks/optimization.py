@@ -188,18 +188,11 @@ GATE_START_SEED = 9  # the report's 16 x 20 s use evaluate_controller's seed 7
 # other starts than the report's and the bench's (seed 0).
 SKILL_STARTS = 12
 GATE_SKILL_SEED = 9
-# The gate runs each skill trial from 4 x as many starts as the report: with 12 the pace's
-# point at alpha 0.96875 crossed the gate's rough ground from 12 of 12 starts and the
-# report's from 11, and from 96 other starts (seeds 20 and 21, 48 each) it fell in 1
-# where the hand-set and the points at 0.875 and 0.75 fell in none. 48 starts let a
-# point failing 5% of its starts through 8.5% of the time (12: 54%); one failing 1 in 80,
-# as that one does (2 of 156 starts over three draws), still 55% (12: 86%): it passed the
-# gate's 48 too, and shipped. From 96 more starts (seed 77) that point crossed from 94
-# (4 of 252 over four draws: 1.6%), the hand-set and the points at 0.9375, 0.875 and 0.75
-# from all 96. So the gate now runs 16 x the report's starts: 192 let a point failing
-# 1.6% of its starts through 4.5% of the time, one failing 1 in 80 9% (48: 46% and 55%).
-# It costs a gait's 3-5 trials 192 x 20 s each per point: 2-3 min on 2 cores. (The pace's
-# point passed the 192 nonetheless, and ships again: 392 of 396 starts over every draw.)
+# The gate runs each skill trial from 16 x the report's starts: a point failing a share r
+# of its starts passes n starts with probability (1 - r)^n, so a rare failure needs many
+# (r = 1%: 62% at 48, 15% at 192; r = 5%: 8.5% at 48, 5e-5 at 192). Each point costs a
+# gait's 3-5 trials 192 x 20 s: 2-3 min on 2 cores. Why 192, and the pace's point that
+# fails about 1 start in 100: docs/objective.md.
 GATE_SKILL_STARTS = 192
 REPORT_SKILL_SEED = 5
 # clip windows the references (scenes/reference, and so the searches) did not use: the
@@ -525,13 +518,13 @@ def beats(row) -> dict:
     return compare_measures(side("hand_set"), side("optimized"))
 
 
-# a search's extra options as a folder name: "--skills turn,rough:4" -> "skillsturnroughx4"
 _TAG_CHARS = str.maketrans({",": None, " ": None, ":": "x", "/": "_"})
 
 
 def out_tag(extra: list[str]) -> str:
-    """The out/optimize-<gait>-<tag> folder's tag of a search's SEARCH_OPTIONS (each option
-    without its dashes, joined; the committed rows' commands name these folders)."""
+    """The out/optimize-<gait>-<tag> folder's tag of a search's SEARCH_OPTIONS: each option
+    without its dashes, folder-safe, joined ("--skills turn,rough:4" -> "skillsturnroughx4";
+    the committed rows' commands name these folders)."""
     return "".join(x.strip("-").translate(_TAG_CHARS) for x in extra)
 
 
