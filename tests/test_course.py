@@ -95,6 +95,8 @@ def test_schedule_blends_over_a_stride_the_short_way_round():
     P = np.stack([g1.params.default, g2.params.default])
     i = g1.params.index("liftoff_LF")
     P[0, i], P[1, i] = 0.95, 0.05  # 0.1 apart across the cycle's end
+    iv = g1.params.index("speed")
+    P[1, iv] = P[0, iv]  # one speed: no slowing-down lag before the gait's blend
     T2 = P[1, g1.params.index("stride_period")] * schedule.BLEND_STRIDES  # the blend's length [s]
     sch = schedule.build(np.array([[0.0, 10.0]]), P[None], np.radians([[0.0, 30.0]]), "cpu")
     p = wp.array(P[:1].astype(np.float32), dtype=float)
@@ -119,7 +121,7 @@ def test_slowing_down_the_gait_changes_late_in_the_speed_ramp():
     iv, iT, ih = (g1.params.index(n) for n in ("speed", "stride_period", "height_front"))
     P[0, ih], P[1, ih] = 0.40, 0.50  # a parameter that blends with the gait
     t_gait = float(schedule.BLEND_STRIDES) * P[1, iT]
-    t_speed = abs(P[1, iv] - P[0, iv]) / float(schedule.SPEED_CHANGE_RATE)
+    t_speed = abs(P[1, iv] - P[0, iv]) / float(schedule.SLOW_DOWN_RATE)
     assert t_speed > t_gait  # the case the lag is for
     lag = float(schedule.SLOWING_GAIT_LAG) * (t_speed - t_gait)
     t1 = 10.0
@@ -373,7 +375,7 @@ def test_transitions_pass_through_the_gaits_between():
     assert c.via(1) == ["canter", "trot"]
     up = make_course([(2.0, "walk", 1.0, 0.0), (2.0, "rotary_gallop", 5.5, 0.0)])
     assert up.via(1) == ["trot", "canter", "transverse_gallop"]
-    t0, P, _ = up.schedule()
+    t0, P, _, _ = up.schedule()
     assert len(t0) == 5 and np.all(np.diff(t0) >= 0) and t0[-1] <= 4.0  # squeezed into its segment
     speed = up.segments[0].gait.params.index("speed")
     assert P[:, speed] == pytest.approx([1.0, 2.0, 3.0, 4.5, 5.5])  # each at its hand-set speed
@@ -398,13 +400,12 @@ def test_a_gait_change_in_a_turn_comes_before_the_new_turn_rate():
     once, into a walk at 30 in 5 of 8; a walk at 30 into the rotary gallop (through the
     trot, canter and transverse gallop) fell in 8 of 8 when the gallops turned at 30."""
     c = make_course([(5.0, "canter", 3.0, 20.0), (8.0, "trot", 2.0, 30.0)])
-    t0, P, turn = c.schedule()
+    t0, P, turn, _ = c.schedule()
     assert np.degrees(turn) == pytest.approx([20.0, 20.0, 30.0])
     speed = c.segments[0].gait.params.index("speed")
     assert P[1, speed] == P[2, speed] == 2.0 and t0[1] == 5.0
-    assert t0[2] - t0[1] == pytest.approx(
-        max(3.0 * c.segments[1].params[c.segments[1].gait.params.index("stride_period")], 1.0 / 0.75)
-    )
+    T_trot = c.segments[1].params[c.segments[1].gait.params.index("stride_period")]
+    assert t0[2] - t0[1] == pytest.approx(max(schedule.BLEND_STRIDES * T_trot, 1.0 / schedule.SLOW_DOWN_RATE))
     back = make_course([(5.0, "canter", 3.0, 20.0), (8.0, "walk", 1.0, -30.0)])
     assert np.degrees(back.schedule()[2]) == pytest.approx([20.0, 0.0, 0.0, -30.0])  # via the trot, straight
     same = make_course([(5.0, "trot", 2.0, 0.0), (8.0, "trot", 2.0, 45.0)])
@@ -538,3 +539,77 @@ def test_a_bundled_course_is_found_by_name_or_its_repository_path(tmp_path, monk
     mine.parent.mkdir(parents=True)
     mine.write_text('[[segment]]\nduration = 1.0\ngait = "walk"\nspeed = 1.0\n')
     assert len(find_course("scenes/courses/tour.toml").segments) == 1
+
+
+def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
+    """[transition] in a gait file: the rotary gallop's own blend (3 strides) and speed-up
+    rate (0.75 m/s^2) against the defaults; the plan is the kernel's float32 reading;
+    bad keys and values name the key."""
+    from warpquad.control.gait import load_gait
+    from warpquad.errors import SceneError
+
+    rot, trans = wq.load_gait("rotary_gallop"), wq.load_gait("transverse_gallop")
+    assert rot.transition == {"blend_strides": 3.0, "speed_up_rate": 0.75} and trans.transition == {}
+    c = make_course([(3.0, "canter", 3.0, 0.0), (3.0, "transverse_gallop", 4.5, 0.0), (3.0, "rotary_gallop", 5.5, 0.0)])
+    _, P, _, timing = c.schedule()
+    iT = trans.params.index("stride_period")
+    f = np.float32
+    assert timing.dtype == np.float32 and not timing[0].any()
+    assert timing[1, 0] == f(schedule.BLEND_STRIDES) * f(P[1, iT])  # the default blend
+    assert timing[1, 2] == f(1.5) / f(schedule.SPEED_UP_RATE)  # 1.5 m/s more at the default rate
+    assert timing[2, 0] == f(3.0) * f(P[2, iT]) and timing[2, 2] == f(1.0) / f(0.75)  # the rotary's own
+    assert timing[2, 1] == 0.0  # speeding up: no lag
+    down = make_course([(3.0, "rotary_gallop", 5.5, 0.0), (3.0, "transverse_gallop", 4.5, 0.0)])
+    t = down.schedule()[3][1]
+    assert t[2] == f(1.0) / f(schedule.SLOW_DOWN_RATE) and t[1] == f(schedule.SLOWING_GAIT_LAG) * (t[2] - t[0])
+    text = trans.path.read_text()  # a gait file without a [transition] table
+    for bad, key in (
+        ("blend_strides = 0.0", "transition.blend_strides"),
+        ("speed_up_rate = true", "transition.speed_up_rate"),
+        ("lag = 1.0", "transition.lag"),
+    ):
+        g = tmp_path / "g.toml"
+        g.write_text(text.replace("\n[params]\n", f"\n[transition]\n{bad}\n\n[params]\n", 1))
+        with pytest.raises(SceneError) as e:
+            load_gait(g)
+        assert e.value.key == key and str(g) in str(e.value), str(e.value)
+
+
+def test_passages_hold_each_gait_between_as_long_as_it_needs():
+    """A walk -> rotary gallop passage (long enough not to be squeezed) holds the trot,
+    canter and transverse gallop each for CHAIN_HOLD_STRIDES of their strides and
+    |dv| / CHAIN_HOLD_RATE at least: quicker blends through gaits barely reached fell."""
+    from warpquad.course import CHAIN_HOLD_RATE, CHAIN_HOLD_STRIDES
+
+    c = make_course([(3.0, "walk", 1.0, 0.0), (20.0, "rotary_gallop", 5.5, 0.0)])
+    t0, P, _, _ = c.schedule()
+    iT = c.segments[0].gait.params.index("stride_period")
+    holds = np.diff(t0)[1:]  # the trot's, the canter's, the transverse gallop's
+    for hold, T, dv in zip(holds, P[1:4, iT], (1.0, 1.0, 1.5)):
+        assert hold == pytest.approx(max(CHAIN_HOLD_STRIDES * T, dv / CHAIN_HOLD_RATE), rel=1e-6)
+
+
+def test_course_delay_shifts_a_worlds_transitions(dog):
+    """Rollout.reset(course_delay=): world w's segments after the first start that much
+    later, and analyze(delay=) measures each world over its own segments."""
+    from warpquad.errors import WarpquadError
+    from warpquad.rollout import Rollout
+
+    c = make_course([(1.0, "trot", 2.0, 0.0), (1.0, "trot", 2.2, 0.0)])
+    r = Rollout(dog, c, worlds=2)
+    try:
+        with pytest.raises(WarpquadError, match="course_delay"):
+            r.reset(None, seed=5, course_delay=[0.0, -0.1])
+        r.reset(None, seed=5, course_delay=[0.0, 0.25])
+        assert r.schedule.t0.numpy()[:, 1] == pytest.approx([1.0, 1.25])
+        tr = r.run(2.25, record_hz=100.0)
+    finally:
+        r.close()
+    res = analyze(tr, c, delay=[0.0, 0.25])
+    assert res["segments"][1]["speed_by_world"][0] is not None and res["segments"][1]["speed_by_world"][1] is not None
+    plain = Rollout(dog, "trot", worlds=1)
+    try:
+        with pytest.raises(WarpquadError, match="course_delay"):
+            plain.reset(None, course_delay=[0.1])
+    finally:
+        plain.close()

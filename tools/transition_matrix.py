@@ -1,6 +1,9 @@
 """Every ordered pair of the six gaits as a two-segment course: the first gait for 5 s at
 its hand-set speed, then the second for 6 s at its own; falls, the second segment's speed
-(relative to its target) and its settling, from `--worlds` starts each.
+(relative to its target) and its settling, from `--worlds` starts each. World w switches
+w / worlds of the first gait's stride later than world 0 (Rollout.reset's course_delay),
+so the switches spread over its gait cycle: the starts' small perturbations alone die
+out in the first gait's 5 s, and every world would switch at the same phase.
 
     python tools/transition_matrix.py [--worlds 4] [--out results/transitions]
 
@@ -14,6 +17,8 @@ import itertools
 import json
 import sys
 from pathlib import Path
+
+import numpy as np
 
 import warpquad as wq
 from warpquad.course import analyze, make_course
@@ -32,7 +37,15 @@ def main(argv=None) -> int:
     rows = []
     for first, second in itertools.permutations(wq.GAITS, 2):
         c = make_course([(5.0, first, speed[first], 0.0), (6.0, second, speed[second], 0.0)])
-        res = analyze(wq.rollout(dog, c, worlds=a.worlds, seed=5), c)
+        T = c.segments[0].params[c.segments[0].gait.params.index("stride_period")]
+        delay = np.arange(a.worlds) / a.worlds * T
+        r = wq.Rollout(dog, c, worlds=a.worlds)
+        try:
+            r.reset(None, seed=5, course_delay=delay)
+            tr = r.run(c.duration + float(delay.max()), record_hz=100.0)
+        finally:
+            r.close()
+        res = analyze(tr, c, delay=delay)
         s = res["segments"][1]
         row = {
             "from": first,
@@ -69,7 +82,8 @@ def report(res: dict) -> str:
         "",
         f"`python tools/transition_matrix.py --worlds {res['worlds']}` on {m.get('cpu', '?')}, commit "
         f"{m.get('commit', '?')}. Each pair is a two-segment course: the first gait for 5 s at its hand-set "
-        "speed, then the second for 6 s at its own (hand-set controllers, flat ground). Speed: the second "
+        "speed, then the second for 6 s at its own (hand-set controllers, flat ground); the starts switch at "
+        "phases spread evenly over the first gait's cycle. Speed: the second "
         "segment's over its second half, relative to its target; settled: strides of the second gait until "
         "every stride follows its gait graph at its speed (course.settle_time).",
         "",

@@ -17,8 +17,10 @@ A course file is TOML:
 
 Each segment runs its gait's hand-set parameters (or a parameter file's: `params =
 "FILE"` in the segment) with the segment's speed, from its start on; the controller blends
-from one segment into the next over three strides (warpquad.control.schedule), through
-the gaits of the speed ladder between them when there are any (transition_chain). A
+from one segment into the next over one and a half strides of the new gait, its speed at
+up to 1.5 m/s^2 up and 0.75 down (warpquad.control.schedule; a gait file's [transition]
+table may set its own), through the gaits of the speed ladder between them when there
+are any (transition_chain). A
 Course goes wherever a gait goes: Rollout, rollout(), the case runners and so the push
 sweeps.
 """
@@ -84,16 +86,20 @@ class Course:
         return self.segments[0].gait
 
     def schedule(self):
-        """(t0 (K,), params (K, P), turn (K,) [rad/s]) for warpquad.control.schedule: each
-        segment from its start, after the gaits its transition passes through
-        (transition_chain), each of those held for its own blend; where the gait and the turn
-        rate both change, the gait first (at the gentler rate), then the turn."""
-        from .control.schedule import blend_length
+        """(t0 (K,), params (K, P), turn (K,) [rad/s], timing (K, 5)) for
+        warpquad.control.schedule: each segment from its start, after the gaits its
+        transition passes through (transition_chain), each of those held for its own blend;
+        where the gait and the turn rate both change, the gait first (at the gentler rate),
+        then the turn. timing: how each entry blends in from the one before
+        (schedule.segment_timing, with each entry's gait's blend_strides)."""
+        from .control.schedule import blend_length, segment_timing
 
-        t0, params, turn = [], [], []
+        t0, params, turn, gaits = [], [], [], []
         for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
             t = float(start)
-            steps = []  # (params, how long it is held [s], turn rate [deg/s]) before the segment's own
+            # (params, how long it is held [s], turn rate [deg/s], blend strides) before the
+            # segment's own
+            steps = []
             if k > 0:
                 prev = self.segments[k - 1]
                 # where the gait and the turn rate both change, the gait changes at the gentler
@@ -107,22 +113,27 @@ class Course:
                 for g in transition_chain(prev, seg):
                     p = _with_speed(g, g.params.default, g.target_speed)
                     T = p[g.params.index("stride_period")]
-                    steps.append((p, blend_length(T, g.target_speed - v), hold))
+                    steps.append((p, chain_hold(T, g.target_speed - v, g.transition), hold, g))
                     v = g.target_speed
                 if sequenced:
                     T = seg.params[seg.gait.params.index("stride_period")]
-                    steps.append((seg.params, blend_length(T, seg.speed - v), hold))
+                    steps.append((seg.params, blend_length(T, seg.speed - v, seg.gait.transition), hold, seg.gait))
             # the passage takes at most CHAIN_SHARE of the segment it leads into
-            squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(d for _, d, _ in steps), 1e-9))
-            for p, d, r in steps:
+            squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(st[1] for st in steps), 1e-9))
+            for p, d, r, g in steps:
                 t0.append(t)
                 params.append(p)
                 turn.append(r)
+                gaits.append(g)
                 t += d * squeeze
             t0.append(t)
             params.append(seg.params)
             turn.append(seg.turn_rate)
-        return np.array(t0), np.stack(params), np.radians(turn)
+            gaits.append(seg.gait)
+        # into another gait, that gait's blend; within one (a turn, a new speed), the default
+        trans = [None] + [b.transition if a.name != b.name else None for a, b in pairwise(gaits)]
+        P, r = np.stack(params), np.radians(turn)
+        return np.array(t0), P, r, segment_timing(P, r, trans)
 
     def via(self, k: int) -> list[str]:
         """Names of the gaits the transition into segment k passes through ([] for k = 0)."""
@@ -162,6 +173,23 @@ LADDER = ("walk", "trot", "canter", "transverse_gallop", "rotary_gallop")
 # transition matrix fell (the walk and pace into the rotary gallop, the rotary gallop
 # into the walk and pace); given the whole segment, none.
 CHAIN_SHARE = 1.0
+# A passage holds each gait it passes through at least this many of its strides and as
+# long as its speed change takes at this rate [m/s^2] (what the 3-stride, 0.75-m/s^2
+# blends held them before the quicker defaults of control/schedule.py): held only for
+# their own quicker blends, 6 of the 120 starts of the transition matrix fell, in the
+# passages from the walk, trot and pace up to the gallops (the gait passed through had
+# not settled when the next blend began); held this long, none.
+CHAIN_HOLD_STRIDES = 3.0
+CHAIN_HOLD_RATE = 0.75
+
+
+def chain_hold(stride_period: float, dv: float, transition: dict) -> float:
+    """[s] how long a passage holds a gait it passes through: its blend, and at least
+    CHAIN_HOLD_STRIDES of its strides and |dv| / CHAIN_HOLD_RATE."""
+    from .control.schedule import blend_length
+
+    held = max(CHAIN_HOLD_STRIDES * stride_period, abs(dv) / CHAIN_HOLD_RATE)
+    return max(blend_length(stride_period, dv, transition), held)
 
 
 def transition_chain(prev: Segment, seg: Segment) -> list[Gait]:
@@ -369,30 +397,33 @@ def settle_time(traj, world: int, seg: Segment, t0: float, t1: float) -> float:
     return float(lh[first] - t0)
 
 
-def analyze(traj, course: Course) -> dict:
+def analyze(traj, course: Course, delay=None) -> dict:
     """Per world: fallen, fall_time; per segment: gait, via (the gaits its transition passes
     through), speed_target, speed, turn_rate_target,
     turn_rate (deg/s; speed and turn rate over the segment's second half, mean over the
     worlds that stand through it, and per world), settle_s (median over standing worlds,
-    and per world), strides_to_settle."""
+    and per world), strides_to_settle (the slowest standing world's). delay: (worlds,)
+    [s], as Rollout.reset's course_delay (world w's segments after the first start that
+    much later; None: none)."""
     worlds = traj.worlds
+    delay = np.zeros(worlds) if delay is None else np.asarray(delay, dtype=float).reshape(worlds)
     pel, quat = traj.body("pelvis")
     yaw = np.unwrap(_yaw(quat), axis=0)
     segs = []
-    for k, (seg, t0) in enumerate(zip(course.segments, course.starts)):
-        t1 = t0 + seg.duration
-        half = (traj.time >= t0 + 0.5 * seg.duration) & (traj.time <= t1)
-        up = ~(traj.fallen & (traj.fall_time < t1))
+    for k, (seg, start) in enumerate(zip(course.segments, course.starts)):
+        t0w = start + (delay if k > 0 else np.zeros(worlds))  # (worlds,) each world's segment start [s]
+        t1w = start + seg.duration + delay
+        up = ~(traj.fallen & (traj.fall_time < t1w))
         sp, tr, st = np.full(worlds, np.nan), np.full(worlds, np.nan), np.full(worlds, np.nan)
-        if half.sum() >= 2:
+        for w in range(worlds):
+            half = (traj.time >= t0w[w] + 0.5 * (t1w[w] - t0w[w])) & (traj.time <= t1w[w])
+            if not up[w] or half.sum() < 2:
+                continue
             tt = traj.time[half]
-            for w in range(worlds):
-                if not up[w]:
-                    continue
-                seg_p = pel[half, w, :2]
-                sp[w] = np.linalg.norm(np.diff(seg_p, axis=0), axis=1).sum() / (tt[-1] - tt[0])
-                tr[w] = np.degrees(np.polyfit(tt, yaw[half, w], 1)[0])
-                st[w] = settle_time(traj, w, seg, t0, t1)
+            seg_p = pel[half, w, :2]
+            sp[w] = np.linalg.norm(np.diff(seg_p, axis=0), axis=1).sum() / (tt[-1] - tt[0])
+            tr[w] = np.degrees(np.polyfit(tt, yaw[half, w], 1)[0])
+            st[w] = settle_time(traj, w, seg, t0w[w], t1w[w])
         T = float(seg.params[seg.gait.params.index("stride_period")])
 
         def mean(x):
@@ -405,7 +436,7 @@ def analyze(traj, course: Course) -> dict:
                 "segment": k,
                 "gait": seg.gait.name,
                 "via": course.via(k),
-                "start_s": float(t0),
+                "start_s": float(start),
                 "duration_s": seg.duration,
                 "speed_target": seg.speed,
                 "speed": mean(sp),

@@ -162,7 +162,7 @@ class Rollout:
             self._params = wp.zeros((worlds, self.gait.params.size), dtype=float)
         wp.load_module(sys.modules[__name__], device=sim.device)
 
-    def reset(self, params=None, *, seed: int | None = 0, start_seeds=None):
+    def reset(self, params=None, *, seed: int | None = 0, start_seeds=None, course_delay=None):
         """Standing start at rest with small perturbations, phase 0, given params.
 
         Args:
@@ -172,19 +172,32 @@ class Rollout:
             start_seeds: (worlds,) ints, one generator per world instead, so that a world's
                 start depends only on its own seed (< 0: no perturbation). Takes
                 precedence over seed.
+            course_delay: a course only: (worlds,) [s] >= 0, world w holds the first
+                segment this much longer and starts every later one that much later
+                (course.analyze's delay), so that its transitions fall at other phases
+                of the gait cycle than the other worlds'.
         """
         if self.course is not None and params is None:
             # a course's segments set every parameter, the speed too (which a gait's
             # search bounds may fix elsewhere): no bounds check
-            t0, P, turn = self.course.schedule()
+            t0, P, turn, timing = self.course.schedule()
             p = np.tile(P[0], (self.worlds, 1))
+            T0 = np.tile(t0, (self.worlds, 1))
+            if course_delay is not None:
+                d = np.asarray(course_delay, dtype=float).reshape(-1)
+                if d.shape != (self.worlds,) or not np.all(d >= 0.0):
+                    raise WarpquadError(f"Rollout.reset: course_delay must be {self.worlds} values >= 0 [s]")
+                T0[:, 1:] += d[:, None]
             self.schedule = schedule.build(
-                np.tile(t0, (self.worlds, 1)),
+                T0,
                 np.tile(P, (self.worlds, 1, 1)),
                 np.tile(turn, (self.worlds, 1)),
                 self.sim.device,
+                timing=np.tile(timing, (self.worlds, 1, 1)),
             )
         else:
+            if course_delay is not None:
+                raise WarpquadError("Rollout.reset: course_delay is for a course's own segments")
             p = self.gait.params.batch(params, self.worlds)
             self.schedule = schedule.allocate(self.worlds, p, self.sim.device)
         self._params.assign(p.astype(np.float32))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +31,10 @@ class Gait:
     target_speed: float
     params: ParamSpace
     reference: str
+    # how a course's transition into this gait runs, where it departs from
+    # control/schedule.py's defaults ([transition] in the gait file): blend_strides, the
+    # gait's blend [strides]; speed_up_rate, the desired speed's rise [m/s^2]
+    transition: dict = field(default_factory=dict)
 
     def footfall_phase(self, vec=None) -> np.ndarray:
         """(4,) touch-down phase of LF, RF, LH, RH relative to LH's, in [0, 1)."""
@@ -42,6 +46,10 @@ class Gait:
         """(4,) fraction of the cycle each foot is on the ground, LF, RF, LH, RH."""
         d = self.params.to_dict(self.params.default if vec is None else vec)
         return np.array([1.0 - d[f"swing_{leg}"] for leg in LEGS])
+
+
+# [transition] keys of a gait file: (lower (excluded), upper, unit)
+TRANSITION_KEYS = {"blend_strides": (0.0, 10.0, "strides"), "speed_up_rate": (0.0, 10.0, "m/s^2")}
 
 
 def load_gait(gait) -> Gait:
@@ -57,14 +65,25 @@ def load_gait(gait) -> Gait:
     file = str(path)
     data = read_toml(path)
     for k in data:
-        if k not in ("gait", "params"):
-            raise SceneError(file, k, "unknown key (allowed: gait, params)")
+        if k not in ("gait", "params", "transition"):
+            raise SceneError(file, k, "unknown key (allowed: gait, params, transition)")
     g = data.get("gait")
     if not isinstance(g, dict):
         raise SceneError(file, "gait", "missing table [gait]")
     for k in ("name", "target_speed", "reference"):
         if k not in g:
             raise SceneError(file, f"gait.{k}", "missing")
+    transition = {}
+    raw_tr = data.get("transition", {})
+    if not isinstance(raw_tr, dict):
+        raise SceneError(file, "transition", "must be a table")
+    for k, v in raw_tr.items():
+        if k not in TRANSITION_KEYS:
+            raise SceneError(file, f"transition.{k}", f"unknown key (allowed: {', '.join(TRANSITION_KEYS)})")
+        lo, hi, unit = TRANSITION_KEYS[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo < v <= hi:
+            raise SceneError(file, f"transition.{k}", f"must be a number in ({lo:g}, {hi:g}] {unit}, got {v!r}")
+        transition[k] = float(v)
     raw = data.get("params")
     if not isinstance(raw, dict):
         raise SceneError(file, "params", "missing table [params]")
@@ -91,6 +110,7 @@ def load_gait(gait) -> Gait:
         target_speed=float(g["target_speed"]),
         params=space,
         reference=str(g["reference"]),
+        transition=transition,
     )
 
 

@@ -4,7 +4,8 @@ A schedule is a list of segments, each from its start time on: a full parameter 
 (its gait: gait graph, speed, every gain) and a turn rate. A plain gait rollout is one
 segment; a course (warpquad.course) is several. At each step the controller gets the
 parameters of the current segment, blended from the previous segment's over the first
-BLEND_STRIDES x the new segment's stride period:
+BLEND_STRIDES x the new segment's stride period (a gait file's [transition] table may
+set its own: warpquad.control.gait):
 - phases (the gait graph's lift-off phases and every other parameter whose unit is a
   phase) along the shorter way round the cycle, so the footfall pattern slides from one
   gait to the next;
@@ -12,9 +13,11 @@ BLEND_STRIDES x the new segment's stride period:
   changes pace smoothly;
 - the turn rate likewise, over the blend or |change| / TURN_CHANGE_RATE, whichever is
   longer;
-- the desired speed over the blend or |change| / SPEED_CHANGE_RATE, whichever is longer;
-  slowing down, the gait's blend starts later in that ramp (SLOWING_GAIT_LAG).
-The blend factor follows a smoothstep, so rates of change start and end at zero.
+- the desired speed over the blend or |change| / SPEED_UP_RATE (SLOW_DOWN_RATE), whichever
+  is longer; slowing down, the gait's blend starts later in that ramp (SLOWING_GAIT_LAG).
+The blend factor follows a smoothstep, so rates of change start and end at zero. How
+long each blend takes is planned on the host (blend_timing, segment_timing: one home for
+the rule) and read by the kernel from Schedule.timing.
 """
 
 from __future__ import annotations
@@ -27,19 +30,28 @@ from .params import PARAM_NAMES, PARAMS
 
 wp.set_module_options({"enable_backward": False})
 
-# A transition blends over this many strides of the new gait. One stride (the first
-# choice) tipped the dog in the tour course: the pace -> trot blend at 1.4 m/s fell in 2
-# of 4 starts; over three strides none fell (tour 4/4, with the speed rate below).
-BLEND_STRIDES = wp.constant(3.0)
-# ... and the desired speed changes no faster than this [m/s^2] (a dog takes a few strides
-# to go from a canter to a gallop). At 1.5 m/s^2 the rotary gallop fell in every start
-# when sped up from 4.5 to 5.5 m/s (inside the gait, no transition); at 0.75 none did.
-SPEED_CHANGE_RATE = wp.constant(0.75)
+# A transition blends over this many strides of the new gait (the paper and the issue:
+# about one). Measured over every ordered pair of the six gaits, each switching at 4
+# phases of the first gait's cycle (tools/transition_matrix.py --worlds 4), with the
+# speed rates below: none of the 120 starts fell at 1.5 strides, and the neighbours'
+# transitions up settled 0.3-1.8 strides sooner than at 3 (docs/skills.md). The rotary
+# gallop keeps 3 ([transition] in its gait file): at 2 or 2.5 the tour's transverse ->
+# rotary gallop fell (10 of 16 starts at 2.5). One stride tipped the tour's canter ->
+# trot (16 of 16, at 1 and 1.25 strides).
+BLEND_STRIDES = 1.5
+# ... and the desired speed rises no faster than this [m/s^2]: at 1.5 the canter ->
+# transverse gallop settles in 5 strides (7.6 at 0.75) and no start of the matrix fell;
+# at 2 or 2.5 the tour's transverse gallop fell. The rotary gallop keeps 0.75 (its gait
+# file): sped up at 1.5, it fell in 3 of the matrix's 20 starts into it.
+SPEED_UP_RATE = 1.5
+# ... and falls no faster than this [m/s^2] (a dog takes a few strides to go from a gallop
+# to a canter): at 1.0 and 1.5 the tour's canter -> trot fell.
+SLOW_DOWN_RATE = 0.75
 # ... and the turn rate no faster than this [rad/s^2]: the figure-eight's reversal from
 # 45 deg/s left to 45 deg/s right (1.57 rad/s) over the 3 strides alone (1.2 s) tipped the
 # trot onto its nose in 5 of 48 starts; at 0.55 rad/s^2 in 3; at 0.4 (3.9 s) in none.
 # Steady turns (the skill trials) pass as often either way.
-TURN_CHANGE_RATE = wp.constant(0.4)
+TURN_CHANGE_RATE = 0.4
 # Slowing down, the dog first slows in its old gait and changes gait later in the speed
 # ramp: the gait blend starts this fraction of (ramp - blend) after the segment starts (1:
 # it ends with the ramp). Blending at the segment's start, the tour's transverse gallop
@@ -48,7 +60,7 @@ TURN_CHANGE_RATE = wp.constant(0.4)
 # Blending the gait over the whole ramp instead (the pattern halfway between the gaits
 # for longer) fell in all 16. Speeding up needs no lag: the faster gait's pattern at the
 # slower speed holds (the transition matrix's chains up: none of their starts fell).
-SLOWING_GAIT_LAG = wp.constant(0.5)
+SLOWING_GAIT_LAG = 0.5
 MAX_SEGMENTS = 32  # per world
 
 
@@ -61,6 +73,9 @@ class Schedule:
     params: wp.array3d(dtype=float)  # [W, K, P] each segment's parameter vector
     turn: wp.array2d(dtype=float)  # [W, K] each segment's turn rate [rad/s], + = to the left
     circular: wp.array(dtype=int)  # [P] 1 for parameters measured in phase (cycles)
+    # [W, K, 4] how each segment blends in from the last: the gait's blend [s], its lag [s],
+    # the speed ramp [s], the turn's ramp [s] (planned on the host: blend_timing)
+    timing: wp.array3d(dtype=float)
 
 
 @wp.func
@@ -90,14 +105,11 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
         for i in range(p_now.shape[1]):
             p_now[w, i] = sch.params[w, 0, i]
         return sch.turn[w, 0]
-    T_new = sch.params[w, k, L.P_STRIDE_PERIOD]
-    t_gait = BLEND_STRIDES * T_new  # the gait's own blend [s]
-    dv = sch.params[w, k, L.P_SPEED] - sch.params[w, k - 1, L.P_SPEED]
-    t_speed = wp.max(t_gait, wp.abs(dv) / SPEED_CHANGE_RATE)  # the speed ramp [s]
+    t_gait = sch.timing[w, k, 0]  # the gait's own blend [s]
+    lag = sch.timing[w, k, 1]  # ... which starts this long after the segment [s]
+    t_speed = sch.timing[w, k, 2]  # the speed ramp [s]
+    t_turn = sch.timing[w, k, 3]  # the turn's ramp [s]
     a_speed = _smoothstep((t - sch.t0[w, k]) / wp.max(t_speed, 1.0e-3))
-    lag = float(0.0)  # speeding up, the new gait blends in over the ramp's first strides
-    if dv < 0.0:
-        lag = SLOWING_GAIT_LAG * (t_speed - t_gait)
     a_all = _smoothstep((t - sch.t0[w, k] - lag) / wp.max(t_gait, 1.0e-3))
     for i in range(p_now.shape[1]):
         x0 = sch.params[w, k - 1, i]
@@ -113,17 +125,50 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
             p_now[w, i] = x0 + a * d
         else:
             p_now[w, i] = x0 + a * (x1 - x0)
-    dturn = wp.abs(sch.turn[w, k] - sch.turn[w, k - 1])
-    a_turn = _smoothstep((t - sch.t0[w, k]) / wp.max(wp.max(BLEND_STRIDES * T_new, dturn / TURN_CHANGE_RATE), 1.0e-3))
+    a_turn = _smoothstep((t - sch.t0[w, k]) / wp.max(t_turn, 1.0e-3))
     return sch.turn[w, k - 1] + a_turn * (sch.turn[w, k] - sch.turn[w, k - 1])
 
 
-def blend_length(stride_period: float, dv: float) -> float:
+def blend_timing(stride_period, dv, dturn=0.0, blend_strides=None, speed_up_rate=None) -> np.ndarray:
+    """(4,) float32: how schedule_step blends into a segment of this stride period [s] from
+    the last, for a desired-speed change dv [m/s] and a turn-rate change dturn [rad/s]:
+    - the gait's blend [s]: blend_strides (None: BLEND_STRIDES) of its strides;
+    - the lag before it starts [s]: slowing, SLOWING_GAIT_LAG x (ramp - blend), else 0;
+    - the speed ramp [s]: the blend, or as long as speed_up_rate (None: SPEED_UP_RATE)
+      [m/s^2] or SLOW_DOWN_RATE needs;
+    - the turn's ramp [s]: the blend, or as long as TURN_CHANGE_RATE needs.
+    In float32 as the kernel reads them (dv and dturn as differences of float32 values)."""
+    f = np.float32
+    bs = f(BLEND_STRIDES if blend_strides is None else blend_strides)
+    t_gait = bs * f(stride_period)
+    dv = f(dv)
+    rate = f(SPEED_UP_RATE if speed_up_rate is None else speed_up_rate) if dv > 0 else f(SLOW_DOWN_RATE)
+    t_speed = max(t_gait, abs(dv) / rate)
+    lag = f(SLOWING_GAIT_LAG) * (t_speed - t_gait) if dv < 0 else f(0.0)
+    t_turn = max(t_gait, abs(f(dturn)) / f(TURN_CHANGE_RATE))
+    return np.array([t_gait, lag, t_speed, t_turn], dtype=np.float32)
+
+
+def segment_timing(params: np.ndarray, turn: np.ndarray, transitions=None) -> np.ndarray:
+    """(K, 4) blend_timing of each of K segments from the one before (row 0: zeros), from
+    their parameters (K, P), turn rates (K,) [rad/s] and transitions (K,: per segment None
+    or a dict of blend_timing's blend_strides and speed_up_rate; None: the defaults)."""
+    P = np.asarray(params, dtype=np.float32)
+    r = np.asarray(turn, dtype=np.float32)
+    K = P.shape[0]
+    out = np.zeros((K, 4), dtype=np.float32)
+    for k in range(1, K):
+        tr = (None if transitions is None else transitions[k]) or {}
+        out[k] = blend_timing(P[k, L.P_STRIDE_PERIOD], P[k, L.P_SPEED] - P[k - 1, L.P_SPEED], r[k] - r[k - 1], **tr)
+    return out
+
+
+def blend_length(stride_period: float, dv: float, transition: dict | None = None) -> float:
     """[s] how long schedule_step's blend into a segment of this stride period [s] takes
-    for a desired-speed change dv [m/s]: BLEND_STRIDES of its strides, or as long as
-    SPEED_CHANGE_RATE needs (the host's reading of the kernel's rule, for schedules
-    planned on the host: warpquad.course's passages)."""
-    return max(float(BLEND_STRIDES) * float(stride_period), abs(float(dv)) / float(SPEED_CHANGE_RATE))
+    for a desired-speed change dv [m/s] (blend_timing's speed ramp, with a gait's
+    transition overrides: the passages of warpquad.course hold each gait at least this
+    long)."""
+    return float(blend_timing(stride_period, dv, 0.0, **(transition or {}))[2])
 
 
 def circular_mask() -> np.ndarray:
@@ -141,15 +186,19 @@ def allocate(worlds: int, params: np.ndarray, device) -> Schedule:
         sch.params = wp.array(params.reshape(worlds, 1, P).astype(np.float32), dtype=float)
         sch.turn = wp.zeros((worlds, 1), dtype=float)
         sch.circular = wp.array(circular_mask(), dtype=int)
+        sch.timing = wp.zeros((worlds, 1, 4), dtype=float)
     return sch
 
 
-def build(t0: np.ndarray, params: np.ndarray, turn: np.ndarray, device) -> Schedule:
+def build(t0: np.ndarray, params: np.ndarray, turn: np.ndarray, device, timing: np.ndarray | None = None) -> Schedule:
     """A schedule from per-world segments: t0 (W, K) [s] (t0[:, 0] = 0), params
-    (W, K, P), turn (W, K) [rad/s]."""
+    (W, K, P), turn (W, K) [rad/s]; timing (W, K, 4): how each segment blends in
+    (segment_timing's; None: segment_timing's with BLEND_STRIDES for every segment)."""
     W, K, _P = params.shape
     if K > MAX_SEGMENTS:
         raise ValueError(f"schedule: at most {MAX_SEGMENTS} segments, got {K}")
+    if timing is None:
+        timing = np.stack([segment_timing(params[w], turn[w]) for w in range(W)])
     sch = Schedule()
     with wp.ScopedDevice(device):
         sch.nseg = wp.array(np.full(W, K, dtype=np.int32), dtype=int)
@@ -157,4 +206,5 @@ def build(t0: np.ndarray, params: np.ndarray, turn: np.ndarray, device) -> Sched
         sch.params = wp.array(np.asarray(params, dtype=np.float32), dtype=float)
         sch.turn = wp.array(np.asarray(turn, dtype=np.float32), dtype=float)
         sch.circular = wp.array(circular_mask(), dtype=int)
+        sch.timing = wp.array(np.asarray(timing, dtype=np.float32), dtype=float)
     return sch
