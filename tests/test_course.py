@@ -606,6 +606,10 @@ def test_course_delay_shifts_a_worlds_transitions(dog):
     finally:
         r.close()
     res = analyze(tr, c, delay=[0.0, 0.25])
+    from warpquad.course import spread_delay
+
+    T = c.segments[0].params[c.segments[0].gait.params.index("stride_period")]
+    assert spread_delay(c, 4) == pytest.approx([0.0, T / 4, T / 2, 3 * T / 4])  # over the first gait's stride
     assert res["segments"][1]["speed_by_world"][0] is not None and res["segments"][1]["speed_by_world"][1] is not None
     plain = Rollout(dog, "trot", worlds=1)
     try:

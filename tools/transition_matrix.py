@@ -1,9 +1,7 @@
 """Every ordered pair of the six gaits as a two-segment course: the first gait for 5 s at
 its hand-set speed, then the second for 6 s at its own; falls, the second segment's speed
-(relative to its target) and its settling, from `--worlds` starts each. World w switches
-w / worlds of the first gait's stride later than world 0 (Rollout.reset's course_delay),
-so the switches spread over its gait cycle: the starts' small perturbations alone die
-out in the first gait's 5 s, and every world would switch at the same phase.
+(relative to its target) and its settling, from `--worlds` starts each, their switches
+spread evenly over the first gait's cycle (course.spread_delay).
 
     python tools/transition_matrix.py [--worlds 4] [--out results/transitions]
 
@@ -18,10 +16,8 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 import warpquad as wq
-from warpquad.course import analyze, make_course
+from warpquad.course import analyze, make_course, spread_delay
 
 
 def main(argv=None) -> int:
@@ -37,8 +33,7 @@ def main(argv=None) -> int:
     rows = []
     for first, second in itertools.permutations(wq.GAITS, 2):
         c = make_course([(5.0, first, speed[first], 0.0), (6.0, second, speed[second], 0.0)])
-        T = c.segments[0].params[c.segments[0].gait.params.index("stride_period")]
-        delay = np.arange(a.worlds) / a.worlds * T
+        delay = spread_delay(c, a.worlds)
         r = wq.Rollout(dog, c, worlds=a.worlds)
         try:
             r.reset(None, seed=5, course_delay=delay)

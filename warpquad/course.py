@@ -211,6 +211,16 @@ def transition_chain(prev: Segment, seg: Segment) -> list[Gait]:
     return sorted(between, key=lambda g: g.target_speed, reverse=seg.speed < prev.speed)
 
 
+def spread_delay(course: Course, worlds: int) -> np.ndarray:
+    """(worlds,) [s] Rollout.reset's course_delay that switches world w at w / worlds of
+    the first segment's stride later than world 0: the switches spread evenly over its
+    gait cycle. (A course's starts differ only by small perturbations, which die out in a
+    gait's first seconds: without a spread every start meets its transitions at the same
+    phase.)"""
+    s0 = course.segments[0]
+    return np.arange(worlds) / worlds * float(s0.params[s0.gait.params.index("stride_period")])
+
+
 def make_course(segments, *, terrain: Terrain | None = None, name: str = "course") -> Course:
     """A Course from (duration [s], gait, speed [m/s], turn_rate [deg/s]) tuples."""
     segs = []

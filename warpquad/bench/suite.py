@@ -157,13 +157,21 @@ def footing_figures(dog, gait, params, *, worlds: int, seconds: float, threads=N
 
 def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu") -> dict:
     """One course (scenes/courses/<name>.toml), hand-set controllers: falls, the worst
-    segment's speed and turn-rate errors (relative), the slowest settling, wall time."""
-    from ..course import analyze, find_course
+    segment's speed and turn-rate errors (relative), the slowest settling, wall time. The
+    starts' switches spread over the first gait's cycle (course.spread_delay)."""
+    from ..course import analyze, find_course, spread_delay
+    from ..rollout import Rollout
 
     c = find_course(name)
+    delay = spread_delay(c, worlds)
     t0 = time.perf_counter()
-    tr = rollout(dog, c, worlds=worlds, seed=5, threads=threads, device=device)
-    res = analyze(tr, c)
+    r = Rollout(dog, c, worlds=worlds, threads=threads, device=device)
+    try:
+        r.reset(None, seed=5, course_delay=delay)
+        tr = r.run(c.duration + float(delay.max()), record_hz=100.0)
+    finally:
+        r.close()
+    res = analyze(tr, c, delay=delay)
     segs = res["segments"]
     sp = [abs(x["speed"] / x["speed_target"] - 1.0) for x in segs if x["speed"] is not None]
     tu = [
@@ -183,6 +191,7 @@ def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu"
         "worst_turn_rate_error": max(tu) if tu and not missing else None,
         "worst_strides_to_settle": None if any(x is None for x in st) or not st else max(st),
         "wall_s": time.perf_counter() - t0,
+        "switch_spread_s": float(delay.max()) if worlds > 1 else 0.0,
         "segments": segs,
     }
 
@@ -399,9 +408,14 @@ def format_report(res: dict, command: str | None = None) -> str:
     if res.get("courses"):
         out += [
             "",
-            f"Courses (scenes/courses, hand-set controllers, {res['courses'][0]['worlds']} starts each): "
-            "falls, the worst segment's speed and turn-rate errors over each segment's second half, the slowest "
-            "transition to settle (strides of the new gait).",
+            f"Courses (scenes/courses, hand-set controllers, {res['courses'][0]['worlds']} starts each"
+            + (
+                ", their switches spread over the first gait's stride"
+                if any(c.get("switch_spread_s") for c in res["courses"])
+                else ""
+            )
+            + "): falls, the worst segment's speed and turn-rate errors over each segment's second half, the "
+            "slowest transition to settle (strides of the new gait).",
             "",
             "| course | terrain | s | fell | worst speed error | worst turn-rate error | settled within "
             "[strides] | wall [s] |",
