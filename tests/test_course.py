@@ -575,18 +575,24 @@ def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
         assert e.value.key == key and str(g) in str(e.value), str(e.value)
 
 
-def test_passages_hold_each_gait_between_as_long_as_it_needs():
-    """A walk -> rotary gallop passage (long enough not to be squeezed) holds the trot,
-    canter and transverse gallop each for CHAIN_HOLD_STRIDES of their strides and
-    |dv| / CHAIN_HOLD_RATE at least: quicker blends through gaits barely reached fell."""
-    from warpquad.course import CHAIN_HOLD_RATE, CHAIN_HOLD_STRIDES
+def test_passages_blend_at_the_passage_rates():
+    """A walk -> rotary gallop passage (long enough not to be squeezed) blends into the
+    trot, canter, transverse and rotary gallop each over PASSAGE_BLEND_STRIDES of their
+    strides, the speed at PASSAGE_SPEED_UP_RATE, and holds each gait between as long as
+    its blend takes: quicker blends through gaits barely reached fell. A direct transition
+    keeps the quick defaults."""
+    from warpquad.course import PASSAGE_BLEND_STRIDES, PASSAGE_SPEED_UP_RATE
 
     c = make_course([(3.0, "walk", 1.0, 0.0), (20.0, "rotary_gallop", 5.5, 0.0)])
-    t0, P, _, _ = c.schedule()
+    t0, P, _, timing = c.schedule()
     iT = c.segments[0].gait.params.index("stride_period")
-    holds = np.diff(t0)[1:]  # the trot's, the canter's, the transverse gallop's
-    for hold, T, dv in zip(holds, P[1:4, iT], (1.0, 1.0, 1.5)):
-        assert hold == pytest.approx(max(CHAIN_HOLD_STRIDES * T, dv / CHAIN_HOLD_RATE), rel=1e-6)
+    f = np.float32
+    for k, dv in zip(range(1, 5), (1.0, 1.0, 1.5, 1.0)):
+        assert timing[k, 0] == f(PASSAGE_BLEND_STRIDES) * f(P[k, iT])
+        assert timing[k, 2] == max(timing[k, 0], f(dv) / f(PASSAGE_SPEED_UP_RATE))
+    np.testing.assert_allclose(np.diff(t0)[1:], timing[1:4, 2], rtol=1e-6)  # each held for its blend
+    direct = make_course([(3.0, "trot", 2.0, 0.0), (3.0, "canter", 3.0, 0.0)]).schedule()[3][1]
+    assert direct[0] == f(schedule.BLEND_STRIDES) * f(P[2, iT]) and direct[2] == f(1.0) / f(schedule.SPEED_UP_RATE)
 
 
 def test_course_delay_shifts_a_worlds_transitions(dog):

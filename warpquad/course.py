@@ -94,12 +94,13 @@ class Course:
         (schedule.segment_timing, with each entry's gait's blend_strides)."""
         from .control.schedule import blend_length, segment_timing
 
-        t0, params, turn, gaits = [], [], [], []
+        t0, params, turn, trans = [], [], [], []
         for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
             t = float(start)
-            # (params, how long it is held [s], turn rate [deg/s], blend strides) before the
+            # (params, how long it is held [s], turn rate [deg/s], transition) before the
             # segment's own
             steps = []
+            own = None  # how the segment's own entry blends in (None: the defaults)
             if k > 0:
                 prev = self.segments[k - 1]
                 # where the gait and the turn rate both change, the gait changes at the gentler
@@ -109,29 +110,32 @@ class Course:
                 if sequenced:
                     gentle = min(abs(prev.turn_rate), abs(seg.turn_rate))
                     hold = gentle * math.copysign(1.0, seg.turn_rate) if prev.turn_rate * seg.turn_rate > 0 else 0.0
+                chain = transition_chain(prev, seg)
                 v = prev.speed
-                for g in transition_chain(prev, seg):
+                for g in chain:
                     p = _with_speed(g, g.params.default, g.target_speed)
                     T = p[g.params.index("stride_period")]
-                    steps.append((p, chain_hold(T, g.target_speed - v, g.transition), hold, g))
+                    tr = passage_transition(g.transition)
+                    steps.append((p, blend_length(T, g.target_speed - v, tr), hold, tr))
                     v = g.target_speed
+                if prev.gait.name != seg.gait.name:
+                    own = passage_transition(seg.gait.transition) if chain else seg.gait.transition
                 if sequenced:
                     T = seg.params[seg.gait.params.index("stride_period")]
-                    steps.append((seg.params, blend_length(T, seg.speed - v, seg.gait.transition), hold, seg.gait))
+                    steps.append((seg.params, blend_length(T, seg.speed - v, own), hold, own))
+                    own = None  # then only the turn rate changes
             # the passage takes at most CHAIN_SHARE of the segment it leads into
             squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(st[1] for st in steps), 1e-9))
-            for p, d, r, g in steps:
+            for p, d, r, tr in steps:
                 t0.append(t)
                 params.append(p)
                 turn.append(r)
-                gaits.append(g)
+                trans.append(tr)
                 t += d * squeeze
             t0.append(t)
             params.append(seg.params)
             turn.append(seg.turn_rate)
-            gaits.append(seg.gait)
-        # into another gait, that gait's blend; within one (a turn, a new speed), the default
-        trans = [None] + [b.transition if a.name != b.name else None for a, b in pairwise(gaits)]
+            trans.append(own)
         P, r = np.stack(params), np.radians(turn)
         return np.array(t0), P, r, segment_timing(P, r, trans)
 
@@ -173,23 +177,27 @@ LADDER = ("walk", "trot", "canter", "transverse_gallop", "rotary_gallop")
 # transition matrix fell (the walk and pace into the rotary gallop, the rotary gallop
 # into the walk and pace); given the whole segment, none.
 CHAIN_SHARE = 1.0
-# A passage holds each gait it passes through at least this many of its strides and as
-# long as its speed change takes at this rate [m/s^2] (what the 3-stride, 0.75-m/s^2
-# blends held them before the quicker defaults of control/schedule.py): held only for
-# their own quicker blends, 6 of the 120 starts of the transition matrix fell, in the
-# passages from the walk, trot and pace up to the gallops (the gait passed through had
-# not settled when the next blend began); held this long, none.
-CHAIN_HOLD_STRIDES = 3.0
-CHAIN_HOLD_RATE = 0.75
+# Every blend of a passage (into the gaits it passes through and into the segment's own)
+# runs at least this slowly: over this many strides of its gait, its speed rising at no
+# more than this [m/s^2] (the 3-stride, 0.75-m/s^2 blends every transition had before the
+# quicker defaults of control/schedule.py). With the quicker blends in passages too, 6 of
+# the 120 starts of the transition matrix fell, in the passages from the walk, trot and
+# pace up to the gallops: the gait passed through had not settled when the next blend
+# began. Passages then take as long as before.
+PASSAGE_BLEND_STRIDES = 3.0
+PASSAGE_SPEED_UP_RATE = 0.75
 
 
-def chain_hold(stride_period: float, dv: float, transition: dict) -> float:
-    """[s] how long a passage holds a gait it passes through: its blend, and at least
-    CHAIN_HOLD_STRIDES of its strides and |dv| / CHAIN_HOLD_RATE."""
-    from .control.schedule import blend_length
+def passage_transition(own: dict) -> dict:
+    """A blend's transition settings inside a passage: the gait's own (its [transition]
+    table, else control/schedule.py's defaults), but at least PASSAGE_BLEND_STRIDES and
+    at most PASSAGE_SPEED_UP_RATE."""
+    from .control import schedule
 
-    held = max(CHAIN_HOLD_STRIDES * stride_period, abs(dv) / CHAIN_HOLD_RATE)
-    return max(blend_length(stride_period, dv, transition), held)
+    return {
+        "blend_strides": max(own.get("blend_strides", schedule.BLEND_STRIDES), PASSAGE_BLEND_STRIDES),
+        "speed_up_rate": min(own.get("speed_up_rate", schedule.SPEED_UP_RATE), PASSAGE_SPEED_UP_RATE),
+    }
 
 
 def transition_chain(prev: Segment, seg: Segment) -> list[Gait]:
