@@ -405,7 +405,10 @@ def test_a_gait_change_in_a_turn_comes_before_the_new_turn_rate():
     speed = c.segments[0].gait.params.index("speed")
     assert P[1, speed] == P[2, speed] == 2.0 and t0[1] == 5.0
     T_trot = c.segments[1].params[c.segments[1].gait.params.index("stride_period")]
-    assert t0[2] - t0[1] == pytest.approx(max(schedule.BLEND_STRIDES * T_trot, 1.0 / schedule.SLOW_DOWN_RATE))
+    from warpquad.course import PASSAGE_BLEND_STRIDES
+
+    # a gait change in a turn blends at the passages' rates
+    assert t0[2] - t0[1] == pytest.approx(max(PASSAGE_BLEND_STRIDES * T_trot, 1.0 / schedule.SLOW_DOWN_RATE))
     back = make_course([(5.0, "canter", 3.0, 20.0), (8.0, "walk", 1.0, -30.0)])
     assert np.degrees(back.schedule()[2]) == pytest.approx([20.0, 0.0, 0.0, -30.0])  # via the trot, straight
     same = make_course([(5.0, "trot", 2.0, 0.0), (8.0, "trot", 2.0, 45.0)])

@@ -119,7 +119,7 @@ class Course:
                     steps.append((p, blend_length(T, g.target_speed - v, tr), hold, tr))
                     v = g.target_speed
                 if prev.gait.name != seg.gait.name:
-                    own = passage_transition(seg.gait.transition) if chain else seg.gait.transition
+                    own = passage_transition(seg.gait.transition) if chain or sequenced else seg.gait.transition
                 if sequenced:
                     T = seg.params[seg.gait.params.index("stride_period")]
                     steps.append((seg.params, blend_length(T, seg.speed - v, own), hold, own))
@@ -180,10 +180,12 @@ CHAIN_SHARE = 1.0
 # Every blend of a passage (into the gaits it passes through and into the segment's own)
 # runs at least this slowly: over this many strides of its gait, its speed rising at no
 # more than this [m/s^2] (the 3-stride, 0.75-m/s^2 blends every transition had before the
-# quicker defaults of control/schedule.py). With the quicker blends in passages too, 6 of
-# the 120 starts of the transition matrix fell, in the passages from the walk, trot and
-# pace up to the gallops: the gait passed through had not settled when the next blend
-# began. Passages then take as long as before.
+# quicker defaults of control/schedule.py), so a passage takes as long as it did. Holding
+# each gait passed through as long but blending into the next one quickly, 2 of the
+# transition matrix's 240 starts fell (trot -> canter -> the gallops: the canter had not
+# settled when the gallop's blend began); at these rates, none. A gait change in a turn
+# (sequenced: the gait, then the turn rate) blends at these rates too: a canter turning at
+# 20 deg/s into a straight transverse gallop fell in 15 of 16 starts at the quick rates.
 PASSAGE_BLEND_STRIDES = 3.0
 PASSAGE_SPEED_UP_RATE = 0.75
 

@@ -94,7 +94,7 @@ SWING_LOOKAHEAD_SAMPLES = wp.constant(8)
 ROUGH_AHEAD_S = wp.constant(0.75)
 ROUGH_SAMPLES = wp.constant(12)
 # ... and the desired speed follows the limit it sets at no more than this [m/s^2], the
-# rate at which a course's segments change speed (SPEED_CHANGE_RATE, control/schedule.py)
+# rate at which a course's segments slow down (SLOW_DOWN_RATE, control/schedule.py)
 ROUGH_SPEED_RATE = wp.constant(0.75)
 # ... and lifts the paw by this many times the ground's relief under the path (its highest
 # point above its lowest, relative to the line from lift-off to landing). Trot on 2 cm

@@ -30,22 +30,25 @@ from .params import PARAM_NAMES, PARAMS
 
 wp.set_module_options({"enable_backward": False})
 
-# A transition blends over this many strides of the new gait (the paper and the issue:
-# about one). Measured over every ordered pair of the six gaits, each switching at 4
-# phases of the first gait's cycle (tools/transition_matrix.py --worlds 4), with the
-# speed rates below: none of the 120 starts fell at 1.5 strides, and the neighbours'
-# transitions up settled 0.3-1.8 strides sooner than at 3 (docs/skills.md). The rotary
-# gallop keeps 3 ([transition] in its gait file): at 2 or 2.5 the tour's transverse ->
-# rotary gallop fell (10 of 16 starts at 2.5). One stride tipped the tour's canter ->
-# trot (16 of 16, at 1 and 1.25 strides).
+# A transition blends over this many strides of the new gait (the paper: about one).
+# Until this default (3 strides, 0.75 m/s^2 both ways) the tour's walk -> pace, pace ->
+# trot and trot -> canter settled in 4.9, 3.4 and 5.4 strides; at 1.5 strides (and the
+# rates below) in 3.1, 2.4 and 5.1 (16 starts, their switches spread over the walk's
+# stride), and none of the transition matrix's 240 starts fell (docs/skills.md). One
+# stride tipped the tour's canter -> trot in all 16 starts. The rotary gallop keeps 3
+# ([transition] in its gait file): blended over 2 or 2.5 strides, the tour's transverse ->
+# rotary gallop fell (10 of 16 starts at 2.5).
 BLEND_STRIDES = 1.5
-# ... and the desired speed rises no faster than this [m/s^2]: at 1.5 the canter ->
-# transverse gallop settles in 5 strides (7.6 at 0.75) and no start of the matrix fell;
-# at 2 or 2.5 the tour's transverse gallop fell. The rotary gallop keeps 0.75 (its gait
-# file): sped up at 1.5, it fell in 3 of the matrix's 20 starts into it.
-SPEED_UP_RATE = 1.5
+# ... and the desired speed rises no faster than this [m/s^2]: at 1.0 the tour's canter ->
+# transverse gallop settles in 6.3 strides (7.9 at 0.75); at 1.5 in 5.1, but the slope
+# course's walk -> trot 8 degrees up fell in 2 of 16 starts (at 1.25 a walk -> trot ->
+# canter -> trot course on 1-cm rough ground in 1 of 16), and at 2.5 the tour's
+# transverse gallop fell. The rotary gallop keeps 0.75 (its gait file): sped up at 1.5,
+# 3 of 20 starts into it fell.
+SPEED_UP_RATE = 1.0
 # ... and falls no faster than this [m/s^2] (a dog takes a few strides to go from a gallop
-# to a canter): at 1.0 and 1.5 the tour's canter -> trot fell.
+# to a canter): at 1.0, 6 of the transition matrix's 120 starts fell, in the passages
+# down from the gallops.
 SLOW_DOWN_RATE = 0.75
 # ... and the turn rate no faster than this [rad/s^2]: the figure-eight's reversal from
 # 45 deg/s left to 45 deg/s right (1.57 rad/s) over the 3 strides alone (1.2 s) tipped the
