@@ -35,9 +35,9 @@ wp.set_module_options({"enable_backward": False})
 # trot and trot -> canter settled in 4.9, 3.4 and 5.4 strides; at 1.5 strides (and the
 # rates below) in 3.1, 2.4 and 5.1 (16 starts, their switches spread over the walk's
 # stride), and none of the transition matrix's 240 starts fell (docs/skills.md). One
-# stride tipped the tour's canter -> trot in all 16 starts. The rotary gallop keeps 3
+# stride tipped the tour's canter -> trot in 8 of 16 starts. The rotary gallop keeps 3
 # ([transition] in its gait file): blended over 2 or 2.5 strides, the tour's transverse ->
-# rotary gallop fell (10 of 16 starts at 2.5).
+# rotary gallop fell in 10 and 3 of 16.
 BLEND_STRIDES = 1.5
 # ... and the desired speed rises no faster than this [m/s^2]: at 1.0 the tour's canter ->
 # transverse gallop settles in 6.3 strides (7.9 at 0.75); at 1.5 in 5.1, but the slope
