@@ -206,6 +206,16 @@ def test_run_course_json_and_usd(tmp_path, capsys):
     z = np.array(ground.GetPointsAttr().Get())[:, 2]
     assert np.ptp(z) > 0.005  # the stage carries the rough ground
     assert main(["run", "--course", str(c), "--gait", "trot"]) == 2
+    # --spread: world 1 switches half the trot's stride after world 0, and runs that much longer
+    assert main(["run", "--course", str(c), "--worlds", "2", "--json", "--spread"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    g = wq.load_gait("trot")
+    T = g.params.default[g.params.index("stride_period")]
+    assert res["switch_delay_s"] == pytest.approx([0.0, 0.5 * T])
+    assert all(s["speed_by_world"][1] is not None for s in res["segments"])
+    capsys.readouterr()
+    assert main(["run", "--gait", "trot", "--spread", "--seconds", "0.1"]) == 2
+    assert "--spread" in capsys.readouterr().err
 
 
 def test_pushes_run_on_courses(dog):

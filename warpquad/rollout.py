@@ -373,6 +373,7 @@ def rollout(
     features_from: float | None = None,
     progress=None,
     terrain=None,
+    course_delay=None,
 ) -> Trajectory:
     """Simulate `worlds` dogs running `gait` for `seconds` from a standing start.
 
@@ -393,6 +394,7 @@ def rollout(
         terrain: None (flat, or a course's own), a warpquad.terrain.Terrain, or
             {step_x [m], step_height [m], worlds (optional)}: a step in the ground
             (Simulator.set_terrain); scalars or one value per world.
+        course_delay: a course only: (worlds,) [s], Rollout.reset's (course.spread_delay).
 
     Returns:
         The Trajectory (time, body_pos, body_quat, foot_contact, fallen, ...).
@@ -405,7 +407,7 @@ def rollout(
             raise WarpquadError("rollout: seconds is needed for a gait (only a course has a duration of its own)")
         seconds = r.course.duration
     try:
-        r.reset(params, seed=seed)
+        r.reset(params, seed=seed, course_delay=course_delay)
         if isinstance(terrain, Terrain):
             r.sim.set_ground(terrain)
         elif terrain is not None:

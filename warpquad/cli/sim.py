@@ -71,7 +71,7 @@ def _usd_worlds(spec: str, n: int, labels):
 
 def cmd_run_course(args) -> int:
     """Run a course (segments of gaits, speeds, turns over a terrain) and report per segment."""
-    from ..course import analyze, find_course, format_analysis
+    from ..course import analyze, find_course, format_analysis, spread_delay
     from ..morphology import load_dog
     from ..rollout import rollout
 
@@ -91,7 +91,8 @@ def cmd_run_course(args) -> int:
         if not args.json:
             print(f"\r  {done:6.1f} / {total:g} s simulated, {wall:6.1f} s wall", end="", file=sys.stderr, flush=True)
 
-    seconds = args.seconds if args.seconds is not None else course.duration
+    delay = spread_delay(course, args.worlds) if args.spread else None
+    seconds = args.seconds if args.seconds is not None else course.duration + (0.0 if delay is None else delay.max())
     if seconds < course.duration and not args.json:
         unreached = [k for k, t0 in enumerate(course.starts) if t0 >= seconds]
         print(
@@ -109,10 +110,13 @@ def cmd_run_course(args) -> int:
         device=args.device,
         progress=progress,
         record_hz=args.record_hz,
+        course_delay=delay,
     )
     if not args.json:
         print(file=sys.stderr)
-    res = analyze(traj, course)
+    res = analyze(traj, course, delay=delay)
+    if delay is not None:
+        res["switch_delay_s"] = [float(x) for x in delay]
     if args.usd:
         from ..usd import export
 
@@ -143,6 +147,8 @@ def cmd_run(args) -> int:
         if args.gait:
             raise WarpquadError("run: give --gait or --course, not both")
         return cmd_run_course(args)
+    if args.spread:
+        raise WarpquadError("run: --spread is for a --course (it spreads the course's switches)")
     if not args.gait:
         raise WarpquadError("run: --gait (or --course) is required")
     if args.seconds is None:
@@ -284,6 +290,12 @@ def add_parsers(sub):
     )
     r.add_argument("--seconds", type=positive_float, default=None, help="default 10 (a course: its duration)")
     r.add_argument("--worlds", type=positive_int, default=1)
+    r.add_argument(
+        "--spread",
+        action="store_true",
+        help="a course: world w switches w / worlds of the first gait's stride later (the transitions meet "
+        "every phase of its cycle; the starts' perturbations alone die out), as the bench's course rows do",
+    )
     r.add_argument("--params", default=None, help="parameter file (e.g. an optimizer's best.toml)")
     r.add_argument("--seed", type=seed_int, default=0)
     r.add_argument("--record-hz", type=positive_float, default=100.0, help="trajectory sample rate [Hz]")
