@@ -90,6 +90,12 @@ def _sched(sch: schedule.Schedule, p: wp.array2d(dtype=float), t: float, out: wp
     out[0] = schedule.schedule_step(sch, p, 0, t, schedule.schedule_segment(sch, 0, t))
 
 
+@wp.kernel
+def _sched_all(sch: schedule.Schedule, p: wp.array2d(dtype=float), t: float):
+    w = wp.tid()
+    schedule.schedule_step(sch, p, w, t, schedule.schedule_segment(sch, w, t))
+
+
 def test_schedule_blends_over_a_stride_the_short_way_round():
     g1, g2 = wq.load_gait("trot"), wq.load_gait("pace")
     P = np.stack([g1.params.default, g2.params.default])
@@ -206,7 +212,7 @@ def test_run_course_json_and_usd(tmp_path, capsys):
     z = np.array(ground.GetPointsAttr().Get())[:, 2]
     assert np.ptp(z) > 0.005  # the stage carries the rough ground
     assert main(["run", "--course", str(c), "--gait", "trot"]) == 2
-    # --spread: world 1 switches half the trot's stride after world 0, and runs that much longer
+    # --spread: world 1 switches half the trot's stride after world 0
     assert main(["run", "--course", str(c), "--worlds", "2", "--json", "--spread"]) == 0
     res = json.loads(capsys.readouterr().out)
     g = wq.load_gait("trot")
@@ -415,10 +421,18 @@ def test_a_gait_change_in_a_turn_comes_before_the_new_turn_rate():
     speed = c.segments[0].gait.params.index("speed")
     assert P[1, speed] == P[2, speed] == 2.0 and t0[1] == 5.0
     T_trot = c.segments[1].params[c.segments[1].gait.params.index("stride_period")]
-    from warpquad.course import PASSAGE_BLEND_STRIDES
+    from warpquad.course import PASSAGE_BLEND_STRIDES, PASSAGE_SPEED_UP_RATE
 
-    # a gait change in a turn blends at the passages' rates
     assert t0[2] - t0[1] == pytest.approx(max(PASSAGE_BLEND_STRIDES * T_trot, 1.0 / schedule.SLOW_DOWN_RATE))
+    # the gait change blends at the passages' rates, the turn-only entry after it at the defaults
+    timing = c.schedule()[3]
+    f = np.float32
+    assert timing[1, 0] == f(PASSAGE_BLEND_STRIDES) * f(T_trot) and timing[2, 0] == f(schedule.BLEND_STRIDES) * f(
+        T_trot
+    )
+    up = make_course([(5.0, "trot", 2.0, 20.0), (8.0, "canter", 3.0, 30.0)])
+    T_canter = up.segments[1].params[up.segments[1].gait.params.index("stride_period")]
+    assert up.schedule()[3][1, 2] == max(f(PASSAGE_BLEND_STRIDES) * f(T_canter), f(1.0) / f(PASSAGE_SPEED_UP_RATE))
     back = make_course([(5.0, "canter", 3.0, 20.0), (8.0, "walk", 1.0, -30.0)])
     assert np.degrees(back.schedule()[2]) == pytest.approx([20.0, 0.0, 0.0, -30.0])  # via the trot, straight
     same = make_course([(5.0, "trot", 2.0, 0.0), (8.0, "trot", 2.0, 45.0)])
@@ -576,8 +590,13 @@ def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
     t = down.schedule()[3][1]
     assert t[2] == f(1.0) / f(schedule.SLOW_DOWN_RATE) and t[1] == f(schedule.SLOWING_GAIT_LAG) * (t[2] - t[0])
     text = trans.path.read_text()  # a gait file without a [transition] table
+    # within one gait too: the rotary gallop sped up from 4.5 to 5.5 m/s at its own rate
+    same = make_course([(3.0, "rotary_gallop", 4.5, 0.0), (3.0, "rotary_gallop", 5.5, 0.0)]).schedule()[3][1]
+    assert same[0] == f(3.0) * f(P[2, iT]) and same[2] == f(1.0) / f(0.75)
     for bad, key in (
         ("blend_strides = 0.0", "transition.blend_strides"),
+        ("blend_strides = 11.0", "transition.blend_strides"),
+        ('blend_strides = "3"', "transition.blend_strides"),
         ("speed_up_rate = true", "transition.speed_up_rate"),
         ("lag = 1.0", "transition.lag"),
     ):
@@ -586,6 +605,10 @@ def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
         with pytest.raises(SceneError) as e:
             load_gait(g)
         assert e.value.key == key and str(g) in str(e.value), str(e.value)
+    g.write_text("transition = 3\n" + text)  # not a table
+    with pytest.raises(SceneError) as e:
+        load_gait(g)
+    assert e.value.key == "transition" and str(g) in str(e.value), str(e.value)
 
 
 def test_passages_blend_at_the_passage_rates():
@@ -604,8 +627,9 @@ def test_passages_blend_at_the_passage_rates():
         assert timing[k, 0] == f(PASSAGE_BLEND_STRIDES) * f(P[k, iT])
         assert timing[k, 2] == max(timing[k, 0], f(dv) / f(PASSAGE_SPEED_UP_RATE))
     np.testing.assert_allclose(np.diff(t0)[1:], timing[1:4, 2], rtol=1e-6)  # each held for its blend
-    direct = make_course([(3.0, "trot", 2.0, 0.0), (3.0, "canter", 3.0, 0.0)]).schedule()[3][1]
-    assert direct[0] == f(schedule.BLEND_STRIDES) * f(P[2, iT]) and direct[2] == f(1.0) / f(schedule.SPEED_UP_RATE)
+    _, Pd, _, direct = make_course([(3.0, "trot", 2.0, 0.0), (3.0, "canter", 3.0, 0.0)]).schedule()
+    assert direct[1, 0] == f(schedule.BLEND_STRIDES) * f(Pd[1, iT])
+    assert direct[1, 2] == f(1.0) / f(schedule.SPEED_UP_RATE)
 
 
 def test_course_delay_shifts_a_worlds_transitions(dog):
@@ -625,6 +649,16 @@ def test_course_delay_shifts_a_worlds_transitions(dog):
     finally:
         r.close()
     res = analyze(tr, c, delay=[0.0, 0.25])
+    plain_res = analyze(tr, c)
+    # world 1's first segment is measured over its own, longer window; world 0's is the same
+    s0, p0 = res["segments"][0]["speed_by_world"], plain_res["segments"][0]["speed_by_world"]
+    assert s0[0] == p0[0] and s0[1] != p0[1]
+    # at 1.1 s world 0 blends toward the second segment's speed, world 1 still holds the first
+    sch = r.schedule
+    p = wp.array(np.tile(c.segments[0].params, (2, 1)).astype(np.float32), dtype=float)
+    wp.launch(_sched_all, dim=2, inputs=[sch, p, 1.1])
+    iv = c.segments[0].gait.params.index("speed")
+    assert p.numpy()[0, iv] > 2.0 + 1e-4 and p.numpy()[1, iv] == pytest.approx(2.0)
     from warpquad.course import spread_delay
 
     T = c.segments[0].params[c.segments[0].gait.params.index("stride_period")]

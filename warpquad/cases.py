@@ -45,7 +45,7 @@ class CaseBatch:
         features_from: accumulate the objective's features from this time [s] (None: no).
         turn_rate: (n,) commanded turn rate [rad/s] (+ = to the left) ...
         turn_start: (n,) ... from this time on [s] (0: from the start); the turn blends in
-            over a stride (control/schedule.py), as a course's turning segment does.
+            at TURN_CHANGE_RATE (control/schedule.py), as a course's turning segment does.
         terrain: None (flat), or one warpquad.terrain.Terrain per case.
     """
 

@@ -18,9 +18,11 @@ A course file is TOML:
 Each segment runs its gait's hand-set parameters (or a parameter file's: `params =
 "FILE"` in the segment) with the segment's speed, from its start on; the controller blends
 from one segment into the next over one and a half strides of the new gait, its speed at
-up to 1.5 m/s^2 up and 0.75 down (warpquad.control.schedule; a gait file's [transition]
-table may set its own), through the gaits of the speed ladder between them when there
-are any (transition_chain). A
+up to 1.0 m/s^2 up and 0.75 down (warpquad.control.schedule; a gait file's [transition]
+table may set its own, as the rotary gallop's 3 strides and 0.75 m/s^2), through the
+gaits of the speed ladder between them when there are any (transition_chain); a passage
+through them, and a gait change within a turn, blends at the old 3 strides and 0.75
+m/s^2 (passage_transition). A
 Course goes wherever a gait goes: Rollout, rollout(), the case runners and so the push
 sweeps.
 """
@@ -86,13 +88,21 @@ class Course:
         return self.segments[0].gait
 
     def schedule(self):
-        """(t0 (K,), params (K, P), turn (K,) [rad/s], timing (K, 5)) for
+        """(t0 (K,), params (K, P), turn (K,) [rad/s], timing (K, 4)) for
         warpquad.control.schedule: each segment from its start, after the gaits its
-        transition passes through (transition_chain), each of those held for its own blend;
-        where the gait and the turn rate both change, the gait first (at the gentler rate),
-        then the turn. timing: how each entry blends in from the one before
-        (schedule.segment_timing, with each entry's gait's blend_strides)."""
-        from .control.schedule import blend_length, segment_timing
+        transition passes through (transition_chain), each of those held until its speed
+        and turn ramps are over; where the gait and the turn rate both change, the gait
+        first (at the gentler rate), then the turn. timing: how each entry blends in from
+        the one before (schedule.segment_timing) with its gait's [transition] table, or
+        the passages' rates (passage_transition) in a passage and in a gait change
+        within a turn."""
+        from .control.schedule import blend_timing, segment_timing
+
+        def held(T, dv, dturn_deg, tr) -> float:
+            # [s] until the entry's speed ramp and turn ramp are both over (its gait's
+            # blend, lag included, ends within the speed ramp)
+            tm = blend_timing(T, dv, math.radians(dturn_deg), **(tr or {}))
+            return float(max(tm[2], tm[3]))
 
         t0, params, turn, trans = [], [], [], []
         for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
@@ -100,7 +110,7 @@ class Course:
             # (params, how long it is held [s], turn rate [deg/s], transition) before the
             # segment's own
             steps = []
-            own = None  # how the segment's own entry blends in (None: the defaults)
+            own = seg.gait.transition  # how the segment's own entry blends in
             if k > 0:
                 prev = self.segments[k - 1]
                 # where the gait and the turn rate both change, the gait changes at the gentler
@@ -111,19 +121,19 @@ class Course:
                     gentle = min(abs(prev.turn_rate), abs(seg.turn_rate))
                     hold = gentle * math.copysign(1.0, seg.turn_rate) if prev.turn_rate * seg.turn_rate > 0 else 0.0
                 chain = transition_chain(prev, seg)
-                v = prev.speed
+                v, r = prev.speed, prev.turn_rate
                 for g in chain:
                     p = _with_speed(g, g.params.default, g.target_speed)
                     T = p[g.params.index("stride_period")]
                     tr = passage_transition(g.transition)
-                    steps.append((p, blend_length(T, g.target_speed - v, tr), hold, tr))
-                    v = g.target_speed
-                if prev.gait.name != seg.gait.name:
-                    own = passage_transition(seg.gait.transition) if chain or sequenced else seg.gait.transition
+                    steps.append((p, held(T, g.target_speed - v, hold - r, tr), hold, tr))
+                    v, r = g.target_speed, hold
+                if chain or sequenced:
+                    own = passage_transition(seg.gait.transition)
                 if sequenced:
                     T = seg.params[seg.gait.params.index("stride_period")]
-                    steps.append((seg.params, blend_length(T, seg.speed - v, own), hold, own))
-                    own = None  # then only the turn rate changes
+                    steps.append((seg.params, held(T, seg.speed - v, hold - r, own), hold, own))
+                    own = seg.gait.transition  # then only the turn rate changes
             # the passage takes at most CHAIN_SHARE of the segment it leads into
             squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(st[1] for st in steps), 1e-9))
             for p, d, r, tr in steps:
@@ -135,7 +145,7 @@ class Course:
             t0.append(t)
             params.append(seg.params)
             turn.append(seg.turn_rate)
-            trans.append(own)
+            trans.append(own if k > 0 else None)
         P, r = np.stack(params), np.radians(turn)
         return np.array(t0), P, r, segment_timing(P, r, trans)
 

@@ -2,7 +2,7 @@
 
 For one gait and controller, each trial from several seeded starts:
 - **turning** left and right at the gait's rate (TURN_RATE_DEG): straight for TURN_START
-  seconds (the start's speed ramp), then the turn, blended in over a stride as a course's
+  seconds (the start's speed ramp), then the turn, blended in at TURN_CHANGE_RATE as a course's
   turning segment is; passed when the dog does not fall, its heading rate over the
   turn's second half is within TURN_TOL of the command, and its speed along its path
   within PATH_SPEED_TOL of the target (a turn must not cost the gait its speed);

@@ -31,9 +31,9 @@ class Gait:
     target_speed: float
     params: ParamSpace
     reference: str
-    # how a course's transition into this gait runs, where it departs from
-    # control/schedule.py's defaults ([transition] in the gait file): blend_strides, the
-    # gait's blend [strides]; speed_up_rate, the desired speed's rise [m/s^2]
+    # how a course's transitions into this gait, and its speed changes within it, depart
+    # from control/schedule.py's defaults ([transition] in the gait file): blend_strides,
+    # the gait's blend [strides]; speed_up_rate, the desired speed's rise [m/s^2]
     transition: dict = field(default_factory=dict)
 
     def footfall_phase(self, vec=None) -> np.ndarray:

@@ -51,14 +51,14 @@ SPEED_UP_RATE = 1.0
 # down from the gallops.
 SLOW_DOWN_RATE = 0.75
 # ... and the turn rate no faster than this [rad/s^2]: the figure-eight's reversal from
-# 45 deg/s left to 45 deg/s right (1.57 rad/s) over the 3 strides alone (1.2 s) tipped the
+# 45 deg/s left to 45 deg/s right (1.57 rad/s) over 3 strides of the trot of then (1.2 s) tipped the
 # trot onto its nose in 5 of 48 starts; at 0.55 rad/s^2 in 3; at 0.4 (3.9 s) in none.
 # Steady turns (the skill trials) pass as often either way.
 TURN_CHANGE_RATE = 0.4
 # Slowing down, the dog first slows in its old gait and changes gait later in the speed
 # ramp: the gait blend starts this fraction of (ramp - blend) after the segment starts (1:
 # it ends with the ramp). Blending at the segment's start, the tour's transverse gallop
-# -> canter (4.5 -> 3 m/s: a 2-s ramp, a 1-s blend) put the canter's footfalls under a
+# -> canter (4.5 -> 3 m/s: a 2-s ramp, the 1-s blend of 3 strides) put the canter's footfalls under a
 # dog still running 4 m/s, and 2 of its 16 starts fell there; a lag of 0.5 or 1: none.
 # Blending the gait over the whole ramp instead (the pattern halfway between the gaits
 # for longer) fell in all 16. Speeding up needs no lag: the faster gait's pattern at the
