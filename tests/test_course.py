@@ -220,6 +220,9 @@ def test_run_course_json_and_usd(tmp_path, capsys):
     assert res["switch_delay_s"] == pytest.approx([0.0, 0.5 * T])
     assert all(s["speed_by_world"][1] is not None for s in res["segments"])
     capsys.readouterr()
+    # stopped before world 1's (later) switch: segment 1 is not reached by every world
+    assert main(["run", "--course", str(c), "--worlds", "2", "--spread", "--seconds", "2.6"]) == 0
+    assert "segment(s) 1 are not reached" in capsys.readouterr().err
     assert main(["run", "--gait", "trot", "--spread", "--seconds", "0.1"]) == 2
     assert "--spread" in capsys.readouterr().err
 

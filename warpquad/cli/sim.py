@@ -92,12 +92,16 @@ def cmd_run_course(args) -> int:
             print(f"\r  {done:6.1f} / {total:g} s simulated, {wall:6.1f} s wall", end="", file=sys.stderr, flush=True)
 
     delay = spread_delay(course, args.worlds) if args.spread else None
-    seconds = args.seconds if args.seconds is not None else course.duration + (0.0 if delay is None else delay.max())
-    if seconds < course.duration and not args.json:
-        unreached = [k for k, t0 in enumerate(course.starts) if t0 >= seconds]
+    late = 0.0 if delay is None else float(delay.max())  # the last world's switches come this much later [s]
+    seconds = args.seconds if args.seconds is not None else course.duration + late
+    if seconds < course.duration + late and not args.json:
+        # segment k > 0 of the last world starts `late` after the course's own start
+        unreached = [k for k, t0 in enumerate(course.starts) if t0 + (late if k > 0 else 0.0) >= seconds]
         print(
-            f"note: --seconds {seconds:g} stops before the course's end ({course.duration:g} s); "
-            f"segment(s) {', '.join(map(str, unreached)) or '-'} are not reached and report no speed",
+            f"note: --seconds {seconds:g} stops before the course's end ({course.duration + late:g} s"
+            + (", the last world's, its switches spread" if late else "")
+            + f"); segment(s) {', '.join(map(str, unreached)) or '-'} are not reached (by every world) "
+            "and report no speed",
             file=sys.stderr,
         )
     traj = rollout(
