@@ -87,13 +87,9 @@ def test_a_dog_stands_on_the_terrain(dog, t):
 
 @wp.kernel
 def _sched(sch: schedule.Schedule, p: wp.array2d(dtype=float), t: float, out: wp.array(dtype=float)):
-    out[0] = schedule.schedule_step(sch, p, 0, t, schedule.schedule_segment(sch, 0, t))
-
-
-@wp.kernel
-def _sched_all(sch: schedule.Schedule, p: wp.array2d(dtype=float), t: float):
+    """Each world's parameters at time t into p[w], its turn rate into out[w]."""
     w = wp.tid()
-    schedule.schedule_step(sch, p, w, t, schedule.schedule_segment(sch, w, t))
+    out[w] = schedule.schedule_step(sch, p, w, t, schedule.schedule_segment(sch, w, t))
 
 
 def test_schedule_blends_over_a_stride_the_short_way_round():
@@ -145,7 +141,7 @@ def test_slowing_down_the_gait_changes_late_in_the_speed_ramp():
     assert at(P, t1 + lag + t_gait)[ih] == pytest.approx(0.50, abs=1e-6)
     up = P[::-1].copy()  # speeding up: the new gait blends in from the segment's start
     assert at(up, t1 + 0.5 * float(schedule.BLEND_STRIDES) * up[1, iT])[ih] == pytest.approx(0.45, abs=1e-5)
-    assert schedule.blend_length(P[1, iT], P[1, iv] - P[0, iv]) == pytest.approx(t_speed)
+    assert schedule.blend_timing(P[1, iT], P[1, iv] - P[0, iv])[2] == pytest.approx(t_speed)
 
 
 def test_steering_follows_the_turn_rate(dog):
@@ -659,7 +655,7 @@ def test_course_delay_shifts_a_worlds_transitions(dog):
     # at 1.1 s world 0 blends toward the second segment's speed, world 1 still holds the first
     sch = r.schedule
     p = wp.array(np.tile(c.segments[0].params, (2, 1)).astype(np.float32), dtype=float)
-    wp.launch(_sched_all, dim=2, inputs=[sch, p, 1.1])
+    wp.launch(_sched, dim=2, inputs=[sch, p, 1.1, wp.zeros(2, dtype=float)])
     iv = c.segments[0].gait.params.index("speed")
     assert p.numpy()[0, iv] > 2.0 + 1e-4 and p.numpy()[1, iv] == pytest.approx(2.0)
     from warpquad.course import spread_delay

@@ -34,13 +34,7 @@ def main(argv=None) -> int:
     for first, second in itertools.permutations(wq.GAITS, 2):
         c = make_course([(5.0, first, speed[first], 0.0), (6.0, second, speed[second], 0.0)])
         delay = spread_delay(c, a.worlds)
-        r = wq.Rollout(dog, c, worlds=a.worlds)
-        try:
-            r.reset(None, seed=5, course_delay=delay)
-            tr = r.run(c.duration + float(delay.max()), record_hz=100.0)
-        finally:
-            r.close()
-        res = analyze(tr, c, delay=delay)
+        res = analyze(wq.rollout(dog, c, worlds=a.worlds, seed=5, course_delay=delay), c, delay=delay)
         s = res["segments"][1]
         row = {
             "from": first,

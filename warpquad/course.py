@@ -96,20 +96,11 @@ class Course:
         the one before (schedule.segment_timing) with its gait's [transition] table, or
         the passages' rates (passage_transition) in a passage and in a gait change
         within a turn."""
-        from .control.schedule import blend_timing, segment_timing
+        from .control.schedule import segment_timing
 
-        def held(T, dv, dturn_deg, tr) -> float:
-            # [s] until the entry's speed ramp and turn ramp are both over (its gait's
-            # blend, lag included, ends within the speed ramp)
-            tm = blend_timing(T, dv, math.radians(dturn_deg), **(tr or {}))
-            return float(max(tm[2], tm[3]))
-
-        t0, params, turn, trans = [], [], [], []
-        for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
-            t = float(start)
-            # (params, how long it is held [s], turn rate [deg/s], transition) before the
-            # segment's own
-            steps = []
+        # the entries: (segment, params, turn rate [deg/s], transition, a passage's step?)
+        entries = []
+        for k, seg in enumerate(self.segments):
             own = seg.gait.transition  # how the segment's own entry blends in
             if k > 0:
                 prev = self.segments[k - 1]
@@ -121,33 +112,34 @@ class Course:
                     gentle = min(abs(prev.turn_rate), abs(seg.turn_rate))
                     hold = gentle * math.copysign(1.0, seg.turn_rate) if prev.turn_rate * seg.turn_rate > 0 else 0.0
                 chain = transition_chain(prev, seg)
-                v, r = prev.speed, prev.turn_rate
                 for g in chain:
                     p = _with_speed(g, g.params.default, g.target_speed)
-                    T = p[g.params.index("stride_period")]
-                    tr = passage_transition(g.transition)
-                    steps.append((p, held(T, g.target_speed - v, hold - r, tr), hold, tr))
-                    v, r = g.target_speed, hold
+                    entries.append((k, p, hold, passage_transition(g.transition), True))
                 if chain or sequenced:
                     own = passage_transition(seg.gait.transition)
                 if sequenced:
-                    T = seg.params[seg.gait.params.index("stride_period")]
-                    steps.append((seg.params, held(T, seg.speed - v, hold - r, own), hold, own))
+                    entries.append((k, seg.params, hold, own, True))
                     own = seg.gait.transition  # then only the turn rate changes
-            # the passage takes at most CHAIN_SHARE of the segment it leads into
-            squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(sum(st[1] for st in steps), 1e-9))
-            for p, d, r, tr in steps:
-                t0.append(t)
-                params.append(p)
-                turn.append(r)
-                trans.append(tr)
-                t += d * squeeze
-            t0.append(t)
-            params.append(seg.params)
-            turn.append(seg.turn_rate)
-            trans.append(own if k > 0 else None)
-        P, r = np.stack(params), np.radians(turn)
-        return np.array(t0), P, r, segment_timing(P, r, trans)
+            entries.append((k, seg.params, seg.turn_rate, own if k > 0 else None, False))
+        P, r = np.stack([e[1] for e in entries]), np.radians([e[2] for e in entries])
+        timing = segment_timing(P, r, [e[3] for e in entries])
+        # a passage's step is held until its speed and turn ramps are over (its gait's
+        # blend, lag included, ends within the speed ramp); the passage takes at most
+        # CHAIN_SHARE of the segment it leads into
+        held = np.maximum(timing[:, 2], timing[:, 3]).astype(float)
+        t0 = np.zeros(len(entries))
+        i = 0
+        for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
+            steps = [j for j in range(i, len(entries)) if entries[j][0] == k and entries[j][4]]
+            squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(float(held[steps].sum()), 1e-9))
+            t = float(start)
+            for j in steps:
+                t0[j] = t
+                t += held[j] * squeeze
+            i += len(steps)
+            t0[i] = t  # the segment's own entry
+            i += 1
+        return t0, P, r, timing
 
     def via(self, k: int) -> list[str]:
         """Names of the gaits the transition into segment k passes through ([] for k = 0)."""

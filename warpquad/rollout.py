@@ -381,7 +381,8 @@ def rollout(
         dog: the Morphology (load_dog()).
         gait: a gait name (walk, trot, pace, canter, transverse_gallop, rotary_gallop), a
             gait file path, a Gait, or a Course (warpquad.course: segments and terrain).
-        seconds: simulated time [s] (a course: default its duration).
+        seconds: simulated time [s] (a course: default its duration, plus the largest
+            course_delay).
         params: controller parameters, (P,) or (worlds, P); None = the gait's defaults.
         worlds: number of parallel dogs.
         seed: seed of the small start perturbations (None: none).
@@ -405,7 +406,8 @@ def rollout(
     if seconds is None:
         if r.course is None:
             raise WarpquadError("rollout: seconds is needed for a gait (only a course has a duration of its own)")
-        seconds = r.course.duration
+        # a course's delayed worlds run to the end of their own last segment
+        seconds = r.course.duration + (0.0 if course_delay is None else float(np.max(course_delay)))
     try:
         r.reset(params, seed=seed, course_delay=course_delay)
         if isinstance(terrain, Terrain):

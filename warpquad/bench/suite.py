@@ -160,17 +160,11 @@ def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu"
     segment's speed and turn-rate errors (relative), the slowest settling, wall time. The
     starts' switches spread over the first gait's cycle (course.spread_delay)."""
     from ..course import analyze, find_course, spread_delay
-    from ..rollout import Rollout
 
     c = find_course(name)
     delay = spread_delay(c, worlds)
     t0 = time.perf_counter()
-    r = Rollout(dog, c, worlds=worlds, threads=threads, device=device)
-    try:
-        r.reset(None, seed=5, course_delay=delay)
-        tr = r.run(c.duration + float(delay.max()), record_hz=100.0)
-    finally:
-        r.close()
+    tr = rollout(dog, c, worlds=worlds, seed=5, threads=threads, device=device, course_delay=delay)
     res = analyze(tr, c, delay=delay)
     segs = res["segments"]
     sp = [abs(x["speed"] / x["speed_target"] - 1.0) for x in segs if x["speed"] is not None]

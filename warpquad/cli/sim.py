@@ -93,8 +93,8 @@ def cmd_run_course(args) -> int:
 
     delay = spread_delay(course, args.worlds) if args.spread else None
     late = 0.0 if delay is None else float(delay.max())  # the last world's switches come this much later [s]
-    seconds = args.seconds if args.seconds is not None else course.duration + late
-    if seconds < course.duration + late and not args.json:
+    seconds = args.seconds  # None: the course's duration, its delayed worlds' too (rollout)
+    if seconds is not None and seconds < course.duration + late and not args.json:
         # segment k > 0 of the last world starts `late` after the course's own start
         unreached = [k for k, t0 in enumerate(course.starts) if t0 + (late if k > 0 else 0.0) >= seconds]
         print(

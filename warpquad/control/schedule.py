@@ -166,14 +166,6 @@ def segment_timing(params: np.ndarray, turn: np.ndarray, transitions=None) -> np
     return out
 
 
-def blend_length(stride_period: float, dv: float, transition: dict | None = None) -> float:
-    """[s] how long schedule_step's blend into a segment of this stride period [s] takes
-    for a desired-speed change dv [m/s] (blend_timing's speed ramp, with a gait's
-    transition overrides: the passages of warpquad.course hold each gait at least this
-    long)."""
-    return float(blend_timing(stride_period, dv, 0.0, **(transition or {}))[2])
-
-
 def circular_mask() -> np.ndarray:
     """(P,) 1 where a parameter's unit is a phase."""
     return np.array([1 if PARAMS[n][0] == "phase" else 0 for n in PARAM_NAMES], dtype=np.int32)
