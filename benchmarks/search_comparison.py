@@ -6,9 +6,11 @@ benchmarks/optimization.py ran (out/optimize-<gait>) where its settings match: i
 N iterations are read back from its checkpoint's history, not run again (a search extended
 by --resume equals an uninterrupted one, so that prefix is exactly an N-iteration run). Writes
 results/search_comparison.{md,json,png}: the best feasible f_obj against the cases used,
-per gait and method.
+per gait, method and seed. One seed's difference between the methods is within what a
+second seed moves either of them (the pace: 4% one way at seed 0), so each pair runs from
+several seeds (default 0 and 1), and the verdict is on their mean.
 
-    python benchmarks/search_comparison.py [--gaits trot pace] [--iterations 40] [--population 32]
+    python benchmarks/search_comparison.py [--gaits trot pace] [--iterations 12] [--population 32] [--seeds 0 1]
 """
 
 import argparse
@@ -33,48 +35,50 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--gaits", nargs="+", default=["trot", "pace"])
     default = SearchConfig(gait="trot")
-    ap.add_argument("--iterations", type=int, default=default.iterations)
+    # 12 x 32: the budget of the comparison since it was first made (a default search is
+    # 40 iterations; four of those would take about 3 hours on this machine)
+    ap.add_argument("--iterations", type=int, default=12)
     ap.add_argument("--population", type=int, default=default.population)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--out", default=str(ROOT / "results"))
     a = ap.parse_args()
     dog = wq.load_dog()
     runs = []
-    for g in a.gaits:
-        for method in ("greedy", "cma"):
-            cfg = SearchConfig(gait=g, method=method, iterations=a.iterations, population=a.population)
-            out = ROOT / "out" / f"compare-{method}-{g}"
-            print(f"{g} {method}: {a.iterations} x {a.population} ...", file=sys.stderr, flush=True)
-            prefix = greedy_prefix(ROOT / "out" / f"optimize-{g}", cfg) if method == "greedy" else None
-            if prefix is not None:
-                runs.append({"gait": g, "method": method, "settings": cfg.as_dict(), **prefix})
-                continue
-            res = optimize(
-                dog,
-                cfg,
-                out_dir=out,
-                resume=(out / "checkpoint.json").exists(),
-                progress=lambda it, c, row, rate, imp, eta: print(
-                    f"  [{it + 1}/{c.iterations}] {row['score']:.3f}", file=sys.stderr, flush=True
-                ),
-            )
-            curve = [
-                {
-                    "cases": h["cases"],
-                    "best_feasible_f_obj": h["best_f_obj"] if h["best_feasible"] else None,
-                    "best_score": h["best_score"],
-                }
-                for h in res["history"]
-            ]
-            runs.append(
-                {
-                    "gait": g,
-                    "method": method,
-                    "settings": cfg.as_dict(),
-                    "wall_s": res["wall_s"],
-                    "curve": curve,
-                    "final": res["best_row"],
-                }
-            )
+    for g, method, seed in ((g, m, sd) for g in a.gaits for m in ("greedy", "cma") for sd in a.seeds):
+        cfg = SearchConfig(gait=g, method=method, iterations=a.iterations, population=a.population, seed=seed)
+        out = ROOT / "out" / (f"compare-{method}-{g}" + (f"-s{seed}" if seed else ""))
+        print(f"{g} {method} seed {seed}: {a.iterations} x {a.population} ...", file=sys.stderr, flush=True)
+        prefix = greedy_prefix(ROOT / "out" / f"optimize-{g}", cfg) if method == "greedy" else None
+        if prefix is not None:
+            runs.append({"gait": g, "method": method, "settings": cfg.as_dict(), **prefix})
+            continue
+        res = optimize(
+            dog,
+            cfg,
+            out_dir=out,
+            resume=(out / "checkpoint.json").exists(),
+            progress=lambda it, c, row, rate, imp, eta: print(
+                f"  [{it + 1}/{c.iterations}] {row['score']:.3f}", file=sys.stderr, flush=True
+            ),
+        )
+        curve = [
+            {
+                "cases": h["cases"],
+                "best_feasible_f_obj": h["best_f_obj"] if h["best_feasible"] else None,
+                "best_score": h["best_score"],
+            }
+            for h in res["history"]
+        ]
+        runs.append(
+            {
+                "gait": g,
+                "method": method,
+                "settings": cfg.as_dict(),
+                "wall_s": res["wall_s"],
+                "curve": curve,
+                "final": res["best_row"],
+            }
+        )
     out = Path(a.out)
     res = {"machine": machine_info(), "runs": runs}
     atomic_write_text(out / "search_comparison.json", json.dumps(res, indent=2) + "\n")
@@ -121,10 +125,19 @@ def plot(res, path):
     gaits = sorted({r["gait"] for r in res["runs"]}, key=[r["gait"] for r in res["runs"]].index)
     fig, axes = plt.subplots(1, len(gaits), figsize=(5 * len(gaits), 3.6), squeeze=False)
     for ax, g in zip(axes[0], gaits):
+        colours = {"greedy": "tab:blue", "cma": "tab:orange"}
         for r in (x for x in res["runs"] if x["gait"] == g):
             xs = [c["cases"] for c in r["curve"] if c["best_feasible_f_obj"] is not None]
             ys = [c["best_feasible_f_obj"] for c in r["curve"] if c["best_feasible_f_obj"] is not None]
-            ax.step(xs, ys, where="post", label=r["method"])
+            seed = r["settings"].get("seed", 0)
+            ax.step(
+                xs,
+                ys,
+                where="post",
+                color=colours.get(r["method"]),
+                linestyle=("-", "--", ":", "-.")[seed % 4],
+                label=f"{r['method']}, seed {seed}",
+            )
         ax.set_title(f"{g}: best feasible f_obj", fontsize=9)
         ax.set_xlabel("cases (rollouts) used", fontsize=8)
         ax.set_ylabel("f_obj", fontsize=8)
@@ -143,13 +156,14 @@ def report(res) -> str:
     lines = [
         "# Greedy search vs CMA-ES at equal budgets",
         "",
-        f"Machine: {m['cpu']} ({m['cores']} cores), commit {m['commit']}. `python benchmarks/search_comparison.py`: "
+        f"Machine: {m['cpu']} ({m['cores']} core{'s' if m['cores'] != 1 else ''}), commit {m['commit']}. "
+        "`python benchmarks/search_comparison.py`: "
         f"{r0['iterations']} iterations x {r0['population']} candidates, each on the default trials "
         f"({r0['trials']['starts']} starts + {r0['trials']['pushes']} pushes, {r0['trials']['seconds']:g} s), for "
         "both methods: the same cases.",
         "",
-        "| gait | method | best feasible f_obj | cases to reach within 2% of it | wall [min] |",
-        "| --- | --- | --- | --- | --- |",
+        "| gait | method | seed | best feasible f_obj | cases to reach within 2% of it | wall [min] |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["runs"]:
         f = r["final"]
@@ -162,24 +176,32 @@ def report(res) -> str:
                 if c["best_feasible_f_obj"] is not None and c["best_feasible_f_obj"] <= 1.02 * best
             )
         lines.append(
-            f"| {r['gait']} | {r['method']} | {'-' if best is None else f'{best:.2f}'} | "
+            f"| {r['gait']} | {r['method']} | {r['settings'].get('seed', 0)} | "
+            f"{'-' if best is None else f'{best:.2f}'} | "
             f"{'-' if reach is None else reach} | {r['wall_s'] / 60:.1f} |"
         )
     lines += ["", "![best feasible f_obj against cases used](search_comparison.png)"]
+    # per gait and method: the best feasible f_obj of each seed (inf: none feasible)
     by = {}
     for r in res["runs"]:
-        by.setdefault(r["gait"], {})[r["method"]] = r["final"]["f_obj"] if r["final"]["feasible"] else np.inf
+        f = r["final"]["f_obj"] if r["final"]["feasible"] else np.inf
+        by.setdefault(r["gait"], {}).setdefault(r["method"], {})[r["settings"].get("seed", 0)] = f
     lines.append("")
     for g, d in by.items():
-        if len(d) == 2:
-            gr, cm = d["greedy"], d["cma"]
-            win = "greedy" if gr < cm else "cma"
-            lines.append(
-                f"- {g}: {win} ends lower, by {abs(gr - cm):.2f} ({abs(gr - cm) / max(min(gr, cm), 1e-9) * 100:.0f}"
-                "% of the better)."
-                if np.isfinite(gr) and np.isfinite(cm)
-                else f"- {g}: only one method found a feasible controller."
-            )
+        if set(d) != {"greedy", "cma"}:
+            continue
+        seeds = sorted(set(d["greedy"]) & set(d["cma"]))
+        wins = {m: sum(d[m][sd] < d[o][sd] for sd in seeds) for m, o in (("greedy", "cma"), ("cma", "greedy"))}
+        gr, cm = (float(np.mean([d[m][sd] for sd in seeds])) for m in ("greedy", "cma"))
+        if not (np.isfinite(gr) and np.isfinite(cm)):
+            lines.append(f"- {g}: a method found no feasible controller from some seed.")
+            continue
+        win, lose = ("greedy", "cma") if gr < cm else ("cma", "greedy")
+        lines.append(
+            f"- {g}: {win} ends lower on the mean of {len(seeds)} seeds, {min(gr, cm):.2f} against "
+            f"{max(gr, cm):.2f} (by {abs(gr - cm) / min(gr, cm) * 100:.0f}% of the better); lower from "
+            f"{wins[win]} of the {len(seeds)} seeds, {lose} from {wins[lose]}."
+        )
     return "\n".join(lines) + "\n"
 
 
