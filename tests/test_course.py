@@ -379,6 +379,33 @@ def test_settle_counts_footfalls_not_contact_flicker():
     assert np.isnan(settle_time(replace(tr, foot_contact=late), 0, seg, 0.0, 4.0))
 
 
+def test_settle_parts_tell_the_graph_from_the_speed():
+    """settle_times splits the settling into the gait graph's and the speed's: a clockwork
+    trot that runs slow for its first 1.5 s has its graph settled from the first stride and
+    its speed (and so the whole) only once it is at speed; one whose feet are off the graph
+    in its last strides never settles its graph, whatever its speed."""
+    from dataclasses import replace
+
+    from warpquad.course import settle_times, stride_errors
+
+    c, tr, T = _clockwork_trot()
+    seg = c.segments[0]
+    lh = stride_errors(tr, 0, seg, 0.0, 4.0)[0]
+    pos = tr.body_pos.copy()
+    x = np.where(tr.time < 1.5, 1.5 * tr.time, 1.5 * 1.5 + 2.0 * (tr.time - 1.5))  # 25% slow, then at speed
+    pos[:, 0, 0, 0] = x
+    slow = settle_times(replace(tr, body_pos=pos), 0, seg, 0.0, 4.0)
+    assert slow["graph"] == pytest.approx(lh[0], abs=1e-9)
+    first_fast = lh[np.flatnonzero(lh >= 1.5)[0]]  # the first stride wholly at speed
+    assert slow["speed"] == pytest.approx(first_fast, abs=1e-9) and slow["settle"] == pytest.approx(first_fast)
+
+    late = tr.foot_contact.copy()
+    n = 2 * int(T * 100)
+    late[-n:, 0, 1] = np.roll(tr.foot_contact[:, 0, 1], int(round(0.25 * T * 100)))[-n:]
+    off = settle_times(replace(tr, foot_contact=late), 0, seg, 0.0, 4.0)
+    assert np.isnan(off["graph"]) and np.isnan(off["settle"]) and off["speed"] == pytest.approx(lh[0], abs=1e-9)
+
+
 def test_transitions_pass_through_the_gaits_between():
     """A transition between gaits whose speeds have ladder gaits between them passes through
     those, each at its hand-set speed: a direct blend from the transverse gallop (4.5 m/s)

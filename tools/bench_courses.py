@@ -54,7 +54,8 @@ def main(argv=None) -> int:
         res["courses"][rows[name]] = row
         print(
             f"  fell {old['fallen_worlds']}/{old['worlds']} -> {row['fallen_worlds']}/{row['worlds']}, "
-            f"slowest settling {old['worst_strides_to_settle']} -> {row['worst_strides_to_settle']} strides",
+            f"slowest settling {old['worst_strides_to_settle']} -> {row['worst_strides_to_settle']} strides "
+            f"(its gait graph alone: {row['worst_strides_to_graph']})",
             flush=True,
         )
     atomic_write_text(path, json.dumps(res, indent=2) + "\n")

@@ -123,16 +123,16 @@ def robustness_table(b: dict) -> list[str]:
 def courses_table(b: dict) -> list[str]:
     rows = [
         "| course | terrain | duration [s] | fell | worst segment speed error | worst turn-rate error "
-        "| slowest transition to settle [strides] |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| slowest transition to settle [strides] | its gait graph alone [strides] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in b["courses"]:
         t = r["terrain"] if isinstance(r["terrain"], str) else r["terrain"].get("kind")
-        st = r.get("worst_strides_to_settle")
+        st, sg = r.get("worst_strides_to_settle"), r.get("worst_strides_to_graph")
         rows.append(
             f"| {r['course']} | {t} | {r['duration_s']:g} | {r['fallen_worlds']}/{r['worlds']} "
             f"| {_pct(r['worst_speed_error'])} | {_pct(r['worst_turn_rate_error'])} "
-            f"| {'-' if st is None else format(st, '.1f')} |"
+            f"| {'-' if st is None else format(st, '.1f')} | {'-' if sg is None else format(sg, '.1f')} |"
         )
     return rows
 

@@ -43,13 +43,15 @@ def main(argv=None) -> int:
             "fell": sum(w["fallen"] for w in res["worlds"]),
             "speed_ratio": None if s["speed"] is None else s["speed"] / s["speed_target"],
             "strides_to_settle": s["strides_to_settle"],
+            "strides_to_graph": s["strides_to_graph"],
+            "strides_to_speed": s["strides_to_speed"],
         }
         rows.append(row)
         ratio = "-" if row["speed_ratio"] is None else f"{row['speed_ratio']:.3f}"
-        settle = "-" if row["strides_to_settle"] is None else f"{row['strides_to_settle']:.1f}"
+        settle = "/".join(_f(row[k]) for k in ("strides_to_settle", "strides_to_graph", "strides_to_speed"))
         print(
-            f"{first:18s} -> {second:18s} fell {row['fell']}/{a.worlds}  speed {ratio}  settled {settle} strides"
-            + (f"  via {', '.join(row['via'])}" if row["via"] else ""),
+            f"{first:18s} -> {second:18s} fell {row['fell']}/{a.worlds}  speed {ratio}  "
+            f"settled (all/graph/speed) {settle} strides" + (f"  via {', '.join(row['via'])}" if row["via"] else ""),
             flush=True,
         )
     fell = sum(r["fell"] for r in rows)
@@ -63,6 +65,10 @@ def main(argv=None) -> int:
     return 0
 
 
+def _f(x) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
 def report(res: dict) -> str:
     """Markdown table of the matrix."""
     m = res["machine"]
@@ -74,18 +80,21 @@ def report(res: dict) -> str:
         "speed, then the second for 6 s at its own (hand-set controllers, flat ground); the starts switch at "
         "phases spread evenly over the first gait's cycle. Speed: the second "
         "segment's over its second half, relative to its target; settled: strides of the second gait until "
-        "every stride follows its gait graph at its speed (course.settle_time).",
+        "every stride follows its gait graph at its speed (course.settle_time), and its parts: the gait graph "
+        "alone and the speed alone (course.settle_times; the slowest start's, '-' where one never settles).",
         "",
         f"Fell: {res['fell']} of {res['worlds'] * len(res['pairs'])} starts.",
         "",
-        "| from | to | via | fell | speed | settled [strides] |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| from | to | via | fell | speed | settled [strides] | gait graph alone | speed alone |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["pairs"]:
         ratio = "-" if r["speed_ratio"] is None else f"{r['speed_ratio']:.2f}"
-        settle = "-" if r["strides_to_settle"] is None else f"{r['strides_to_settle']:.1f}"
         via = ", ".join(r["via"]) or "-"
-        lines.append(f"| {r['from']} | {r['to']} | {via} | {r['fell']}/{res['worlds']} | {ratio} | {settle} |")
+        lines.append(
+            f"| {r['from']} | {r['to']} | {via} | {r['fell']}/{res['worlds']} | {ratio} | "
+            f"{_f(r['strides_to_settle'])} | {_f(r.get('strides_to_graph'))} | {_f(r.get('strides_to_speed'))} |"
+        )
     return "\n".join(lines) + "\n"
 
 

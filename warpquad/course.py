@@ -404,19 +404,40 @@ def stride_errors(traj, world: int, seg: Segment, t0: float, t1: float):
     return lh, np.array(err), np.array(speed)
 
 
+def settle_times(traj, world: int, seg: Segment, t0: float, t1: float) -> dict:
+    """Seconds from the segment's start to the first stride from which every stride of the
+    segment follows its gait graph (footfall phases within SETTLE_PHASE_TOL; "graph"), runs
+    at its speed (within SETTLE_SPEED_TOL; "speed"), and both ("settle", the course's
+    measure); nan where the segment never settles so. The parts say what holds a transition
+    back: the gait graph's blend, or the speed's ramp and the gait's own speed error."""
+    lh, err, speed = stride_errors(traj, world, seg, t0, t1)
+    graph = err <= SETTLE_PHASE_TOL
+    at_speed = np.abs(speed / seg.speed - 1.0) <= SETTLE_SPEED_TOL
+
+    def first_of_the_rest(ok):
+        if len(lh) < 3 or not ok[-1]:
+            return float("nan")
+        bad = np.flatnonzero(~ok)
+        return float(lh[0 if bad.size == 0 else bad[-1] + 1] - t0)
+
+    return {
+        "settle": first_of_the_rest(graph & at_speed),
+        "graph": first_of_the_rest(graph),
+        "speed": first_of_the_rest(at_speed),
+    }
+
+
 def settle_time(traj, world: int, seg: Segment, t0: float, t1: float) -> float:
     """Seconds from the segment's start to the first stride from which every stride of the
     segment follows its gait graph (footfall phases within SETTLE_PHASE_TOL) at its speed
-    (within SETTLE_SPEED_TOL); nan if the segment never settles."""
-    lh, err, speed = stride_errors(traj, world, seg, t0, t1)
-    if len(lh) < 3:
-        return float("nan")
-    ok = (err <= SETTLE_PHASE_TOL) & (np.abs(speed / seg.speed - 1.0) <= SETTLE_SPEED_TOL)
-    if not ok[-1]:
-        return float("nan")
-    bad = np.flatnonzero(~ok)
-    first = 0 if bad.size == 0 else bad[-1] + 1
-    return float(lh[first] - t0)
+    (within SETTLE_SPEED_TOL); nan if the segment never settles (settle_times' "settle")."""
+    return settle_times(traj, world, seg, t0, t1)["settle"]
+
+
+def _slowest(settle_s: np.ndarray, T: float):
+    """The slowest of the standing worlds' settling times [s] in strides of T [s]; None if
+    there are none, or one never settles."""
+    return float(np.max(settle_s)) / T if settle_s.size and np.all(np.isfinite(settle_s)) else None
 
 
 def analyze(traj, course: Course, delay=None) -> dict:
@@ -424,7 +445,9 @@ def analyze(traj, course: Course, delay=None) -> dict:
     through), speed_target, speed, turn_rate_target,
     turn_rate (deg/s; speed and turn rate over the segment's second half, mean over the
     worlds that stand through it, and per world), settle_s (median over standing worlds,
-    and per world), strides_to_settle (the slowest standing world's). delay: (worlds,)
+    and per world), strides_to_settle (the slowest standing world's), and its parts
+    strides_to_graph and strides_to_speed (settle_times: the gait graph alone, the speed
+    alone; the slowest standing world's, None if one never settles). delay: (worlds,)
     [s], as Rollout.reset's course_delay (world w's segments after the first start that
     much later; None: none)."""
     worlds = traj.worlds
@@ -437,6 +460,7 @@ def analyze(traj, course: Course, delay=None) -> dict:
         t1w = start + seg.duration + delay
         up = ~(traj.fallen & (traj.fall_time < t1w))
         sp, tr, st = np.full(worlds, np.nan), np.full(worlds, np.nan), np.full(worlds, np.nan)
+        st_graph, st_speed = np.full(worlds, np.nan), np.full(worlds, np.nan)
         for w in range(worlds):
             half = (traj.time >= t0w[w] + 0.5 * (t1w[w] - t0w[w])) & (traj.time <= t1w[w])
             if not up[w] or half.sum() < 2:
@@ -445,7 +469,8 @@ def analyze(traj, course: Course, delay=None) -> dict:
             seg_p = pel[half, w, :2]
             sp[w] = np.linalg.norm(np.diff(seg_p, axis=0), axis=1).sum() / (tt[-1] - tt[0])
             tr[w] = np.degrees(np.polyfit(tt, yaw[half, w], 1)[0])
-            st[w] = settle_time(traj, w, seg, t0w[w], t1w[w])
+            parts = settle_times(traj, w, seg, t0w[w], t1w[w])
+            st[w], st_graph[w], st_speed[w] = parts["settle"], parts["graph"], parts["speed"]
         T = float(seg.params[seg.gait.params.index("stride_period")])
 
         def mean(x):
@@ -453,6 +478,7 @@ def analyze(traj, course: Course, delay=None) -> dict:
             return float(x.mean()) if x.size else None
 
         settle = st[np.isfinite(st)]
+
         segs.append(
             {
                 "segment": k,
@@ -470,6 +496,9 @@ def analyze(traj, course: Course, delay=None) -> dict:
                 "settle_s_by_world": [None if not np.isfinite(x) else float(x) for x in st],
                 "stride_period_s": T,
                 "strides_to_settle": (float(np.max(settle)) / T) if settle.size == up.sum() and settle.size else None,
+                # its parts: the gait graph alone, the speed alone (settle_times)
+                "strides_to_graph": _slowest(st_graph[up], T),
+                "strides_to_speed": _slowest(st_speed[up], T),
             }
         )
     return {
@@ -494,14 +523,18 @@ def format_analysis(res: dict) -> str:
     lines = [
         f"course {c['name']}: {c['duration_s']:g} s, terrain {c['terrain']['kind']}, {len(res['worlds'])} "
         f"world(s), {len(fell)} fell" + (f" (at {when} s)" if fell else ""),
-        "  seg  gait               speed [m/s] (target)   turn [deg/s] (target)   settled after [s] (strides)",
+        "  seg  gait               speed [m/s] (target)   turn [deg/s] (target)   settled after [s] (strides; "
+        "gait graph / speed alone)",
     ]
 
     def f(x, fmt):
         return "-" if x is None else format(x, fmt)
 
     for s in res["segments"]:
-        strides = "" if s["strides_to_settle"] is None else f" ({s['strides_to_settle']:.1f})"
+        strides = "" if s["strides_to_settle"] is None else f" ({s['strides_to_settle']:.1f}"
+        if s["segment"] > 0 and strides:
+            strides += f"; {f(s.get('strides_to_graph'), '.1f')} / {f(s.get('strides_to_speed'), '.1f')}"
+        strides += ")" if strides else ""
         via = f"  via {', '.join(s['via'])}" if s.get("via") else ""
         lines.append(
             f"  {s['segment']:3d}  {s['gait']:18s} {f(s['speed'], '.2f'):>6s} ({s['speed_target']:g})"

@@ -174,6 +174,7 @@ def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu"
         if x["turn_rate"] is not None and x["turn_rate_target"] != 0
     ]
     st = [x["strides_to_settle"] for x in segs[1:]]
+    sg = [x.get("strides_to_graph") for x in segs[1:]]
     missing = sum(x["speed"] is None for x in segs)
     return {
         "course": name,
@@ -184,6 +185,8 @@ def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu"
         "worst_speed_error": max(sp) if sp and not missing else None,
         "worst_turn_rate_error": max(tu) if tu and not missing else None,
         "worst_strides_to_settle": None if any(x is None for x in st) or not st else max(st),
+        # its gait-graph part alone (course.settle_times): the blend, without the speed's ramp
+        "worst_strides_to_graph": None if any(x is None for x in sg) or not sg else max(sg),
         "wall_s": time.perf_counter() - t0,
         "switch_spread_s": float(delay.max()) if worlds > 1 else 0.0,
         "segments": segs,
@@ -409,11 +412,11 @@ def format_report(res: dict, command: str | None = None) -> str:
                 else ""
             )
             + "): falls, the worst segment's speed and turn-rate errors over each segment's second half, the "
-            "slowest transition to settle (strides of the new gait).",
+            "slowest transition to settle (strides of the new gait), and to settle its gait graph alone.",
             "",
             "| course | terrain | s | fell | worst speed error | worst turn-rate error | settled within "
-            "[strides] | wall [s] |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+            "[strides] | gait graph settled within [strides] | wall [s] |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
 
         def pct(x):
@@ -421,10 +424,11 @@ def format_report(res: dict, command: str | None = None) -> str:
 
         for c in res["courses"]:
             st = "-" if c["worst_strides_to_settle"] is None else f"{c['worst_strides_to_settle']:.1f}"
+            sg = c.get("worst_strides_to_graph")  # rows made before it have none
             out.append(
                 f"| {c['course']} | {c['terrain']} | {c['duration_s']:g} | {c['fallen_worlds']}/{c['worlds']} "
                 f"| {pct(c['worst_speed_error'])} | {pct(c['worst_turn_rate_error'])} | {st} | "
-                f"{c['wall_s']:.0f} |"
+                f"{'-' if sg is None else f'{sg:.1f}'} | {c['wall_s']:.0f} |"
             )
         for c in res["courses"]:  # rows redone on their own (tools/bench_courses.py)
             r = c.get("remeasured")
