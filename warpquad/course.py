@@ -478,7 +478,6 @@ def analyze(traj, course: Course, delay=None) -> dict:
             return float(x.mean()) if x.size else None
 
         settle = st[np.isfinite(st)]
-
         segs.append(
             {
                 "segment": k,
@@ -495,7 +494,7 @@ def analyze(traj, course: Course, delay=None) -> dict:
                 "settle_s": float(np.median(settle)) if settle.size == up.sum() and settle.size else None,
                 "settle_s_by_world": [None if not np.isfinite(x) else float(x) for x in st],
                 "stride_period_s": T,
-                "strides_to_settle": (float(np.max(settle)) / T) if settle.size == up.sum() and settle.size else None,
+                "strides_to_settle": _slowest(st[up], T),
                 # its parts: the gait graph alone, the speed alone (settle_times)
                 "strides_to_graph": _slowest(st_graph[up], T),
                 "strides_to_speed": _slowest(st_speed[up], T),
