@@ -198,7 +198,8 @@ def report(res) -> str:
             continue
         win, lose = ("greedy", "cma") if gr < cm else ("cma", "greedy")
         lines.append(
-            f"- {g}: {win} ends lower on the mean of {len(seeds)} seeds, {min(gr, cm):.2f} against "
+            f"- {g}: {win} ends lower on the mean of {len(seeds)} seed{'s' if len(seeds) != 1 else ''}, "
+            f"{min(gr, cm):.2f} against "
             f"{max(gr, cm):.2f} (by {abs(gr - cm) / min(gr, cm) * 100:.0f}% of the better); lower from "
             f"{wins[win]} of the {len(seeds)} seeds, {lose} from {wins[lose]}."
         )
