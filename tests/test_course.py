@@ -696,3 +696,28 @@ def test_course_delay_shifts_a_worlds_transitions(dog):
             plain.reset(None, course_delay=[0.1])
     finally:
         plain.close()
+
+
+def test_turn_frame_lateral_acts_in_turns_only(dog, tmp_path):
+    """turn_frame_lateral measures each leg frame's sideways velocity in its own heading,
+    which the spine's bend turns away from the middle one: on a straight path (no bend)
+    the walk runs bit for bit as without it; in a 60 deg/s turn its placement differs (the
+    hand-set walk's pelvis ran 13 degrees off its heading without it, docs/controller.md)."""
+    from warpquad.cases import CaseBatch, run_batch
+
+    text = wq.load_gait("walk").path.read_text()
+    fixed = "turn_frame_lateral = { default = 0.0000, lower = 0.0, upper = 0.0 }"
+    assert fixed in text  # off in the shipped files until the walk's retuning
+    path = tmp_path / "walk.toml"
+    path.write_text(text.replace(fixed, "turn_frame_lateral = { default = 0.0000, lower = 0.0, upper = 1.0 }"))
+    g = wq.load_gait(path)
+    on = g.params.default.copy()
+    on[g.params.index("turn_frame_lateral")] = 1.0
+    P = np.stack([g.params.default, on, g.params.default, on])
+    b = CaseBatch.make(
+        P, seconds=4.0, start_seed=[3] * 4, turn_rate=[0.0, 0.0, np.radians(60.0), np.radians(60.0)], turn_start=1.0
+    )
+    res = run_batch(dog, g, b)
+    assert not res.fallen.any()
+    assert res.path_speed[0] == res.path_speed[1] and res.yaw_rate[0] == res.yaw_rate[1]  # straight: the same
+    assert res.path_speed[2] != res.path_speed[3]  # turning: not

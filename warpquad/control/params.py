@@ -75,6 +75,10 @@ PARAMS: dict[str, tuple[str, str]] = {
         "1/m",
         "rough ground: desired speed / (1 + rough_slow x the ground's relief ahead)",
     ),
+    "turn_frame_lateral": (
+        "-",
+        "share of its own turn heading in each frame's lateral-placement velocity",
+    ),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
