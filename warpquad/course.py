@@ -98,7 +98,8 @@ class Course:
         within a turn."""
         from .control.schedule import segment_timing
 
-        # the entries: (segment, params, turn rate [deg/s], transition, a passage's step?)
+        # the entries: (segment, params, turn rate [deg/s], transition); a segment's last
+        # entry is its own, the ones before it the steps of its passage
         entries = []
         for k, seg in enumerate(self.segments):
             own = seg.gait.transition  # how the segment's own entry blends in
@@ -114,13 +115,13 @@ class Course:
                 chain = transition_chain(prev, seg)
                 for g in chain:
                     p = _with_speed(g, g.params.default, g.target_speed)
-                    entries.append((k, p, hold, passage_transition(g.transition), True))
+                    entries.append((k, p, hold, passage_transition(g.transition)))
                 if chain or sequenced:
                     own = passage_transition(seg.gait.transition)
                 if sequenced:
-                    entries.append((k, seg.params, hold, own, True))
+                    entries.append((k, seg.params, hold, own))
                     own = seg.gait.transition  # then only the turn rate changes
-            entries.append((k, seg.params, seg.turn_rate, own if k > 0 else None, False))
+            entries.append((k, seg.params, seg.turn_rate, own if k > 0 else None))
         P, r = np.stack([e[1] for e in entries]), np.radians([e[2] for e in entries])
         timing = segment_timing(P, r, [e[3] for e in entries])
         # a passage's step is held until its speed and turn ramps are over (its gait's
@@ -128,17 +129,15 @@ class Course:
         # CHAIN_SHARE of the segment it leads into
         held = np.maximum(timing[:, 2], timing[:, 3]).astype(float)
         t0 = np.zeros(len(entries))
-        i = 0
+        of = np.array([e[0] for e in entries])
         for k, (seg, start) in enumerate(zip(self.segments, self.starts)):
-            steps = [j for j in range(i, len(entries)) if entries[j][0] == k and entries[j][4]]
+            *steps, own_entry = np.flatnonzero(of == k)
             squeeze = min(1.0, CHAIN_SHARE * seg.duration / max(float(held[steps].sum()), 1e-9))
             t = float(start)
             for j in steps:
                 t0[j] = t
                 t += held[j] * squeeze
-            i += len(steps)
-            t0[i] = t  # the segment's own entry
-            i += 1
+            t0[own_entry] = t
         return t0, P, r, timing
 
     def via(self, k: int) -> list[str]:
@@ -530,10 +529,10 @@ def format_analysis(res: dict) -> str:
         return "-" if x is None else format(x, fmt)
 
     for s in res["segments"]:
-        strides = "" if s["strides_to_settle"] is None else f" ({s['strides_to_settle']:.1f}"
-        if s["segment"] > 0 and strides:
-            strides += f"; {f(s.get('strides_to_graph'), '.1f')} / {f(s.get('strides_to_speed'), '.1f')}"
-        strides += ")" if strides else ""
+        strides = ""
+        if s["strides_to_settle"] is not None:
+            parts = f"; {f(s['strides_to_graph'], '.1f')} / {f(s['strides_to_speed'], '.1f')}" if s["segment"] else ""
+            strides = f" ({s['strides_to_settle']:.1f}{parts})"
         via = f"  via {', '.join(s['via'])}" if s.get("via") else ""
         lines.append(
             f"  {s['segment']:3d}  {s['gait']:18s} {f(s['speed'], '.2f'):>6s} ({s['speed_target']:g})"

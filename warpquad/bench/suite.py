@@ -173,8 +173,11 @@ def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu"
         for x in segs
         if x["turn_rate"] is not None and x["turn_rate_target"] != 0
     ]
-    st = [x["strides_to_settle"] for x in segs[1:]]
-    sg = [x.get("strides_to_graph") for x in segs[1:]]
+
+    def worst(key):  # the slowest transition's strides; None if one never settles
+        xs = [x[key] for x in segs[1:]]
+        return None if not xs or any(x is None for x in xs) else max(xs)
+
     missing = sum(x["speed"] is None for x in segs)
     return {
         "course": name,
@@ -184,9 +187,9 @@ def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu"
         "fallen_worlds": sum(w["fallen"] for w in res["worlds"]),
         "worst_speed_error": max(sp) if sp and not missing else None,
         "worst_turn_rate_error": max(tu) if tu and not missing else None,
-        "worst_strides_to_settle": None if any(x is None for x in st) or not st else max(st),
+        "worst_strides_to_settle": worst("strides_to_settle"),
         # its gait-graph part alone (course.settle_times): the blend, without the speed's ramp
-        "worst_strides_to_graph": None if any(x is None for x in sg) or not sg else max(sg),
+        "worst_strides_to_graph": worst("strides_to_graph"),
         "wall_s": time.perf_counter() - t0,
         "switch_spread_s": float(delay.max()) if worlds > 1 else 0.0,
         "segments": segs,

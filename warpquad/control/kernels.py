@@ -561,6 +561,20 @@ def control(
         grade = grade + p[w, L.P_STEP_PITCH] * step_grade(m, sc, cm, st, w, heading)
     q_front_d = quat_z(yaw + 0.5 * bend) * quat_y(leg_frame_pitch(p, w, 1, phi) - grade)
     q_rear_d = quat_z(yaw - 0.5 * bend) * quat_y(leg_frame_pitch(p, w, 0, phi) - grade)
+    # the sideways axis of each frame's lateral foot placement: in a turn the spine bends,
+    # the chest's heading leading the middle one by half the bend and the pelvis's lagging
+    # by as much, so a frame running on its own arc has a sideways velocity against the
+    # middle heading that the placement then fights (the walk's pelvis moved 13 degrees off
+    # its heading at 60 deg/s, 37 at sfp_lateral 0.2); turn_frame_lateral measures it in
+    # the frame's own heading (0: the middle heading, bit for bit; a straight path has no
+    # bend)
+    lat_front = lateral
+    lat_rear = lateral
+    k_tf = p[w, L.P_TURN_FRAME_LATERAL]
+    if k_tf != 0.0:
+        hb = 0.5 * bend * k_tf
+        lat_front = wp.vec3(-wp.sin(yaw + hb), wp.cos(yaw + hb), 0.0)
+        lat_rear = wp.vec3(-wp.sin(yaw - hb), wp.cos(yaw - hb), 0.0)
     tau_lf_front = wp.vec3()
     tau_lf_rear = wp.vec3()
     roll_front = float(0.0)
@@ -714,19 +728,9 @@ def control(
             offs = frame_param(p, w, front, L.P_FP_OFFSET_FRONT, L.P_FP_OFFSET_REAR)
             target = p_hip + heading * (vd * t_left + 0.5 * vd * t_st + offs)
             target = target + heading * (wp.dot(v_h, heading) - vd) * p[w, L.P_SFP]
-            # in a turn the spine bends: the chest's heading leads the middle one by half
-            # the bend and the pelvis's lags by as much, so a frame running on its own arc
-            # has a sideways velocity against the middle heading that the placement then
-            # fights (the walk's pelvis moved 13 degrees off its heading at 60 deg/s, 37 at
-            # sfp_lateral 0.2); turn_frame_lateral measures it in the frame's own heading
-            # (0: the middle heading, bit for bit; a straight path has no bend)
-            lat_v = lateral
-            k_tf = p[w, L.P_TURN_FRAME_LATERAL]
-            if k_tf != 0.0:
-                hb = 0.5 * bend * k_tf
-                if front == 0:
-                    hb = -hb
-                lat_v = wp.vec3(-wp.sin(yaw + hb), wp.cos(yaw + hb), 0.0)
+            lat_v = lat_rear
+            if front != 0:
+                lat_v = lat_front
             v_side = wp.dot(v_h, lat_v)
             target = target + lat_v * (v_side - vyd) * p[w, L.P_SFP_LATERAL]
             # a turn: the hip will have moved along an arc, not a line
