@@ -698,22 +698,19 @@ def test_course_delay_shifts_a_worlds_transitions(dog):
         plain.close()
 
 
-def test_turn_frame_lateral_acts_in_turns_only(dog, tmp_path):
+def test_turn_frame_lateral_acts_in_turns_only(dog):
     """turn_frame_lateral measures each leg frame's sideways velocity in its own heading,
     which the spine's bend turns away from the middle one: on a straight path (no bend)
     the walk runs bit for bit as without it; in a 60 deg/s turn its placement differs (the
     hand-set walk's pelvis ran 13 degrees off its heading without it, docs/controller.md)."""
     from warpquad.cases import CaseBatch, run_batch
 
-    text = wq.load_gait("walk").path.read_text()
-    fixed = "turn_frame_lateral = { default = 0.0000, lower = 0.0, upper = 0.0 }"
-    assert fixed in text  # off in the shipped files until the walk's retuning
-    path = tmp_path / "walk.toml"
-    path.write_text(text.replace(fixed, "turn_frame_lateral = { default = 0.0000, lower = 0.0, upper = 1.0 }"))
-    g = wq.load_gait(path)
+    g = wq.load_gait("walk")
+    assert g.params.default[g.params.index("turn_frame_lateral")] == 1.0  # the walk's hand-set uses it
     on = g.params.default.copy()
-    on[g.params.index("turn_frame_lateral")] = 1.0
-    P = np.stack([g.params.default, on, g.params.default, on])
+    off = on.copy()
+    off[g.params.index("turn_frame_lateral")] = 0.0
+    P = np.stack([off, on, off, on])
     b = CaseBatch.make(
         P, seconds=4.0, start_seed=[3] * 4, turn_rate=[0.0, 0.0, np.radians(60.0), np.radians(60.0)], turn_start=1.0
     )
