@@ -41,3 +41,25 @@ def test_bench_courses_refuses_an_unknown_course_and_keeps_the_file(tmp_path, sc
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "'nope'" in err[0] and "tour" in err[0]
     assert (tmp_path / "bench.json").read_text() == text and not (tmp_path / "BENCH.md").exists()
+
+
+def test_bench_gaits_refuses_a_run_it_cannot_extend_and_keeps_the_files(tmp_path, script, capsys):
+    """tools/bench_gaits.py redoes some gaits' rows of a full run in place: with no
+    robustness.json beside it, with a quick run or with settings other than the bench's
+    now, it says so in one line, exits 2 and writes nothing."""
+    import json
+
+    tool = script("tools/bench_gaits.py")
+    res = json.loads((ROOT / "results" / "bench.json").read_text())
+    bench = tmp_path / "bench.json"
+    bench.write_text(json.dumps(res))
+    assert tool.main(["--gaits", "walk", "--why", "x", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "robustness.json: not found" in err[0]
+    (tmp_path / "robustness.json").write_text((ROOT / "results" / "robustness.json").read_text())
+    for bad, what in ((dict(res, mode="quick"), "not a full run"), (dict(res, settings={}), "settings differ")):
+        bench.write_text(json.dumps(bad))
+        assert tool.main(["--gaits", "walk", "--why", "x", "--out", str(tmp_path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and what in err[0], err
+    assert json.loads(bench.read_text()) == dict(res, settings={}) and not (tmp_path / "BENCH.md").exists()

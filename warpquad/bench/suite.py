@@ -196,6 +196,56 @@ def course_row(dog, name: str, *, worlds: int, threads=None, device: str = "cpu"
     }
 
 
+def controller_row(dog, gait, label: str, source, params, s, *, threads=None, device: str = "cpu", say=None):
+    """One (gait, controller) row of the bench with settings `s` (FULL or QUICK): the gait
+    figures and f_obj, the 8-push sweep, the random pushes, the step sweep, the skill
+    trials and the footing; and the same sweeps as bench push writes them (one entry of
+    a gait's "controllers" in results/robustness.json). Returns (row, entry)."""
+    say = say or (lambda msg: None)
+    t0 = time.perf_counter()
+    say(f"{gait.name} ({label}): {s.worlds} worlds x {s.seconds:g} s ...")
+    row = {"gait": gait.name, "params": label, "params_file": source}
+    row.update(
+        evaluate_controller(
+            dog,
+            gait,
+            params,
+            seconds=s.seconds,
+            worlds=s.worlds,
+            after=s.measured_after,
+            threads=threads,
+            device=device,
+        )
+    )
+    say(f"{gait.name} ({label}): push sweep ...")
+    sw = sweep(dog, gait, params, config=s.push, threads=threads, device=device)
+    row["max_push_n"] = weakest_force(sw)
+    row["max_push_by_direction"] = {f"{p['leg_frame']}/{p['direction']}": p["max_force"] for p in sw["pushes"]}
+    row["push_at_search_limit"] = any(p["at_search_limit"] for p in sw["pushes"])
+    row["unpushed_ok"] = unpushed_ok(sw)  # False: max_push_n is 0 because it fails with no push
+    say(f"{gait.name} ({label}): {s.random_pushes} random pushes ...")
+    rp = random_pushes(dog, gait, s.random_pushes, params=params, config=s.push, threads=threads, device=device)
+    row["random_push_n"] = rp["force_n"]
+    row["random_push_survived"] = rp["survived_fraction"]
+    say(f"{gait.name} ({label}): step sweep ...")
+    st = step_sweep(
+        dog, gait, params, heights=s.step_heights, offsets=s.step_offsets, config=s.push, threads=threads, device=device
+    )
+    row["step_up_m"] = st["up"]["max_height"]
+    row["step_down_m"] = st["down"]["max_height"]
+    entry = dict(sw, label=label, source=source, wall_s=time.perf_counter() - t0, min_force=row["max_push_n"], steps=st)
+    say(f"{gait.name} ({label}): skills (turning, slopes, rough ground) ...")
+    row["skills"] = run_skills(
+        dog, gait, params, starts=s.skill_starts, seconds=s.skill_seconds, threads=threads, device=device
+    )["trials"]
+    say(f"{gait.name} ({label}): footing ...")
+    row["footing"] = footing_figures(
+        dog, gait, params, worlds=s.footing_worlds, seconds=s.footing_seconds, threads=threads, device=device
+    )
+    row["wall_s"] = time.perf_counter() - t0
+    return row, entry
+
+
 def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", progress=None) -> dict:
     """The benchmark: a row per (gait, controller), and the throughput against MuJoCo."""
     say = progress or (lambda s: None)
@@ -207,66 +257,11 @@ def run(*, quick: bool = False, gaits=GAITS, threads=None, device: str = "cpu", 
     for g in gaits:
         gait = load_gait(g)
         for label, source, params in controllers(gait):
-            t0 = time.perf_counter()
-            say(f"{gait.name} ({label}): {s.worlds} worlds x {s.seconds:g} s ...")
-            row = {"gait": gait.name, "params": label, "params_file": source}
-            row.update(
-                evaluate_controller(
-                    dog,
-                    gait,
-                    params,
-                    seconds=s.seconds,
-                    worlds=s.worlds,
-                    after=s.measured_after,
-                    threads=threads,
-                    device=device,
-                )
-            )
-            say(f"{gait.name} ({label}): push sweep ...")
-            sw = sweep(dog, gait, params, config=s.push, threads=threads, device=device)
-            row["max_push_n"] = weakest_force(sw)
-            row["max_push_by_direction"] = {f"{p['leg_frame']}/{p['direction']}": p["max_force"] for p in sw["pushes"]}
-            row["push_at_search_limit"] = any(p["at_search_limit"] for p in sw["pushes"])
-            row["unpushed_ok"] = unpushed_ok(sw)  # False: max_push_n is 0 because it fails with no push
-            say(f"{gait.name} ({label}): {s.random_pushes} random pushes ...")
-            rp = random_pushes(dog, gait, s.random_pushes, params=params, config=s.push, threads=threads, device=device)
-            row["random_push_n"] = rp["force_n"]
-            row["random_push_survived"] = rp["survived_fraction"]
-            say(f"{gait.name} ({label}): step sweep ...")
-            st = step_sweep(
-                dog,
-                gait,
-                params,
-                heights=s.step_heights,
-                offsets=s.step_offsets,
-                config=s.push,
-                threads=threads,
-                device=device,
-            )
-            row["step_up_m"] = st["up"]["max_height"]
-            row["step_down_m"] = st["down"]["max_height"]
+            row, entry = controller_row(dog, gait, label, source, params, s, threads=threads, device=device, say=say)
+            rows.append(row)
             robust.setdefault(gait.name, {"gait": gait.name, "target_speed": gait.target_speed, "controllers": []})[
                 "controllers"
-            ].append(
-                dict(
-                    sw,
-                    label=label,
-                    source=source,
-                    wall_s=time.perf_counter() - t0,
-                    min_force=row["max_push_n"],
-                    steps=st,
-                )
-            )
-            say(f"{gait.name} ({label}): skills (turning, slopes, rough ground) ...")
-            row["skills"] = run_skills(
-                dog, gait, params, starts=s.skill_starts, seconds=s.skill_seconds, threads=threads, device=device
-            )["trials"]
-            say(f"{gait.name} ({label}): footing ...")
-            row["footing"] = footing_figures(
-                dog, gait, params, worlds=s.footing_worlds, seconds=s.footing_seconds, threads=threads, device=device
-            )
-            row["wall_s"] = time.perf_counter() - t0
-            rows.append(row)
+            ].append(entry)
     course_rows = []
     for name in s.courses:
         say(f"course {name}: {s.course_worlds} worlds ...")
@@ -433,6 +428,11 @@ def format_report(res: dict, command: str | None = None) -> str:
                 f"| {pct(c['worst_speed_error'])} | {pct(c['worst_turn_rate_error'])} | {st} | "
                 f"{'-' if sg is None else f'{sg:.1f}'} | {c['wall_s']:.0f} |"
             )
+        for r in res["gaits"]:  # rows redone on their own (tools/bench_gaits.py)
+            m = r.get("remeasured")
+            if m:
+                where = f"measured again at commit {m['commit']} ({m['cpu']})"
+                out.append(f"\n{r['gait']} ({r['params']}): {where}: {m['why']}")
         for c in res["courses"]:  # rows redone on their own (tools/bench_courses.py)
             r = c.get("remeasured")
             if r:
