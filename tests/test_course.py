@@ -466,9 +466,10 @@ def test_a_gait_change_in_a_turn_comes_before_the_new_turn_rate():
 
 
 def test_slope_carry_climbs_and_touches_nothing_else(dog):
-    """slope_carry (docs/controller.md): the walk climbs 8 degrees at about 0.4 m/s of its
-    1.0 without it and about 0.7 with its default; on flat ground and on a height field
-    the parameter changes no rollout, bit for bit."""
+    """slope_carry (docs/controller.md): the walk climbs 8 degrees at about 0.44 m/s of its
+    1.0 without it and about 0.6 with its default (0.4 and 0.7 before the walk's
+    retuning); on flat ground and on a height field the parameter changes no rollout,
+    bit for bit."""
     from warpquad.cases import CaseBatch, run_batch
 
     g = wq.load_gait("walk")
@@ -487,7 +488,7 @@ def test_slope_carry_climbs_and_touches_nothing_else(dog):
     )
     res = run_batch(dog, g, b)
     assert not res.fallen.any(), res.fall_time
-    assert np.all(res.speed[:2] > 0.6) and np.all(res.speed[2:] < 0.55), res.speed
+    assert np.all(res.speed[:2] > 0.55) and np.all(res.speed[2:] < 0.5), res.speed
     for t in (None, Terrain(kind="rough", rms=0.02, wavelength=0.4, seed=2)):
         on = wq.rollout(dog, g, 2.0, params=g.params.default, worlds=1, seed=3, terrain=t)
         no = wq.rollout(dog, g, 2.0, params=off, worlds=1, seed=3, terrain=t)
@@ -497,8 +498,10 @@ def test_slope_carry_climbs_and_touches_nothing_else(dog):
 def test_rough_ki_keeps_the_walk_up_on_rough_ground_and_touches_nothing_else(dog):
     """rough_ki (docs/controller.md): on 2-cm rough ground the walk's speed integral winds
     up and the harder push tips it; with its default share (0.25) of speed_ki on a height
-    field the walk crosses the field that felled every start at the full integral. On flat
-    ground the parameter changes no rollout, bit for bit."""
+    field the walk crosses, from all 8 starts, the field that fells 2 of them at the full
+    integral (every start before the walk's retuning: its less sideways foot placement
+    and steadier trunk ride the bumps better). On flat ground the parameter changes no
+    rollout, bit for bit."""
     from warpquad.cases import CaseBatch, run_batch
 
     g = wq.load_gait("walk")
@@ -516,7 +519,7 @@ def test_rough_ki_keeps_the_walk_up_on_rough_ground_and_touches_nothing_else(dog
         speed_to=20.0,
     )
     res = run_batch(dog, g, b)
-    assert res.fallen[:8].sum() <= 1 and res.fallen[8:].sum() >= 6, res.fallen
+    assert res.fallen[:8].sum() == 0 and res.fallen[8:].sum() >= 2, res.fallen
     assert np.all(res.path_speed[:8][~res.fallen[:8]] > 0.5 * g.target_speed), res.path_speed
     on = wq.rollout(dog, g, 2.0, params=g.params.default, worlds=1, seed=3)
     no = wq.rollout(dog, g, 2.0, params=full, worlds=1, seed=3)
