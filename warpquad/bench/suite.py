@@ -428,15 +428,13 @@ def format_report(res: dict, command: str | None = None) -> str:
                 f"| {pct(c['worst_speed_error'])} | {pct(c['worst_turn_rate_error'])} | {st} | "
                 f"{'-' if sg is None else f'{sg:.1f}'} | {c['wall_s']:.0f} |"
             )
-        for r in res["gaits"]:  # rows redone on their own (tools/bench_gaits.py)
-            m = r.get("remeasured")
-            if m:
-                where = f"measured again at commit {m['commit']} ({m['cpu']})"
-                out.append(f"\n{r['gait']} ({r['params']}): {where}: {m['why']}")
-        for c in res["courses"]:  # rows redone on their own (tools/bench_courses.py)
-            r = c.get("remeasured")
-            if r:
-                out.append(f"\n{c['course']}: measured again at commit {r['commit']} ({r['cpu']}): {r['why']}")
+    # rows redone on their own (tools/bench_gaits.py, tools/bench_courses.py)
+    redone = [(f"{r['gait']} ({r['params']})", r) for r in res["gaits"]]
+    redone += [(c["course"], c) for c in res.get("courses", [])]
+    for name, r in redone:
+        m = r.get("remeasured")
+        if m:
+            out.append(f"\n{name}: measured again at commit {m['commit']} ({m['cpu']}): {m['why']}")
     out += [
         "",
         f"Throughput ({tp['scene']}, {tp['worlds']} worlds, {tp['seconds']:g} s, all cores): warpquad "
