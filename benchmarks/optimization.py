@@ -131,7 +131,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # push on the chest from the right at phase 0.5, from the search's start perturbation),
 # so its search starts infeasible and must first find a point that holds them all.
 SEARCH_OPTIONS = {
-    "walk": ["--skills", "turn,slope,rough"],
+    "walk": ["--skills", "turn,slope,rough", "--step-up", "0.05", "--step-down", "0.06"],
     "trot": [
         *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "165"),
         *("--skills", "turn,slope,rough:4", "--population", "16"),
@@ -147,10 +147,8 @@ SEARCH_OPTIONS = {
         *("--params", "data/search_starts/rotary_gallop.toml"),
     ],
 }
-# The walk's next search (from its retuned hand-set, which passes 5 / 6 cm on the step
-# sweep, 2 / 2 before) adds "--step-up", "0.05", "--step-down", "0.06": run with them once
-# (12 x 32, 28.5 min, out/optimize-walk-skillsturnsloperoughstep-up0.05step-down0.06), its
-# gate not yet; they join this entry with the row that search ships.
+# The walk searches from its retuned hand-set, which passes 5 / 6 cm on the step sweep (2 / 2
+# before), so its trials climb 5 cm up and 6 cm down: its best must keep what the hand-set holds.
 # The rotary gallop's search meets step edges: searched without them (60 x 32, 8 trials) its
 # best climbed down 2 cm against the hand-set's 6, and no point along the line kept 6 (5 cm
 # at alpha 0.5-0.875). From seeded starts the hand-set itself falls off 6 cm at 2 of the

@@ -238,3 +238,21 @@ def test_bad_seeds_windows_gaits_and_outputs_fail_before_any_work(tmp_path, caps
         capsys, ["push", "--random", "2", "--gait", "trot", "--link", "nose", "--no-compare"], "nose"
     )
     assert "no link" in err
+
+
+def test_sensitivity_free_names_and_resume_settings(tmp_path, capsys):
+    """--free names parameters the gait has and leaves free; a resume with other settings
+    (here another subset) is refused, naming the chain's settings file; nothing written."""
+    gait_file = gaits_dir() / "trot.toml"
+    out = tmp_path / "sens"
+    base = ["sensitivity", "--gait", "trot", "--steps", "1", "--seconds", "0.3", "--threads", "1", "--out", str(out)]
+    err = _one_line_exit_2(capsys, [*base, "--free", "sfp,no_such_gain"], gait_file)
+    assert "no_such_gain" in err and not out.exists()
+    err = _one_line_exit_2(capsys, [*base, "--free", "sfp,speed"], gait_file)  # the trot's speed is fixed
+    assert "'speed'" in err and not out.exists()
+    assert main([*base, "--free", "sfp,lf_kp"]) == 0
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    err = _one_line_exit_2(capsys, [*base, "--free", "sfp,lf_kd", "--resume"], out / "settings.json")
+    assert "sampled" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

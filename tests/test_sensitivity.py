@@ -50,3 +50,26 @@ def test_autocorrelation_ignores_walkers_that_never_moved():
     assert np.all(np.isfinite(tau[:2])) and np.all(tau[:2] > 1.0)
     assert tau[2] == np.inf
     assert autocorrelation(chain[:5]) is None  # too short for an estimate
+
+
+def test_sensitivity_subset_holds_the_rest(dog, tmp_path):
+    """free: only the named parameters move (every walker, every step); the others stay
+    at the start point, and the report names what was sampled."""
+    pytest.importorskip("emcee")
+    pytest.importorskip("h5py")
+    import h5py
+
+    g = wq.load_gait("trot")
+    trials = TrialConfig(starts=1, pushes=0, seconds=0.4, speed_window=0.2, speed_tol=0.9)
+    res = run_sensitivity(
+        dog, g, g.params.default, steps=8, trials=trials, seed=1, threads=1, free=["lf_kp", "sfp"], out_dir=tmp_path
+    )
+    assert res["walkers"] == 6 and sorted(res["sampled"]) == ["lf_kp", "sfp"]
+    assert res["held"] == int(g.params.free.sum()) - 2
+    assert sorted(p["name"] for p in res["parameters"]) == ["lf_kp", "sfp"]
+    with h5py.File(tmp_path / "chain.h5") as f:
+        chain = f["mcmc"]["chain"][:]
+    assert chain.shape == (8, 6, 2) and np.ptp(chain, axis=(0, 1)).min() > 0  # both moved
+    settings = json.loads((tmp_path / "settings.json").read_text())
+    assert settings["sampled"] == ["lf_kp", "sfp"]
+    assert "2 parameters" in (tmp_path / "sensitivity.md").read_text()

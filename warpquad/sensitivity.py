@@ -16,8 +16,15 @@ after a burn-in of 2 x tau_int (or half the chain, if longer) are summarized.
 Pinned: a parameter whose samples crowd one end of its bounds (PINNED_FRACTION of them
 within PINNED_EDGE of the range) is flagged: the bound, not the objective, holds it.
 
+A subset: the ensemble may sample only some parameters (`free`), the others held at the
+file's values. emcee's stretch move mixes slowly in many dimensions (the trot's 69 free
+parameters: acceptance 0.02 and an autocorrelation time near 50 steps, so about 2400
+steps of 140 walkers to mix, hours on two cores); a handful of parameters mixes in a
+budget, and answers how tightly the score holds those around the file's point.
+
 The sampler's state lives in emcee's HDF backend (DIR/chain.h5), so a run resumes, also
-to more steps.
+to more steps; DIR/settings.json keeps what the chain was made with (parameters sampled,
+start point, temperature, walkers, trials), and a resume with other settings is refused.
 """
 
 from __future__ import annotations
@@ -65,6 +72,40 @@ def autocorrelation(chain: np.ndarray) -> np.ndarray | None:
     return out
 
 
+def sampled_indices(space, names=None) -> np.ndarray:
+    """Indices into the parameter vector of the parameters to sample: every free one
+    (names None), or those named, in the gait's order. A name the gait does not have, or
+    one its bounds fix, is an error naming it."""
+    if names is None:
+        return np.flatnonzero(space.free)
+    names = list(names)
+    if not names:
+        raise WarpquadError("sensitivity: --free: no parameter named")
+    for n in names:
+        if n not in space.names:
+            raise WarpquadError(f"sensitivity: --free: {n!r} is not a controller parameter (see {space.source})")
+        if not space.free[space.names.index(n)]:
+            raise WarpquadError(f"sensitivity: --free: {n!r} is fixed by its bounds in {space.source}")
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise WarpquadError(f"sensitivity: --free: {', '.join(dup)} named twice")
+    return np.array(sorted(space.names.index(n) for n in names), dtype=int)
+
+
+def _check_settings(path: Path, settings: dict):
+    """Refuse to resume a chain made with other settings (one line naming the first that
+    differs). A chain from before settings.json existed resumes on its shape alone."""
+    if not path.exists():
+        return
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        raise WarpquadError(f"{path}: cannot resume: not a readable settings file") from None
+    for k, v in settings.items():
+        if old.get(k) != v:
+            raise WarpquadError(f"{path}: cannot resume: {k} was {old.get(k)!r}, now {v!r}")
+
+
 def _finite_or_none(x):
     return float(x) if np.isfinite(x) else None
 
@@ -79,6 +120,7 @@ def run_sensitivity(
     trials: TrialConfig | None = None,
     tau: float | None = None,
     seed: int = 0,
+    free=None,
     out_dir=None,
     resume: bool = False,
     threads=None,
@@ -94,6 +136,8 @@ def run_sensitivity(
         trials: the evaluator's trials (default: 1 unpushed start, 6 s).
         tau: temperature of log p = -score / tau (default 5% of f_obj at params, so a 5%
             worse controller is e times less likely).
+        free: names of the parameters to sample (default every free one); the others
+            stay at `params`.
         out_dir: where chain.h5, sensitivity.json, sensitivity.md and sensitivity.png go.
         resume: continue the chain in out_dir/chain.h5 (a larger steps extends it).
         progress: callback(step, steps, best f_obj, tau_int estimate or None).
@@ -104,7 +148,7 @@ def run_sensitivity(
     gait = load_gait(gait)
     space = gait.params
     p0 = space.batch(params, 1)[0]
-    free = np.flatnonzero(space.free)
+    free = sampled_indices(space, free)
     ndim = len(free)
     walkers = walkers or 2 * ndim + 2
     if walkers < 2 * ndim:
@@ -117,7 +161,7 @@ def run_sensitivity(
     try:
         s0 = ev(p0[None])
         f0 = float(s0.f_obj[0])
-        tau = tau or max(0.05 * f0, 1e-6)
+        tau = float(tau or max(0.05 * f0, 1e-6))
 
         def log_prob(x):
             x = np.atleast_2d(x)
@@ -131,10 +175,22 @@ def run_sensitivity(
 
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
+            settings = {
+                "gait": gait.name,
+                "sampled": [space.names[i] for i in free],
+                "start": [float(x) for x in p0],
+                "tau": tau,
+                "walkers": int(walkers),
+                "seed": int(seed),
+                "trials": json.loads(json.dumps(ev.describe())),
+            }
+            if resume:
+                _check_settings(out / "settings.json", settings)
             chain_file = out / "chain.h5"
             backend = emcee.backends.HDFBackend(str(chain_file))
             if not resume:
                 backend.reset(walkers, ndim)
+                atomic_write_text(out / "settings.json", json.dumps(settings, indent=1) + "\n")
             else:
                 try:
                     shape = backend.shape
@@ -216,6 +272,8 @@ def run_sensitivity(
         "gait": gait.name,
         "walkers": walkers,
         "steps": n_steps,
+        "sampled": names,
+        "held": int(space.free.sum()) - ndim,
         "trials": ev.describe(),
         "tau": tau,
         "f_obj_start": f0,
@@ -261,7 +319,14 @@ def format_report(res: dict) -> str:
         f"emcee, {res['walkers']} walkers x {res['steps']} steps, each walker on "
         f"{len(res['trials']['trials'])} trial(s) of {res['trials']['config']['seconds']:g} s; "
         f"log p = -score / {res['tau']:.4g}; acceptance {res['acceptance']:.2f}; f_obj at the start "
-        f"{res['f_obj_start']:.4f}. Spread = std of the chain after its burn-in "
+        f"{res['f_obj_start']:.4f}. "
+        + (
+            f"Sampled: {len(res['sampled'])} parameters; the gait's {res['held']} other free ones held at "
+            "the file's values. "
+            if res.get("held")
+            else ""
+        )
+        + "Spread = std of the chain after its burn-in "
         f"({res['mixing']['burn_in']} steps) / parameter range: small means the score holds the parameter "
         "tightly (it matters).",
         "",

@@ -214,6 +214,8 @@ def cmd_sensitivity(args) -> int:
         steps=args.steps,
         trials=trial_config(args),
         seed=args.seed,
+        free=None if args.free is None else [n.strip() for n in args.free.split(",") if n.strip()],
+        tau=args.temperature,
         out_dir=out,
         resume=args.resume,
         threads=args.threads,
@@ -273,6 +275,17 @@ def add_parsers(sub):
     se.add_argument("--seed", type=seed_int, default=0)
     se.add_argument("--out", default=None, help="default out/sensitivity-<gait>")
     se.add_argument("--resume", action="store_true", help="continue the chain (a larger --steps extends it)")
+    se.add_argument(
+        "--free",
+        default=None,
+        help="comma-separated parameters to sample, the others held at --params' values (default: every free one)",
+    )
+    se.add_argument(
+        "--temperature",
+        type=positive_float,
+        default=None,
+        help="log p = -score / this (default 5%% of f_obj at the start)",
+    )
     trial_options(se, starts=1, pushes=0, seconds=6.0)
     ray_options(se)
     se.set_defaults(func=cmd_sensitivity)
