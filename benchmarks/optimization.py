@@ -131,7 +131,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # push on the chest from the right at phase 0.5, from the search's start perturbation),
 # so its search starts infeasible and must first find a point that holds them all.
 SEARCH_OPTIONS = {
-    "walk": ["--skills", "turn,slope,rough", "--step-up", "0.05", "--step-down", "0.06"],
+    "walk": ["--skills", "turn,slope,rough"],
     "trot": [
         *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "165"),
         *("--skills", "turn,slope,rough:4", "--population", "16"),
@@ -147,8 +147,14 @@ SEARCH_OPTIONS = {
         *("--params", "data/search_starts/rotary_gallop.toml"),
     ],
 }
-# The walk searches from its retuned hand-set, which passes 5 / 6 cm on the step sweep (2 / 2
-# before), so its trials climb 5 cm up and 6 cm down: its best must keep what the hand-set holds.
+# The walk's entry is the committed row's search (from its hand-set before the retuning). Its
+# search from the retuned hand-set added "--step-up", "0.05", "--step-down", "0.06" (12 x 32,
+# 28.5 min, 8085 cases; best f_obj 26.17 on its trials against the hand-set's 29.41) and failed
+# its gate: alpha 1 turned left from 148, right from 112 and crossed the rough ground from 111
+# of the gate's 192 starts each (alpha 0.875: 171 / 191 / 116; 0.75: 187 / 154 / 160, f_obj
+# 30.5 and 31.3 against 27.2 at 1); the gate was stopped there. One start per skill trial is
+# too few for the walk: its next search runs them from 4 ("turn:4,slope,rough:4"), as the
+# trot's and the pace's do.
 # The rotary gallop's search meets step edges: searched without them (60 x 32, 8 trials) its
 # best climbed down 2 cm against the hand-set's 6, and no point along the line kept 6 (5 cm
 # at alpha 0.5-0.875). From seeded starts the hand-set itself falls off 6 cm at 2 of the
