@@ -153,8 +153,16 @@ SEARCH_OPTIONS = {
 # its gate: alpha 1 turned left from 148, right from 112 and crossed the rough ground from 111
 # of the gate's 192 starts each (alpha 0.875: 171 / 191 / 116; 0.75: 187 / 154 / 160, f_obj
 # 30.5 and 31.3 against 27.2 at 1); the gate was stopped there. One start per skill trial is
-# too few for the walk: its next search runs them from 4 ("turn:4,slope,rough:4"), as the
-# trot's and the pace's do.
+# too few for the walk. Searched again with them from 4 ("--skills turn:4,slope,rough:4", the
+# same steps; 12 x 32, 43.2 min, 11550 cases; best f_obj 26.35 on its trials against 29.41):
+# every skill trial's turns then held (192 of 192 at alpha 1), but no point of the line beat
+# the hand-set. Alpha 1: weakest push 65 N against the hand-set's 75, steps 4 / 5 cm, rough
+# ground 180 of 192; 0.875: 60 N, rough 185; 0.75: 60 N, steps 4 / 0, slope up 184, rough
+# 163; 0.625: 85 N and rough 192, but steps down 2 cm, slope up 173 and f_obj 29.7 (out/
+# gate-walk2.log on the machine it ran on). The walk's measures move by tens of newtons and
+# centimetres between near points (docs/controller.md); its step trials start from seeded
+# starts where the sweep's do not, and it had none of the sweep's pushes (the trot's and the
+# pace's "--sweep-phases 4 --push-force ..."), which its next search needs.
 # The rotary gallop's search meets step edges: searched without them (60 x 32, 8 trials) its
 # best climbed down 2 cm against the hand-set's 6, and no point along the line kept 6 (5 cm
 # at alpha 0.5-0.875). From seeded starts the hand-set itself falls off 6 cm at 2 of the
