@@ -37,7 +37,7 @@ import numpy as np
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .evaluate import Evaluator, TrialConfig
-from .io import atomic_write_text
+from .io import atomic_write_text, read_json
 
 MIX_FACTOR = 50  # steps per autocorrelation time for a chain to count as mixed
 PINNED_EDGE = 0.02  # within 2% of the range of a bound ...
@@ -97,10 +97,7 @@ def _check_settings(path: Path, settings: dict):
     differs). A chain from before settings.json existed resumes on its shape alone."""
     if not path.exists():
         return
-    try:
-        old = json.loads(path.read_text())
-    except (OSError, ValueError):
-        raise WarpquadError(f"{path}: cannot resume: not a readable settings file") from None
+    old = read_json(path, "sensitivity settings file")
     for k, v in settings.items():
         if old.get(k) != v:
             raise WarpquadError(f"{path}: cannot resume: {k} was {old.get(k)!r}, now {v!r}")
@@ -182,7 +179,7 @@ def run_sensitivity(
                 "tau": tau,
                 "walkers": int(walkers),
                 "seed": int(seed),
-                "trials": json.loads(json.dumps(ev.describe())),
+                "trials": json.loads(json.dumps(ev.describe())),  # as settings.json will read back (lists)
             }
             if resume:
                 _check_settings(out / "settings.json", settings)
