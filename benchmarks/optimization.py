@@ -718,7 +718,8 @@ def search_cell(r) -> str:
     if floor != PUSH_FORCE_LOW:
         level += f", pushes at {floor:g}-1 x the level"
     sw = t.get("sweep_phases", 0)
-    sweep = f" + {8 * sw} sweep" if sw else ""
+    sf = t.get("sweep_force")
+    sweep = (f" + {8 * sw} sweep" + (f" at {sf:g} N" if sf is not None else "")) if sw else ""
     sk = t.get("skills", "")
     skills = f" + skills ({sk.replace(',', ', ')})" if sk else ""
     hs = [f"{w} {100 * t[f'step_{w}']:g} cm" for w in ("up", "down") if t.get(f"step_{w}", 0.0)]

@@ -154,6 +154,12 @@ def test_sweep_trials_are_the_sweeps_pushes_appended(dog):
         lf, d = PUSHES[(k - n0) % 8]
         assert r["link"] == LEG_FRAMES[lf]
         np.testing.assert_allclose(tr.push_force[k], np.array(DIRECTIONS[d]) * 40.0)
+    # sweep_force sets the sweep trials' force alone: the drawn pushes keep the level's
+    own = Evaluator(dog, g, replace(TINY, sweep_phases=2, sweep_force=25.0)).trials
+    np.testing.assert_array_equal(own.push_force[:n0], plain.push_force)
+    assert [r["force_n"] for r in own.describe()[n0:]] == [25.0] * 16
+    with pytest.raises(wq.WarpquadError, match="sweep_force"):
+        replace(TINY, sweep_force=-1.0).check()
     hard = TrialConfig(starts=1, pushes=0, seconds=3.0, speed_window=1.0, settle=0.5, speed_tol=0.5, push_force=3000.0)
     ev = Evaluator(dog, g, replace(hard, sweep_phases=1), threads=2)
     try:

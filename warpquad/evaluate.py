@@ -10,7 +10,7 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   held `push_duration` (push_floor defaults to PUSH_FORCE_LOW, 0.5);
 - `sweep_phases` x 8 sweep trials: the push sweep's own 8 pushes (warpquad.robustness:
   the chest or the pelvis, from ahead, behind, left or right) at the full push level, at
-  phases k / sweep_phases. Random draws can miss the one push a candidate cannot take,
+  phases k / sweep_phases (or at `sweep_force` where given). Random draws can miss the one push a candidate cannot take,
   and the bench scores the weakest of these 8; a search that must keep them says so here;
 - `skills`: the gait's skill trials of the named kinds (warpquad.skills: "turn" left and
   right at the gait's rate from TURN_START, "slope" up and down, "rough" ground), one
@@ -95,6 +95,10 @@ class TrialConfig:
     statistic: str = "mean"  # of f_obj over the unpushed trials
     seed: int = 0  # the trial draws (not the search's candidates)
     sweep_phases: int = 0  # + 8 x this many trials: the sweep's 8 pushes at the full level
+    # the sweep trials' force [N]; None: the push level. The sweep's weakest push and the
+    # random pushes' level differ by 2 x for the walk (75 against 150 N): one level cannot
+    # ask both of a search
+    sweep_force: float | None = None
     # + the gait's skill trials named here, comma-separated: kinds (turn, slope, rough) or
     # single trials (turn left, turn right, slope up, slope down), each optionally
     # ":K", run from K starts (default 1): "turn,rough:4"
@@ -146,6 +150,8 @@ class TrialConfig:
                 raise WarpquadError(f"trials: {k} must be > 0, got {v}")
         if self.push_force is not None and not (math.isfinite(self.push_force) and self.push_force >= 0):
             raise WarpquadError(f"trials: push_force must be >= 0, got {self.push_force}")
+        if self.sweep_force is not None and not (math.isfinite(self.sweep_force) and self.sweep_force >= 0):
+            raise WarpquadError(f"trials: sweep_force must be >= 0, got {self.sweep_force}")
         if not (math.isfinite(self.push_floor) and 0 <= self.push_floor <= 1):
             raise WarpquadError(f"trials: push_floor must be in [0, 1], got {self.push_floor}")
         if self.statistic not in STATISTICS:
@@ -200,7 +206,8 @@ class TrialSet:
             sweep = [(lf, d, k / cfg.sweep_phases) for k in range(cfg.sweep_phases) for lf, d in PUSHES]
             link_names += [LEG_FRAMES[lf] for lf, _, _ in sweep]
             phase = np.concatenate([phase, [ph for _, _, ph in sweep]])
-            force = np.concatenate([force, np.full(ns, level)])
+            sweep_level = level if cfg.sweep_force is None else cfg.sweep_force
+            force = np.concatenate([force, np.full(ns, float(sweep_level))])
             push_dir = np.concatenate([push_dir, [DIRECTIONS[d] for _, d, _ in sweep]])
             kind += [f"sweep {lf}/{d}" for lf, d, _ in sweep]
         # unpushed trials appended after those, in groups, each from a stream of its own

@@ -23,6 +23,12 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         help="add the push sweep's 8 pushes at the full push level at this many phases (default 0)",
     )
     g.add_argument(
+        "--sweep-force",
+        type=float,
+        default=None,
+        help="force of the sweep trials [N] (default: the push level)",
+    )
+    g.add_argument(
         "--skills",
         default="",
         help="add the gait's skill trials of these kinds or names, each passed or infeasible "
@@ -100,6 +106,7 @@ def trial_config(args):
         statistic=args.statistic,
         seed=args.trial_seed,
         sweep_phases=args.sweep_phases,
+        sweep_force=args.sweep_force,
         skills=args.skills,
         step_up=args.step_up,
         step_down=args.step_down,
