@@ -160,6 +160,9 @@ def test_bad_skill_trials_name_the_setting(tmp_path, capsys):
     base = ["optimize", "--gait", "trot", "--iterations", "1", "--population", "2", "--out", str(out)]
     _one_line_exit_2(capsys, base + ["--seconds", "6", "--skills", "turn,tunr"], "skills: unknown kind or trial 'tunr'")
     _one_line_exit_2(capsys, base + ["--seconds", "3", "--skills", "turn left"], "seconds must exceed 5")
+    for opt, v in (("--step", "0"), ("--p-perturb", "1.5"), ("--sigma0", "nan"), ("--sweep-force", "-5")):
+        key = opt.strip("-").replace("-", "_")
+        _one_line_exit_2(capsys, base + ["--sweep-phases", "1", opt, v], f"{key} must")
     assert not out.exists()
 
 

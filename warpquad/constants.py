@@ -37,6 +37,13 @@ SKILL_SLOPES = ("slope up", "slope down")
 # evaluate.py, so the command line shows the default without importing the simulator.
 PUSH_FORCE_LOW = 0.5
 
+# The search's step sizes by default (warpquad.search.SearchConfig; `--step`,
+# `--p-perturb`, `--sigma0`), as fractions of each parameter's range. Here for the same
+# reason.
+GREEDY_STEP = 0.1  # greedy: a moved parameter's largest move
+GREEDY_P_PERTURB = 0.2  # greedy: the probability that a free parameter moves
+CMA_SIGMA0 = 0.1  # cma: the initial step
+
 
 class JointType(enum.IntEnum):
     """Joint of a link to its parent (MuJoCo's qpos/qvel layout)."""

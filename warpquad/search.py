@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import CMA_SIGMA0, GREEDY_P_PERTURB, GREEDY_STEP
 from .control.gait import Gait, load_gait
 from .errors import WarpquadError
 from .evaluate import TERMS, Evaluator, TrialConfig
@@ -50,9 +51,9 @@ class SearchConfig:
     iterations: int = 40
     population: int = 32
     seed: int = 0
-    p_perturb: float = 0.2  # greedy: probability that a free parameter moves
-    step: float = 0.1  # greedy: largest move, as a fraction of the parameter's range
-    sigma0: float = 0.1  # cma: initial step, as a fraction of each parameter's range
+    p_perturb: float = GREEDY_P_PERTURB  # greedy: probability that a free parameter moves
+    step: float = GREEDY_STEP  # greedy: largest move, as a fraction of the parameter's range
+    sigma0: float = CMA_SIGMA0  # cma: initial step, as a fraction of each parameter's range
     trials: TrialConfig = field(default_factory=TrialConfig)
 
     def check(self):

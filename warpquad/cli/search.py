@@ -5,7 +5,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..constants import PUSH_FORCE_LOW, SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
+from ..constants import (
+    CMA_SIGMA0,
+    GREEDY_P_PERTURB,
+    GREEDY_STEP,
+    PUSH_FORCE_LOW,
+    SKILL_KINDS,
+    SKILL_SLOPES,
+    SKILL_TURNS,
+)
 from .common import common, positive_float, positive_int, quiet_warp, seed_int
 
 
@@ -132,6 +140,9 @@ def cmd_optimize(args) -> int:
         iterations=args.iterations,
         population=args.population,
         seed=args.seed,
+        p_perturb=args.p_perturb,
+        step=args.step,
+        sigma0=args.sigma0,
         trials=trial_config(args),
     )
     cfg.check()
@@ -259,6 +270,26 @@ def add_parsers(sub):
     o.add_argument("--iterations", type=positive_int, default=40)
     o.add_argument("--population", type=positive_int, default=32)
     o.add_argument("--seed", type=seed_int, default=0)
+    o.add_argument(
+        "--step",
+        type=float,
+        default=GREEDY_STEP,
+        help="greedy: a moved parameter's largest move, as a fraction of its range "
+        f"(default {GREEDY_STEP:g}); a gait whose hand-set sits at the edge of what it holds "
+        "needs a smaller one",
+    )
+    o.add_argument(
+        "--p-perturb",
+        type=float,
+        default=GREEDY_P_PERTURB,
+        help=f"greedy: probability that a free parameter moves (default {GREEDY_P_PERTURB:g})",
+    )
+    o.add_argument(
+        "--sigma0",
+        type=float,
+        default=CMA_SIGMA0,
+        help=f"cma: initial step, as a fraction of each parameter's range (default {CMA_SIGMA0:g})",
+    )
     o.add_argument("--params", default=None, help="start from this parameter file (default: the gait's)")
     o.add_argument("--out", default=None, help="output folder (default out/optimize-<gait>)")
     o.add_argument(
