@@ -40,7 +40,7 @@ import warpquad as wq  # noqa: E402
 from warpquad.bench.machine import machine_info  # noqa: E402
 from warpquad.bench.suite import FULL, evaluate_controller  # noqa: E402
 from warpquad.compare import WINDOWS  # noqa: E402
-from warpquad.constants import PUSH_FORCE_LOW  # noqa: E402
+from warpquad.constants import GREEDY_STEP, PUSH_FORCE_LOW  # noqa: E402
 from warpquad.control.gait import gaits_dir, load_params_file  # noqa: E402
 from warpquad.evaluate import Evaluator  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
@@ -163,6 +163,23 @@ SEARCH_OPTIONS = {
 # centimetres between near points (docs/controller.md); its step trials start from seeded
 # starts where the sweep's do not, and it had none of the sweep's pushes (the trot's and the
 # pace's "--sweep-phases 4 --push-force ..."), which its next search needs.
+# The third adds them: 8 random pushed trials at the full 150 N (--push-floor 1) and the
+# sweep's 8 pushes at 4 phases at the hand-set's weakest, 75 N (--sweep-force: the random
+# pushes stay at 150), with the second's skills and steps, 16 candidates (66 trials each).
+# At --sweep-force 80 the hand-set fell to two of them (the pelvis pushed from either
+# side), and in 14 iterations 1 of 208 candidates was feasible, at f_obj 35.4 against the
+# hand-set's 29.4 (f_d doubled). At 75 N the hand-set is feasible, but at the default
+# step (0.1 of each range) none of 64 candidates was: it sits at the edge of what it
+# holds. At --step 0.03, 3-4 of 16 were ("--pushes 8 --push-floor 1 --sweep-phases 4
+# --sweep-force 75 --skills turn:4,slope,rough:4 --step-up 0.05 --step-down 0.06
+# --population 16 --step 0.03"; 12 x 16, 30.7 min, 12738 cases, best f_obj 28.00 on its
+# trials against 29.41). Its gate failed on the step sweep, the measure that moves most
+# between near points: the hand-set holds 5 cm up and 6 down and keeps 87.5% of the gate's
+# 128 random 150-N pushes; alpha 1 kept 89.1% (f_obj 27.3, 85 N on the sweep, every skill
+# start of 192) but climbed down only 5 cm; 0.875 88.3% (75 N) but up 2 cm and rough
+# ground from 191 of 192; 0.75 87.5% (80 N, all 192) but up 4 cm. The gate was stopped
+# there (out/gate-walk3.log on the machine it ran on). Its next search wants the step
+# trials from the sweep's own unperturbed start, as the sweep runs them.
 # The rotary gallop's search meets step edges: searched without them (60 x 32, 8 trials) its
 # best climbed down 2 cm against the hand-set's 6, and no point along the line kept 6 (5 cm
 # at alpha 0.5-0.875). From seeded starts the hand-set itself falls off 6 cm at 2 of the
@@ -726,6 +743,8 @@ def search_cell(r) -> str:
     steps = f" + {len(hs) * t['step_offsets']} steps ({', '.join(hs)})" if hs else ""
     cmd = r.get("command", "").split()
     start = f", from {cmd[cmd.index('--params') + 1]}" if "--params" in cmd else ""
+    if s.get("step", GREEDY_STEP) != GREEDY_STEP:
+        start += f", steps of {s['step']:g} x the ranges"
     return (
         f"{s['iterations']} x {s['population']}, {t['starts']} + {t['pushes']}{sweep}{skills}{steps} trials{level}"
         f"{start}"
