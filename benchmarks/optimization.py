@@ -177,9 +177,11 @@ SEARCH_OPTIONS = {
 # between near points: the hand-set holds 5 cm up and 6 down and keeps 87.5% of the gate's
 # 128 random 150-N pushes; alpha 1 kept 89.1% (f_obj 27.3, 85 N on the sweep, every skill
 # start of 192) but climbed down only 5 cm; 0.875 88.3% (75 N) but up 2 cm and rough
-# ground from 191 of 192; 0.75 87.5% (80 N, all 192) but up 4 cm. The gate was stopped
-# there (out/gate-walk3.log on the machine it ran on). Its next search wants the step
-# trials from the sweep's own unperturbed start, as the sweep runs them.
+# ground from 191 of 192; 0.75 87.5% (80 N, all 192) but up 4 cm; 0.625 89.1% (75 N,
+# all 192, f_obj 27.3 against the hand-set's 28.0) but down 0 cm; 0.5 every step but 25 N
+# on the sweep (out/gate-walk3.log on the machine it ran on; 0.625 and 0.5 measured by
+# the gate's own measures after it was stopped). Its next search wants the step trials
+# from the sweep's own unperturbed start, as the sweep runs them.
 # The rotary gallop's search meets step edges: searched without them (60 x 32, 8 trials) its
 # best climbed down 2 cm against the hand-set's 6, and no point along the line kept 6 (5 cm
 # at alpha 0.5-0.875). From seeded starts the hand-set itself falls off 6 cm at 2 of the
