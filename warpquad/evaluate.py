@@ -9,9 +9,10 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   uniform in [push_floor, 1] x the push level the gait must keep (GAIT_PUSH_LEVEL),
   held `push_duration` (push_floor defaults to PUSH_FORCE_LOW, 0.5);
 - `sweep_phases` x 8 sweep trials: the push sweep's own 8 pushes (warpquad.robustness:
-  the chest or the pelvis, from ahead, behind, left or right) at the full push level, at
-  phases k / sweep_phases (or at `sweep_force` where given). Random draws can miss the one push a candidate cannot take,
-  and the bench scores the weakest of these 8; a search that must keep them says so here;
+  the chest or the pelvis, from ahead, behind, left or right) at the full push level (or
+  at `sweep_force`), at phases k / sweep_phases. Random draws can miss the one push a
+  candidate cannot take, and the bench scores the weakest of these 8; a search that must
+  keep them says so here;
 - `skills`: the gait's skill trials of the named kinds (warpquad.skills: "turn" left and
   right at the gait's rate from TURN_START, "slope" up and down, "rough" ground), one
   each from its own seeded start, or K each for an item written "name:K" ("rough:4":
@@ -148,10 +149,10 @@ class TrialConfig:
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
                 raise WarpquadError(f"trials: {k} must be > 0, got {v}")
-        if self.push_force is not None and not (math.isfinite(self.push_force) and self.push_force >= 0):
-            raise WarpquadError(f"trials: push_force must be >= 0, got {self.push_force}")
-        if self.sweep_force is not None and not (math.isfinite(self.sweep_force) and self.sweep_force >= 0):
-            raise WarpquadError(f"trials: sweep_force must be >= 0, got {self.sweep_force}")
+        for k in ("push_force", "sweep_force"):  # [N]; None: the default level
+            v = getattr(self, k)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise WarpquadError(f"trials: {k} must be >= 0, got {v}")
         if not (math.isfinite(self.push_floor) and 0 <= self.push_floor <= 1):
             raise WarpquadError(f"trials: push_floor must be in [0, 1], got {self.push_floor}")
         if self.statistic not in STATISTICS:
