@@ -6,13 +6,18 @@ import pytest
 
 from warpquad.bench.suite import finite_figures
 from warpquad.cli import main
-from warpquad.control.gait import GAITS, optimized_params_path
+from warpquad.control.gait import optimized_params_path
+
+# Two gaits, one of each push level (150 N: walk, 100 N: canter), each hand-set and
+# optimized: the table's shape and finiteness do not need all six, and each row costs the
+# test run about 7 s (the six gaits' own rollouts, sweeps and skills have tests of their own)
+QUICK_GAITS = ("walk", "canter")
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
-    return out, main(["bench", "--quick", "--json", "--out", str(out)])
+    return out, main(["bench", "--quick", "--gaits", *QUICK_GAITS, "--json", "--out", str(out)])
 
 
 def test_quick_bench_table_shape_and_finite(quick, capsys):
@@ -26,8 +31,8 @@ def test_quick_bench_table_shape_and_finite(quick, capsys):
     for k in ("warpquad_env_steps_per_s", "mujoco_env_steps_per_s", "ratio_vs_mujoco"):
         assert tp[k] > 0
     assert tp["ratio_vs_mujoco"] == pytest.approx(tp["warpquad_env_steps_per_s"] / tp["mujoco_env_steps_per_s"])
-    want = [(g, "hand_set") for g in GAITS]
-    want += [(g, "optimized") for g in GAITS if optimized_params_path(g) is not None]
+    want = [(g, "hand_set") for g in QUICK_GAITS]
+    want += [(g, "optimized") for g in QUICK_GAITS if optimized_params_path(g) is not None]
     assert sorted((r["gait"], r["params"]) for r in res["gaits"]) == sorted(want)
     for r in res["gaits"]:
         for k in (
