@@ -42,7 +42,7 @@ from warpquad.bench.suite import FULL, evaluate_controller  # noqa: E402
 from warpquad.compare import WINDOWS  # noqa: E402
 from warpquad.constants import GREEDY_STEP, PUSH_FORCE_LOW  # noqa: E402
 from warpquad.control.gait import gaits_dir, load_params_file  # noqa: E402
-from warpquad.evaluate import Evaluator  # noqa: E402
+from warpquad.evaluate import Evaluator, TrialConfig  # noqa: E402
 from warpquad.io import atomic_write_text  # noqa: E402
 from warpquad.mocap import load_clip  # noqa: E402
 from warpquad.objective import objective_terms  # noqa: E402
@@ -742,7 +742,12 @@ def search_cell(r) -> str:
     sk = t.get("skills", "")
     skills = f" + skills ({sk.replace(',', ', ')})" if sk else ""
     hs = [f"{w} {100 * t[f'step_{w}']:g} cm" for w in ("up", "down") if t.get(f"step_{w}", 0.0)]
-    steps = f" + {len(hs) * t['step_offsets']} steps ({', '.join(hs)})" if hs else ""
+    exact = t.get("sweep_start", "seeded") == "exact"
+    heights = {k: t[k] for k in ("step_up", "step_down") if k in t}
+    n_steps = len(TrialConfig(**heights, sweep_start=t.get("sweep_start", "seeded")).step_ladder())
+    steps = f" + {n_steps * t['step_offsets']} steps ({', '.join(hs)}{', every rung' if exact else ''})" if hs else ""
+    if exact and (sw or hs):
+        steps += " as the bench runs them (unperturbed start, own edges)"
     cmd = r.get("command", "").split()
     start = f", from {cmd[cmd.index('--params') + 1]}" if "--params" in cmd else ""
     if s.get("step", GREEDY_STEP) != GREEDY_STEP:

@@ -15,7 +15,7 @@ import pytest
 
 import warpquad as wq
 from warpquad.cases import CaseBatch, LocalRunner
-from warpquad.evaluate import INFEASIBLE, Evaluator, TrialConfig, rank_key
+from warpquad.evaluate import INFEASIBLE, Evaluator, TrialConfig, TrialSet, rank_key
 from warpquad.objective import FALL_PENALTY, objective_terms
 from warpquad.reference import load_reference
 from warpquad.search import SearchConfig, optimize
@@ -246,6 +246,36 @@ def test_step_trials_meet_the_sweeps_edges(dog):
     for k, v in (("step_down", -0.1), ("step_up", float("nan")), ("step_offsets", 0)):
         with pytest.raises(wq.WarpquadError, match=k):
             replace(TINY, **{k: v}).check()
+
+
+def test_exact_sweep_trials_start_as_the_sweeps_do(dog):
+    """sweep_start "exact": the sweep and step trials start unperturbed, the steps run at
+    every rung of STEP_HEIGHTS up to the height asked, and each candidate meets the edges
+    the step sweep places for it (its own stride and pelvis); the drawn trials stay what
+    they were."""
+    from warpquad.robustness import step_edges
+
+    g = wq.load_gait("trot")
+    base = replace(TINY, seconds=2.0, speed_window=0.5, settle=0.5, speed_tol=0.9, pushes=1, starts=1)
+    base = replace(base, sweep_phases=1, step_down=0.05, step_offsets=2)
+    seeded = TrialSet(dog, g, base)
+    tr = TrialSet(dog, g, replace(base, sweep_start="exact"))
+    assert tr.n == seeded.n + 4  # down 2, 4 and 5 cm, against 5 cm alone, at 2 edges each
+    np.testing.assert_array_equal(tr.start_seed[:2], seeded.start_seed[:2])  # the drawn trials
+    assert (tr.start_seed[2:] == -1).all() and (seeded.start_seed[2:] >= 0).all()
+    assert [tr.terrain[k].step_height for k in np.flatnonzero(tr.stepped)] == [-0.02] * 2 + [-0.04] * 2 + [-0.05] * 2
+    assert tr.describe()[-1]["kind"].startswith("step down 5 cm at ") and "m ahead" in tr.describe()[-1]["kind"]
+    P = g.params.default
+    i = g.params.index("stride_period")
+    cands = np.stack([P, P])
+    cands[1, i] = P[i] * 1.1  # a longer stride: edges further apart
+    b = tr.batch(cands, features_from=1.0)
+    for c in range(2):
+        edges, _ = step_edges(dog, g, cands[c], base.settle, 2)
+        got = [b.terrain[k * 2 + c].step_x for k in np.flatnonzero(tr.stepped)]
+        np.testing.assert_array_equal(got, np.tile(edges, 3))
+    with pytest.raises(wq.WarpquadError, match="sweep_start"):
+        replace(TINY, sweep_start="unperturbed").check()
 
 
 def test_resume_accepts_a_checkpoint_older_than_a_setting(dog, tmp_path):

@@ -44,6 +44,15 @@ GREEDY_STEP = 0.1  # greedy: a moved parameter's largest move
 GREEDY_P_PERTURB = 0.2  # greedy: the probability that a free parameter moves
 CMA_SIGMA0 = 0.1  # cma: the initial step
 
+# How the robust evaluator's sweep and step trials start (TrialConfig.sweep_start,
+# `--sweep-start`): each from a seeded perturbation, or exactly as the sweeps run.
+SWEEP_STARTS = ("seeded", "exact")
+
+# The step sweep's heights [m], each up and down (warpquad.robustness.step_sweep, the
+# bench, `warpquad steps`, the search's exact step trials): 2-cm rungs, and issue 12's
+# 5-cm target. A gait's step height is the highest rung with every rung up to it held.
+STEP_HEIGHTS = (0.02, 0.04, 0.05, 0.06, 0.08, 0.10)
+
 
 class JointType(enum.IntEnum):
     """Joint of a link to its parent (MuJoCo's qpos/qvel layout)."""

@@ -28,6 +28,15 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   trials: no fall, the speed within `speed_tol`. The gate and the bench measure the step
   sweep; a search that never meets an edge can lose it (the rotary gallop shipped at
   9d22e5a climbed down 2 cm against its hand-set's 6).
+- `sweep_start`: "seeded" (default): the sweep and step trials each start from a seeded
+  perturbation, as the drawn trials do; "exact": they run as warpquad.robustness's sweeps
+  run them, which the bench and the gate measure: from the unperturbed start, the step
+  trials at every rung of STEP_HEIGHTS up to `step_up` / `step_down` (the sweep credits a
+  height only when every lower one holds too) and at each candidate's own edge positions
+  (step_edges_of: one probe of `settle` s per candidate). The sweeps are deterministic and
+  a controller's outcome at one edge or phase flips between near candidates: the walk
+  searched at 12f16dd passed all 8 of its seeded 5-cm step-up trials and, at its gate,
+  lost the sweep's 2-cm step up from the unperturbed start.
 Every candidate runs every trial, in one batch, so no score depends on the candidate's
 slot in the batch (warpquad.cases).
 
@@ -47,12 +56,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .cases import CaseBatch, CaseResults, LocalRunner
-from .constants import PUSH_FORCE_LOW, SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS
+from .constants import PUSH_FORCE_LOW, SKILL_KINDS, SKILL_SLOPES, SKILL_TURNS, STEP_HEIGHTS, SWEEP_STARTS
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
-from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start, step_edges
+from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start, step_edges, step_edges_of
 from .skills import PATH_SPEED_TOL, TURN_START, TURN_TOL, UNEVEN_MIN_SPEED, turn_errors
 from .skills import trials as skill_trials
 from .terrain import Terrain
@@ -110,10 +119,23 @@ class TrialConfig:
     step_up: float = 0.0
     step_down: float = 0.0
     step_offsets: int = 4
+    # how the sweep and step trials start: "seeded" or "exact" (the module's docstring)
+    sweep_start: str = "seeded"
 
     def step_heights(self) -> tuple[float, ...]:
         """The signed heights of the step trials [m] (> 0 up, < 0 down)."""
         return tuple(h for h in (self.step_up, -self.step_down) if h != 0.0)
+
+    def step_ladder(self) -> tuple[float, ...]:
+        """The signed heights the step trials run at [m]: step_heights, and with
+        sweep_start "exact" every rung of STEP_HEIGHTS below each of them too."""
+        if self.sweep_start != "exact":
+            return self.step_heights()
+        out = []
+        for h in self.step_heights():
+            rungs = [r for r in STEP_HEIGHTS if r < abs(h) - 1e-9]
+            out += [math.copysign(r, h) for r in rungs] + [h]
+        return tuple(out)
 
     def skill_items(self) -> tuple[tuple[str, str], ...]:
         """The (name, starts text) pairs listed in `skills` (starts "1" when not given)."""
@@ -173,6 +195,10 @@ class TrialConfig:
                 raise WarpquadError(f"trials: {k} must be in [0, 0.5] m, got {v}")
         if self.step_offsets < 1:
             raise WarpquadError(f"trials: step_offsets must be >= 1, got {self.step_offsets}")
+        if self.sweep_start not in SWEEP_STARTS:
+            raise WarpquadError(
+                f"trials: sweep_start must be one of {', '.join(SWEEP_STARTS)}, got {self.sweep_start!r}"
+            )
         if self.speed_window >= self.seconds:
             raise WarpquadError(f"trials: speed_window {self.speed_window} must be shorter than seconds {self.seconds}")
 
@@ -180,10 +206,12 @@ class TrialConfig:
 class TrialSet:
     """The trials of a TrialConfig for one gait, drawn once from its seed."""
 
-    def __init__(self, dog, gait, cfg: TrialConfig):
+    def __init__(self, dog, gait, cfg: TrialConfig, *, threads=None, device: str = "cpu"):
         cfg.check()
         self.cfg = cfg
+        self.dog, self.threads, self.device = dog, threads, device  # exact step trials' probes
         self.gait = load_gait(gait)
+        exact = cfg.sweep_start == "exact"
         n = cfg.starts + cfg.pushes  # the drawn trials
         rng = np.random.default_rng([cfg.seed, 7411])  # the trials' own stream
         # every trial has its own start perturbation
@@ -202,7 +230,8 @@ class TrialSet:
         ns = len(PUSHES) * cfg.sweep_phases
         if ns:
             srng = np.random.default_rng([cfg.seed, 7412])
-            start_seed = np.concatenate([start_seed, srng.integers(0, 2**31 - 1, ns)])
+            seeds = srng.integers(0, 2**31 - 1, ns)
+            start_seed = np.concatenate([start_seed, np.full(ns, -1) if exact else seeds])
             pushed = np.concatenate([pushed, np.ones(ns, dtype=bool)])
             sweep = [(lf, d, k / cfg.sweep_phases) for k in range(cfg.sweep_phases) for lf, d in PUSHES]
             link_names += [LEG_FRAMES[lf] for lf, _, _ in sweep]
@@ -226,17 +255,21 @@ class TrialSet:
         skills += [t for r in range(1, most) for t in skills if cfg.skill_starts(t) > r]
         rows = [(f"skill {t['name']}", t.get("turn", 0.0), t.get("turn_start", 0.0), t.get("terrain")) for t in skills]
         groups = [("skill", 7413, rows)]
+        # the step trials' (height [m], edge position index) pairs; their edges are the
+        # hand-set's (seeded) or each candidate's own (exact: TrialSet.batch)
+        self.step_rows = []
         if cfg.step_heights():
-            edges, _ = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
-            steps = [(h, float(x)) for h in cfg.step_heights() for x in edges]
+            edges, offs = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
+            self.step_rows = [(h, j) for h in cfg.step_ladder() for j in range(cfg.step_offsets)]
+            at = (lambda j: f"{offs[j]:.2f} m ahead") if exact else (lambda j: f"{edges[j]:.2f} m")
             rows = [
                 (
-                    f"step {'up' if h > 0 else 'down'} {abs(h) * 100:g} cm at {x:.2f} m",
+                    f"step {'up' if h > 0 else 'down'} {abs(h) * 100:g} cm at {at(j)}",
                     0.0,
                     0.0,
-                    Terrain(kind="step", step_x=x, step_height=h),
+                    Terrain(kind="step", step_x=float(edges[j]), step_height=h),
                 )
-                for h, x in steps
+                for h, j in self.step_rows
             ]
             groups.append(("step", 7414, rows))
         group = ["drawn"] * (n + ns)
@@ -246,7 +279,8 @@ class TrialSet:
             if not k:
                 continue
             grng = np.random.default_rng([cfg.seed, stream])
-            start_seed = np.concatenate([start_seed, grng.integers(0, 2**31 - 1, k)])
+            seeds = grng.integers(0, 2**31 - 1, k)
+            start_seed = np.concatenate([start_seed, np.full(k, -1) if exact and name == "step" else seeds])
             pushed = np.concatenate([pushed, np.zeros(k, dtype=bool)])
             link_names += [TRUNK_LINKS[0]] * k  # (unused: not pushed)
             phase = np.concatenate([phase, np.zeros(k)])
@@ -303,6 +337,15 @@ class TrialSet:
         terrain = None
         if any(t is not None for t in self.terrain):
             terrain = [Terrain() if self.terrain[k] is None else self.terrain[k] for k in trial]
+        if cfg.sweep_start == "exact" and self.step_rows:
+            # each candidate's own edges, as the step sweep places them for it
+            edges, _ = step_edges_of(
+                self.dog, self.gait, cands, cfg.settle, cfg.step_offsets, threads=self.threads, device=self.device
+            )
+            first = int(np.flatnonzero(self.stepped)[0])
+            for r, (h, j) in enumerate(self.step_rows):
+                for i in range(m):
+                    terrain[(first + r) * m + i] = Terrain(kind="step", step_x=float(edges[i, j]), step_height=h)
         return CaseBatch.make(
             P,
             seconds=cfg.seconds,
@@ -383,7 +426,7 @@ class Evaluator:
     ):
         self.gait = load_gait(gait)
         self.ref = reference or load_reference(self.gait.name)
-        self.trials = TrialSet(dog, self.gait, trials)
+        self.trials = TrialSet(dog, self.gait, trials, threads=threads, device=device)
         self.cfg = trials
         self.features_from = features_from if features_from is not None else measured_from(self.gait, trials.seconds)
         self.runner = runner or LocalRunner(dog, self.gait, threads=threads, device=device)

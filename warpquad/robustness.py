@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .cases import CaseBatch, run_batch
+from .constants import STEP_HEIGHTS
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .morphology import Morphology
@@ -430,25 +431,44 @@ def step_edges(
     plus k / offsets of a stride length (target speed x the stride period of `params`,
     k = 0 .. offsets - 1, so that different feet meet them first) ahead of where the
     pelvis of the unperturbed dog running `params` is at `settle` [s] (one probe rollout)."""
+    edges, offs = step_edges_of(
+        dog,
+        gait,
+        load_gait(gait).params.batch(params, 1)[:1],
+        settle,
+        offsets,
+        record_hz=record_hz,
+        threads=threads,
+        device=device,
+    )
+    return edges[0], offs[0]
+
+
+def step_edges_of(
+    dog: Morphology, gait, P: np.ndarray, settle: float, offsets: int, *, record_hz=20.0, threads=None, device="cpu"
+):
+    """step_edges of each row of the (m, params) array P, in one probe batch of m worlds:
+    (edges, offsets), each (m, offsets) [m]. A world's probe does not depend on its slot,
+    so row i's edges are step_edges' of P[i]."""
     g = load_gait(gait)
-    P = g.params.batch(params, 1)[0]
-    T = float(P[g.params.index("stride_period")])
-    probe = Rollout(dog, g, worlds=1, threads=threads, device=device)
+    P = np.atleast_2d(np.asarray(P, dtype=float))
+    T = P[:, g.params.index("stride_period")]
+    probe = Rollout(dog, g, worlds=len(P), threads=threads, device=device)
     try:
         probe.reset(P, seed=None)
         tr = probe.run(settle, record_hz=record_hz)
     finally:
         probe.close()
-    x_settle = float(tr.body("pelvis")[0][-1, 0, 0])
-    offs = STEP_EDGE_AHEAD + g.target_speed * T * np.arange(offsets) / offsets
-    return x_settle + offs, offs
+    x_settle = tr.body("pelvis")[0][-1, :, 0]
+    offs = STEP_EDGE_AHEAD + g.target_speed * T[:, None] * np.arange(offsets)[None, :] / offsets
+    return x_settle[:, None] + offs, offs
 
 
 def step_sweep(
     dog: Morphology,
     gait,
     params=None,
-    heights=(0.02, 0.04, 0.06, 0.08, 0.10),
+    heights=STEP_HEIGHTS,
     *,
     offsets: int = 4,
     config: SweepConfig | None = None,

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constants import STEP_HEIGHTS
 from ..control.gait import GAITS, controllers, load_gait
 from ..io import atomic_write_text
 from ..morphology import load_dog
@@ -54,7 +55,7 @@ class Settings:
     throughput_seconds: float = 2.0
     push: SweepConfig = field(default_factory=SweepConfig)
     random_pushes: int = 256  # random pushes at the gait's level (warpquad push --random)
-    step_heights: tuple = (0.02, 0.04, 0.05, 0.06, 0.08, 0.10)  # step sweep, up and down [m]
+    step_heights: tuple = STEP_HEIGHTS  # step sweep, up and down [m]
     step_offsets: int = 4  # edge positions per height (a quarter stride apart)
     skill_starts: int = 4  # starts per skill trial (warpquad.skills: turning, slopes, rough ground)
     skill_seconds: float = 20.0

@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..constants import STEP_HEIGHTS
 from ..errors import WarpquadError
 from .common import common, finite_float, positive_float, positive_int, quiet_warp, say, seed_int
 
@@ -234,8 +235,6 @@ def add_parsers(sub):
     st.add_argument("--gait", required=True)
     st.add_argument("--params", default=None, help="parameter file (default: hand-set, and optimized where present)")
     st.add_argument("--no-compare", action="store_true")
-    st.add_argument(
-        "--heights", type=positive_float, nargs="+", default=[0.02, 0.04, 0.06, 0.08, 0.10], help="step heights [m]"
-    )
+    st.add_argument("--heights", type=positive_float, nargs="+", default=list(STEP_HEIGHTS), help="step heights [m]")
     st.add_argument("--offsets", type=positive_int, default=4, help="edge positions over a stride length")
     st.set_defaults(func=cmd_steps)

@@ -13,6 +13,7 @@ from ..constants import (
     SKILL_KINDS,
     SKILL_SLOPES,
     SKILL_TURNS,
+    SWEEP_STARTS,
 )
 from .common import common, positive_float, positive_int, quiet_warp, seed_int
 
@@ -55,6 +56,14 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         type=positive_int,
         default=4,
         help="edge positions of each step, a stride / this apart, as the step sweep's (default 4)",
+    )
+    g.add_argument(
+        "--sweep-start",
+        choices=SWEEP_STARTS,
+        default=SWEEP_STARTS[0],
+        help="seeded: the sweep and step trials each start from a seeded perturbation (default); exact: as the "
+        "bench's sweeps run them, from the unperturbed start, the steps at every rung of the step sweep up to "
+        "--step-up / --step-down and at each candidate's own edge positions",
     )
     g.add_argument("--seconds", type=positive_float, default=seconds, help=f"horizon of each trial [s] ({seconds:g})")
     g.add_argument(
@@ -119,6 +128,7 @@ def trial_config(args):
         step_up=args.step_up,
         step_down=args.step_down,
         step_offsets=args.step_offsets,
+        sweep_start=args.sweep_start,
     )
     cfg.check()
     return cfg
