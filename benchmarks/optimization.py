@@ -52,84 +52,9 @@ from warpquad.search import SearchConfig, as_written, params_toml  # noqa: E402
 from warpquad.skills import run_skills  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-# Searches with more than the default settings. The trot and the canter: with the
-# default 4 pushed trials their best survived fewer random pushes at the gait's level than
-# the hand-set (128 pushes: trot 81% against 85%, canter 73% against 98%),
-# and no point towards the hand-set passed the gate; 8 pushed trials make feasibility
-# demand more of them. The canter's hand-set survives almost every 100-N push (99.6% of
-# 256) and 102 N on the weakest of the sweep's 8. Its best with 8 pushed trials of
-# 50-100 N kept 90% and 49 N; with 8 of 75-150 N, 86% and 52 N: random draws miss the
-# pushes it cannot take (at 100 N the first fell in 8 of the sweep's 32 push-phase
-# cases, the second in 8; the hand-set in 1). So its search adds the sweep's 8 pushes at
-# 100 N. At phases 0 and 0.5 (--sweep-phases 2) its best held 71 N on the bench's sweep,
-# which pushes at 4 phases: the weakest case (rear, from the left) was at phase 0.25, one
-# the search never tried. So the search tries all 4 of the bench's phases.
-# The transverse gallop: with the default 4 pushed trials its best (f_obj 0.53 x the
-# hand-set's on the search's trials) kept 89% of the gate's pushes and 56 N against 91%
-# and 77 N, so only a quarter of the way to it passed the gate (0.84 x); 8 pushed trials.
-# Skill trials (--skills: warpquad.evaluate): searched without them, the trot lost the
-# 8-degree climb (12 of 12 starts -> 0 of 12 at its best), the pace the right turn (12 ->
-# 3), the canter both turns (12 -> 0) and the transverse gallop, halfway to its best, the
-# left turn (12 -> 2), while each hand-set passes them. Each of these searches adds the
-# skills its hand-set passes (of warpquad.skills' 20-s trials, 12 starts: the rough ground
-# is left out where the hand-set falls on it in some starts, as the trot does, 8 of 12).
-# The walk: its first hand-set (tuned for the acceptance alone) fell in most turns at 60
-# deg/s and on the way down the slope, and its default search's best lost the right turn
-# and the climb. Its hand-set is now tuned with the skills, pushes and steps in the score
-# (tools/tune_defaults.py) and passes turns, slopes and some of the rough ground, so its
-# search adds all three skill kinds. The trot's does not add rough ground: with
-# "turn,slope,rough" (30 iterations, 53 min) its best reached f_obj 43.7 against the
-# hand-set's 55.6 on its trials, but the first point of the gate to pass lay at alpha
-# 0.375 (f_obj 50.0, 80 N on the sweep), which on the report's draws kept 86.7% of the
-# random pushes against the hand-set's 89.8%; the shipped file (turn,slope, 40
-# iterations, alpha 0.5625) has f_obj 0.79 x and 111 N, so it stays. (Its best, 0.67 x,
-# falls on the rough ground in every gate start; points past 0.5625 fall in 7-12 of 12.)
-# With the crossover guard on and its 12-cm margin the trot's hand-set crosses the rough
-# ground (11 of 12), so a search with "turn,slope,rough" was tried again (30 iterations,
-# 41.8 min, best f_obj 45.16 against the hand-set's 55.65 on its trials): every gate
-# point kept turns, slopes and most rough ground, but none the hand-set's pushes (80-111
-# N on the sweep against 130, 79-91% of the gate's random pushes), so the file stays.
-# A third (24 x 16, with the sweep's 8 pushes at 4 phases at 130 N, the level the
-# hand-set's bisection sweep reported: --sweep-phases 4 --push-force 130 --population 16,
-# 49.9 min, best 0.88 x) failed the gate too: every point lost random pushes or rough
-# ground, and at alpha 1 the bisection sweep found 83 N. On a 5-N ladder (every force up
-# to F survived), the hand-set holds 85 N, the shipped file 110 and that search's best
-# 130: survival is not monotone in force, and the bisection had missed the hand-set's
-# failure at 90 N. The sweep now climbs that ladder (warpquad.robustness).
-# Each of those searches drew its pushed trials from 0.5-1 x 150 N, where the gate and
-# the report push at 150 N: their bests kept the gate's random pushes no better than the
-# hand-set. The fourth pushes every trial at the full level (--push-floor 1), 16 of them
-# (30 iterations, 59.3 min, best 0.79 x on its trials). Its gate points kept 93-95% of
-# the gate's random pushes against the hand-set's, but the rough ground from 7-10 of 12
-# starts (the search had one rough trial); alpha 0.75 passed, and ships: on the report's
-# draws 92.6% of the random pushes against 90.2%, 110 N against 85, and 10 of 12
-# rough-ground starts against 11, at f_obj 0.84 x. The fifth (shipped) runs the rough
-# ground from 4 starts (--skills turn,slope,rough:4; 30 x 32, 72.3 min, 26,908 cases,
-# best 0.85 x on its trials). Its best still crossed the gate's rough ground from only 7
-# of 12 starts and turned left from 5, and along hand-set -> best the rough ground is not
-# monotone (the hand-set 9 starts, 11-12 at alpha 0.125-0.21875, 10 at 0.25, 1 at 0.375,
-# 3 at 0.5, 6-8 from 0.625): a few starts decide it. The gate passed at alpha 0.21875,
-# which on the report's draws beats the hand-set on every measure (92.2% of the random
-# pushes against 90.2%, 120 N against 85, 60 of 60 skill trials against 59, held-out f_d
-# 0.231 against 0.237) at f_obj 0.96 x.
-# The pace's search, run again from its faster hand-set (0.31-s strides, 99.2% of 128 random
-# 150-N pushes: 30 x 32, 48.5 min, best f_obj 0.49 x on its trials), found no gate point
-# that kept the hand-set's random pushes: along hand-set -> best they kept 95.3-97.7% of
-# the gate's 128 against its 98.4%, at 125-130 N on the sweep (the hand-set 125); past
-# alpha 0.375 they also lost climbs and rough ground. Its 4 pushed trials, at 0.5-1 x the
-# level, do not guard the random pushes; a next pace search wants the trot's full-level
-# pushes (--pushes 16 --push-floor 1).
-# The trot's sixth search (the shipped file before this one: 16 x 32, 16 full-level
-# pushes) found no gate point that kept the hand-set's 165 N on the sweep (105-155 N from
-# alpha 1 to 0.125): its random pushes at 150 N never tried the sweep's pushes at the
-# hand-set's 165. The pace's hand-set moved to sfp_lateral 0.16 (100% of 256 random
-# pushes, 155 N), past what its last search was gated against. So both now search with the
-# sweep's 8 pushes at 4 phases at the hand-set's weakest push (165 N trot, 155 N pace:
-# --push-force, which also sets the 8 random pushed trials, all at that level), a
-# population of 16 to keep a search near 50 minutes on one core (52 and 48 trials a
-# candidate). The trot's hand-set itself falls in one of those 52 trials (the sweep's
-# push on the chest from the right at phase 0.5, from the search's start perturbation),
-# so its search starts infeasible and must first find a point that holds them all.
+# Searches with more than the default settings: the options each gait's search adds to
+# `warpquad optimize --gait G` (and so its out/optimize-G-<tag> folder: out_tag). Why each
+# asks what it does, and the searches that failed their gate: results/search_log.md.
 SEARCH_OPTIONS = {
     "walk": ["--skills", "turn,slope,rough"],
     "trot": [
@@ -147,57 +72,6 @@ SEARCH_OPTIONS = {
         *("--params", "data/search_starts/rotary_gallop.toml"),
     ],
 }
-# The walk's entry is the committed row's search (from its hand-set before the retuning). Its
-# search from the retuned hand-set added "--step-up", "0.05", "--step-down", "0.06" (12 x 32,
-# 28.5 min, 8085 cases; best f_obj 26.17 on its trials against the hand-set's 29.41) and failed
-# its gate: alpha 1 turned left from 148, right from 112 and crossed the rough ground from 111
-# of the gate's 192 starts each (alpha 0.875: 171 / 191 / 116; 0.75: 187 / 154 / 160, f_obj
-# 30.5 and 31.3 against 27.2 at 1); the gate was stopped there. One start per skill trial is
-# too few for the walk. Searched again with them from 4 ("--skills turn:4,slope,rough:4", the
-# same steps; 12 x 32, 43.2 min, 11550 cases; best f_obj 26.35 on its trials against 29.41):
-# every skill trial's turns then held (192 of 192 at alpha 1), but no point of the line beat
-# the hand-set. Alpha 1: weakest push 65 N against the hand-set's 75, steps 4 / 5 cm, rough
-# ground 180 of 192; 0.875: 60 N, rough 185; 0.75: 60 N, steps 4 / 0, slope up 184, rough
-# 163; 0.625: 85 N and rough 192, but steps down 2 cm, slope up 173 and f_obj 29.7 (out/
-# gate-walk2.log on the machine it ran on). The walk's measures move by tens of newtons and
-# centimetres between near points (docs/controller.md); its step trials start from seeded
-# starts where the sweep's do not, and it had none of the sweep's pushes (the trot's and the
-# pace's "--sweep-phases 4 --push-force ..."), which its next search needs.
-# The third adds them: 8 random pushed trials at the full 150 N (--push-floor 1) and the
-# sweep's 8 pushes at 4 phases at the hand-set's weakest, 75 N (--sweep-force: the random
-# pushes stay at 150), with the second's skills and steps, 16 candidates (66 trials each).
-# At --sweep-force 80 the hand-set fell to two of them (the pelvis pushed from either
-# side), and in 14 iterations 1 of 208 candidates was feasible, at f_obj 35.4 against the
-# hand-set's 29.4 (f_d doubled). At 75 N the hand-set is feasible, but at the default
-# step (0.1 of each range) none of 64 candidates was: it sits at the edge of what it
-# holds. At --step 0.03, 3-4 of 16 were ("--pushes 8 --push-floor 1 --sweep-phases 4
-# --sweep-force 75 --skills turn:4,slope,rough:4 --step-up 0.05 --step-down 0.06
-# --population 16 --step 0.03"; 12 x 16, 30.7 min, 12738 cases, best f_obj 28.00 on its
-# trials against 29.41). Its gate failed on the step sweep, the measure that moves most
-# between near points: the hand-set holds 5 cm up and 6 down and keeps 87.5% of the gate's
-# 128 random 150-N pushes; alpha 1 kept 89.1% (f_obj 27.3, 85 N on the sweep, every skill
-# start of 192) but climbed down only 5 cm; 0.875 88.3% (75 N) but up 2 cm and rough
-# ground from 191 of 192; 0.75 87.5% (80 N, all 192) but up 4 cm; 0.625 89.1% (75 N,
-# all 192, f_obj 27.3 against the hand-set's 28.0) but down 0 cm; 0.5 every step but 25 N
-# on the sweep (out/gate-walk3.log on the machine it ran on; 0.625 and 0.5 measured by
-# the gate's own measures after it was stopped). Its next search wants the step trials
-# from the sweep's own unperturbed start, as the sweep runs them.
-# The rotary gallop's search meets step edges: searched without them (60 x 32, 8 trials) its
-# best climbed down 2 cm against the hand-set's 6, and no point along the line kept 6 (5 cm
-# at alpha 0.5-0.875). From seeded starts the hand-set itself falls off 6 cm at 2 of the
-# 4 edge positions and that best at all 4 (4 cm: both pass), so the trials ask for more than
-# the hand-set holds; the sweep's heights are the bench's 2 cm up and 6 cm down. From the
-# hand-set (36 x 16) the search stalled from iteration 10 on at one fall, to a push the
-# hand-set also falls to, with f_obj 77.2 against the hand-set's 70.7, so it starts from the
-# best of the search without steps (shipped at 9d22e5a: f_obj 52.5, every push).
-# The transverse gallop's search pushes 16 times a candidate: with 8 (40 iterations) its
-# best ran within 4.5% of its speed at half the hand-set's f_obj but kept 82.8% of the
-# gate's random pushes against 87.5% and 74 N on the sweep against 77, so only a point
-# an eighth of the way passed (and that one ran 5.4% slow).
-# The transverse gallop keeps its search without skill trials: with "--skills turn" (20 x
-# 32) no point passed the gate (each kept 66-80% of the gate's 128 random pushes against
-# the hand-set's 87.5%, and at alpha 0.5 and 0.25 ran 5.3% and 5.5% slow, the hand-set
-# 5.1%). Its search's points are gated with the skill trials like every other's.
 # The gate's points along hand-set -> best, in eighths: with quarters the walk's point at
 # 0.75 missed only by running 5.1% slow (alpha 1: 1.8%) and a climb, and the canter's at
 # 0.25 only by the sweep (89.5 N against 101.9), where a point between may pass.
