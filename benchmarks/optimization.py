@@ -56,7 +56,11 @@ ROOT = Path(__file__).resolve().parents[1]
 # `warpquad optimize --gait G` (and so its out/optimize-G-<tag> folder: out_tag). Why each
 # asks what it does, and the searches that failed their gate: results/search_log.md.
 SEARCH_OPTIONS = {
-    "walk": ["--skills", "turn,slope,rough"],
+    "walk": [
+        *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--sweep-force", "75"),
+        *("--skills", "turn:4,slope,rough:4", "--step-up", "0.05", "--step-down", "0.06"),
+        *("--population", "16", "--step", "0.03", "--sweep-start", "exact"),
+    ],
     "trot": [
         *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "165"),
         *("--skills", "turn,slope,rough:4", "--population", "16"),
