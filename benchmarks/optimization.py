@@ -625,7 +625,7 @@ def search_cell(r) -> str:
     n_steps = len(TrialConfig(**heights, sweep_start=t.get("sweep_start", "seeded")).step_ladder())
     steps = f" + {n_steps * t['step_offsets']} steps ({', '.join(hs)}{', every rung' if exact else ''})" if hs else ""
     if exact and (sw or hs):
-        steps += " as the bench runs them (unperturbed start, own edges)"
+        steps += f" as the bench runs them (unperturbed start{', own edges' if hs else ''})"
     cmd = r.get("command", "").split()
     start = f", from {cmd[cmd.index('--params') + 1]}" if "--params" in cmd else ""
     if s.get("step", GREEDY_STEP) != GREEDY_STEP:

@@ -157,3 +157,18 @@ def test_out_tag_names_the_folders_the_committed_rows_record(opt):
         extra = opt.SEARCH_OPTIONS.get(row["gait"], [])
         if extra:
             assert f"--out out/optimize-{row['gait']}-{opt.out_tag(extra)}" in row["command"], row["gait"]
+
+
+def test_search_cell_names_the_exact_sweeps(opt):
+    """The report's search column counts the exact step trials (every rung up to the
+    heights) and says how the sweeps ran; a seeded search's cell is as before."""
+    t = {"starts": 4, "pushes": 8, "push_force": None, "push_floor": 1.0, "sweep_phases": 4, "sweep_force": 75.0}
+    t |= {"skills": "", "step_up": 0.05, "step_down": 0.06, "step_offsets": 4}
+    row = {"settings": {"iterations": 12, "population": 16, "trials": t}, "command": ""}
+    seeded = opt.search_cell(row)
+    assert "+ 8 steps (up 5 cm, down 6 cm)" in seeded and "unperturbed" not in seeded
+    exact = opt.search_cell({**row, "settings": {**row["settings"], "trials": {**t, "sweep_start": "exact"}}})
+    assert "+ 28 steps (up 5 cm, down 6 cm, every rung) as the bench runs them (unperturbed start, own edges)" in exact
+    no_steps = {**t, "step_up": 0.0, "step_down": 0.0, "sweep_start": "exact"}
+    cell = opt.search_cell({**row, "settings": {**row["settings"], "trials": no_steps}})
+    assert cell.count("unperturbed start)") == 1 and "own edges" not in cell

@@ -257,25 +257,38 @@ def test_exact_sweep_trials_start_as_the_sweeps_do(dog):
 
     g = wq.load_gait("trot")
     base = replace(TINY, seconds=2.0, speed_window=0.5, settle=0.5, speed_tol=0.9, pushes=1, starts=1)
-    base = replace(base, sweep_phases=1, step_down=0.05, step_offsets=2)
+    base = replace(base, sweep_phases=1, step_up=0.03, step_down=0.05, step_offsets=2)
     seeded = TrialSet(dog, g, base)
     tr = TrialSet(dog, g, replace(base, sweep_start="exact"))
-    assert tr.n == seeded.n + 4  # down 2, 4 and 5 cm, against 5 cm alone, at 2 edges each
+    # up 2 and 3 cm, down 2, 4 and 5 cm, against 3 cm up and 5 cm down alone, at 2 edges each
+    heights = [0.02, 0.03, -0.02, -0.04, -0.05]
+    assert tr.n == seeded.n + 6
     np.testing.assert_array_equal(tr.start_seed[:2], seeded.start_seed[:2])  # the drawn trials
     assert (tr.start_seed[2:] == -1).all() and (seeded.start_seed[2:] >= 0).all()
-    assert [tr.terrain[k].step_height for k in np.flatnonzero(tr.stepped)] == [-0.02] * 2 + [-0.04] * 2 + [-0.05] * 2
-    assert tr.describe()[-1]["kind"].startswith("step down 5 cm at ") and "m ahead" in tr.describe()[-1]["kind"]
+    steps = np.flatnonzero(tr.stepped)
+    assert [tr.terrain[k].step_height for k in steps] == [h for h in heights for _ in range(2)]
+    assert tr.describe()[-1]["kind"] == "step down 5 cm at edge 2 of 2"
     P = g.params.default
     i = g.params.index("stride_period")
     cands = np.stack([P, P])
     cands[1, i] = P[i] * 1.1  # a longer stride: edges further apart
     b = tr.batch(cands, features_from=1.0)
+    edges = [step_edges(dog, g, cands[c], base.settle, 2)[0] for c in range(2)]
+    assert not np.array_equal(edges[0], edges[1])  # so the check below tells them apart
     for c in range(2):
-        edges, _ = step_edges(dog, g, cands[c], base.settle, 2)
-        got = [b.terrain[k * 2 + c].step_x for k in np.flatnonzero(tr.stepped)]
-        np.testing.assert_array_equal(got, np.tile(edges, 3))
+        got = [(b.terrain[k * 2 + c].step_x, b.terrain[k * 2 + c].step_height) for k in steps]
+        assert got == [(float(edges[c][j]), h) for h in heights for j in range(2)]
     with pytest.raises(wq.WarpquadError, match="sweep_start"):
         replace(TINY, sweep_start="unperturbed").check()
+
+
+def test_step_ladder():
+    """The exact step trials' heights: every rung of STEP_HEIGHTS below each height asked,
+    then the height itself (on a rung or not); seeded: the heights alone."""
+    exact = TrialConfig(step_up=0.05, step_down=0.01, sweep_start="exact")
+    assert exact.step_ladder() == (0.02, 0.04, 0.05, -0.01)
+    assert replace(exact, step_up=0.03, step_down=0.0).step_ladder() == (0.02, 0.03)
+    assert replace(exact, sweep_start="seeded").step_ladder() == (0.05, -0.01)
 
 
 def test_resume_accepts_a_checkpoint_older_than_a_setting(dog, tmp_path):
@@ -421,3 +434,19 @@ def test_kill_9_then_resume(tmp_path):
         timeout=600,
     )
     assert r.returncode == 0, r.stderr
+
+
+def test_sweep_start_reaches_the_trial_config():
+    """`--sweep-start` on the command line is the TrialConfig's sweep_start (default seeded),
+    and a bad value is refused by the parser (exit 2)."""
+    from warpquad.cli import build_parser
+    from warpquad.cli.search import trial_config
+
+    p = build_parser()
+    base = ["optimize", "--gait", "walk", "--step-down", "0.04"]
+    assert trial_config(p.parse_args(base)).sweep_start == "seeded"
+    cfg = trial_config(p.parse_args([*base, "--sweep-start", "exact"]))
+    assert cfg.sweep_start == "exact" and cfg.step_ladder() == (-0.02, -0.04)
+    with pytest.raises(SystemExit) as e:
+        p.parse_args([*base, "--sweep-start", "unperturbed"])
+    assert e.value.code == 2

@@ -35,8 +35,8 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   height only when every lower one holds too) and at each candidate's own edge positions
   (step_edges_of: one probe of `settle` s per candidate). The sweeps are deterministic and
   a controller's outcome at one edge or phase flips between near candidates: the walk
-  searched at 12f16dd passed all 8 of its seeded 5-cm step-up trials and, at its gate,
-  lost the sweep's 2-cm step up from the unperturbed start.
+  searched at 12f16dd passed all 8 of its seeded step trials (5 cm up, 6 cm down) and, at
+  its gate, lost the sweep's 4- or 5-cm step up or its 2- or 6-cm step down.
 Every candidate runs every trial, in one batch, so no score depends on the candidate's
 slot in the batch (warpquad.cases).
 
@@ -259,9 +259,10 @@ class TrialSet:
         # hand-set's (seeded) or each candidate's own (exact: TrialSet.batch)
         self.step_rows = []
         if cfg.step_heights():
-            edges, offs = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
+            edges, _ = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
             self.step_rows = [(h, j) for h in cfg.step_ladder() for j in range(cfg.step_offsets)]
-            at = (lambda j: f"{offs[j]:.2f} m ahead") if exact else (lambda j: f"{edges[j]:.2f} m")
+            # exact: each candidate's edges are its own, so a trial names its position only
+            at = (lambda j: f"edge {j + 1} of {cfg.step_offsets}") if exact else (lambda j: f"{edges[j]:.2f} m")
             rows = [
                 (
                     f"step {'up' if h > 0 else 'down'} {abs(h) * 100:g} cm at {at(j)}",
