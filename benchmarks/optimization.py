@@ -612,7 +612,9 @@ def search_cell(r) -> str:
     s, t = r["settings"], r["settings"]["trials"]
     level = "" if t["push_force"] is None else f", pushes to {t['push_force']:g} N"
     floor = t.get("push_floor", PUSH_FORCE_LOW)
-    if floor != PUSH_FORCE_LOW:
+    if floor == 1.0:
+        level += ", every push at the full level"
+    elif floor != PUSH_FORCE_LOW:
         level += f", pushes at {floor:g}-1 x the level"
     sw = t.get("sweep_phases", 0)
     sf = t.get("sweep_force")

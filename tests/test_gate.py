@@ -167,6 +167,7 @@ def test_search_cell_names_the_exact_sweeps(opt):
     row = {"settings": {"iterations": 12, "population": 16, "trials": t}, "command": ""}
     seeded = opt.search_cell(row)
     assert "+ 8 steps (up 5 cm, down 6 cm)" in seeded and "unperturbed" not in seeded
+    assert seeded.endswith("every push at the full level")  # --push-floor 1
     exact = opt.search_cell({**row, "settings": {**row["settings"], "trials": {**t, "sweep_start": "exact"}}})
     assert "+ 28 steps (up 5 cm, down 6 cm, every rung) as the bench runs them (unperturbed start, own edges)" in exact
     no_steps = {**t, "step_up": 0.0, "step_down": 0.0, "sweep_start": "exact"}
