@@ -622,9 +622,10 @@ def search_cell(r) -> str:
     sk = t.get("skills", "")
     skills = f" + skills ({sk.replace(',', ', ')})" if sk else ""
     hs = [f"{w} {100 * t[f'step_{w}']:g} cm" for w in ("up", "down") if t.get(f"step_{w}", 0.0)]
-    exact = t.get("sweep_start", "seeded") == "exact"
     heights = {k: t[k] for k in ("step_up", "step_down") if k in t}
-    n_steps = len(TrialConfig(**heights, sweep_start=t.get("sweep_start", "seeded")).step_ladder())
+    cfg = TrialConfig(**heights, sweep_start=t.get("sweep_start", "seeded"))
+    exact = cfg.sweep_start == "exact"
+    n_steps = len(cfg.step_ladder())
     steps = f" + {n_steps * t['step_offsets']} steps ({', '.join(hs)}{', every rung' if exact else ''})" if hs else ""
     if exact and (sw or hs):
         steps += f" as the bench runs them (unperturbed start{', own edges' if hs else ''})"

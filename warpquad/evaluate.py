@@ -230,8 +230,8 @@ class TrialSet:
         ns = len(PUSHES) * cfg.sweep_phases
         if ns:
             srng = np.random.default_rng([cfg.seed, 7412])
-            seeds = srng.integers(0, 2**31 - 1, ns)
-            start_seed = np.concatenate([start_seed, np.full(ns, -1) if exact else seeds])
+            seeds = np.full(ns, -1) if exact else srng.integers(0, 2**31 - 1, ns)
+            start_seed = np.concatenate([start_seed, seeds])
             pushed = np.concatenate([pushed, np.ones(ns, dtype=bool)])
             sweep = [(lf, d, k / cfg.sweep_phases) for k in range(cfg.sweep_phases) for lf, d in PUSHES]
             link_names += [LEG_FRAMES[lf] for lf, _, _ in sweep]
@@ -256,10 +256,12 @@ class TrialSet:
         rows = [(f"skill {t['name']}", t.get("turn", 0.0), t.get("turn_start", 0.0), t.get("terrain")) for t in skills]
         groups = [("skill", 7413, rows)]
         # the step trials' (height [m], edge position index) pairs; their edges are the
-        # hand-set's (seeded) or each candidate's own (exact: TrialSet.batch)
+        # hand-set's (seeded) or each candidate's own (exact: TrialSet.edges_for)
         self.step_rows = []
+        self.hand_edges = None
         if cfg.step_heights():
             edges, _ = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
+            self.hand_edges = edges
             self.step_rows = [(h, j) for h in cfg.step_ladder() for j in range(cfg.step_offsets)]
             # exact: each candidate's edges are its own, so a trial names its position only
             at = (lambda j: f"edge {j + 1} of {cfg.step_offsets}") if exact else (lambda j: f"{edges[j]:.2f} m")
@@ -280,8 +282,8 @@ class TrialSet:
             if not k:
                 continue
             grng = np.random.default_rng([cfg.seed, stream])
-            seeds = grng.integers(0, 2**31 - 1, k)
-            start_seed = np.concatenate([start_seed, np.full(k, -1) if exact and name == "step" else seeds])
+            seeds = np.full(k, -1) if exact and name == "step" else grng.integers(0, 2**31 - 1, k)
+            start_seed = np.concatenate([start_seed, seeds])
             pushed = np.concatenate([pushed, np.zeros(k, dtype=bool)])
             link_names += [TRUNK_LINKS[0]] * k  # (unused: not pushed)
             phase = np.concatenate([phase, np.zeros(k)])
@@ -303,6 +305,17 @@ class TrialSet:
         self.push_link = np.where(pushed, [dog.link_index(x) for x in link_names], -1)
         self.push_link_name = [x if p else None for x, p in zip(link_names, pushed)]
         self.push_magnitude = np.where(pushed, force, 0.0)
+
+    def edges_for(self, cands: np.ndarray) -> np.ndarray:
+        """(m, step_offsets) [m]: the x of the step edges each candidate meets: the
+        hand-set's for every candidate (seeded), or each one's own, as the step sweep
+        places them for it (exact: one batched probe of `settle` s)."""
+        if self.cfg.sweep_start != "exact":
+            return np.broadcast_to(self.hand_edges, (len(cands), len(self.hand_edges)))
+        edges, _ = step_edges_of(
+            self.dog, self.gait, cands, self.cfg.settle, self.cfg.step_offsets, threads=self.threads, device=self.device
+        )
+        return edges
 
     def describe(self) -> list[dict]:
         """The trials as JSON-ready rows."""
@@ -338,11 +351,8 @@ class TrialSet:
         terrain = None
         if any(t is not None for t in self.terrain):
             terrain = [Terrain() if self.terrain[k] is None else self.terrain[k] for k in trial]
-        if cfg.sweep_start == "exact" and self.step_rows:
-            # each candidate's own edges, as the step sweep places them for it
-            edges, _ = step_edges_of(
-                self.dog, self.gait, cands, cfg.settle, cfg.step_offsets, threads=self.threads, device=self.device
-            )
+        if self.step_rows:
+            edges = self.edges_for(cands)
             first = int(np.flatnonzero(self.stepped)[0])
             for r, (h, j) in enumerate(self.step_rows):
                 for i in range(m):
