@@ -283,6 +283,8 @@ def gate(dog, gait, searched: np.ndarray):
     h = gait.params.default.copy()
     ref = _gate_measures(dog, gait, None)
     rows = [{"alpha": 0.0, **ref}]
+    # printed as it comes, like each alpha's below: a gate stopped early has written nothing
+    print(f"  gate {gait.name} hand-set: {ref}", flush=True)
 
     def tried(alpha):
         # measured as the file will hold it: the push sweep's weakest push is a threshold,
