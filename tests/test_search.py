@@ -278,6 +278,10 @@ def test_exact_sweep_trials_start_as_the_sweeps_do(dog):
     for c in range(2):
         got = [(b.terrain[k * 2 + c].step_x, b.terrain[k * 2 + c].step_height) for k in steps]
         assert got == [(float(edges[c][j]), h) for h in heights for j in range(2)]
+    # the edge probes are counted, one of `settle` s per candidate (seeded mode: none)
+    assert (tr.probes_per_candidate, tr.probes_run, tr.probe_sim_s) == (1, 2, 2 * base.settle)
+    seeded.batch(cands, features_from=1.0)
+    assert (seeded.probes_per_candidate, seeded.probes_run) == (0, 0)
     with pytest.raises(wq.WarpquadError, match="sweep_start"):
         replace(TINY, sweep_start="unperturbed").check()
 
@@ -321,6 +325,7 @@ def test_resume_extends_to_the_uninterrupted_run(dog, tmp_path):
     """3 iterations, then --resume to 5: the same best and history as 5 straight; other
     changed settings are refused."""
     five = optimize(dog, SearchConfig(**dict(CFG, iterations=5)), out_dir=tmp_path / "a", threads=2)
+    assert five["probes"] == 0  # no exact step trials, no edge probes
     optimize(dog, SearchConfig(**CFG), out_dir=tmp_path / "b", threads=1)
 
     def stop_after_first(it, *args):
@@ -350,6 +355,21 @@ def test_resume_extends_to_the_uninterrupted_run(dog, tmp_path):
     assert [h["iteration"] for h in hist] == [0, 1, 2, 3, 4]
     with pytest.raises(wq.WarpquadError, match="other settings"):
         optimize(dog, SearchConfig(**dict(CFG, population=4)), out_dir=tmp_path / "b", resume=True)
+
+
+def test_exact_search_counts_its_edge_probes(dog, tmp_path):
+    """Exact step trials probe each candidate's edges (one rollout of `settle` s): the
+    result counts them beside the cases, one per candidate evaluated (the start point's
+    included), resumed or not, and its simulated time includes them."""
+    trials = replace(TINY, step_down=0.02, step_offsets=1, sweep_start="exact")
+    cfg = dict(CFG, iterations=1, population=2, trials=trials)
+    r = optimize(dog, SearchConfig(**cfg), out_dir=tmp_path, threads=2)
+    n = TrialSet(dog, wq.load_gait("trot"), trials).n
+    assert (r["probes"], r["cases"]) == (3, 3 * n)
+    assert r["simulated_s"] <= 3 * (n * trials.seconds + trials.settle) + 1e-9
+    assert r["simulated_s"] > 3 * trials.settle
+    r = optimize(dog, SearchConfig(**dict(cfg, iterations=2)), out_dir=tmp_path, resume=True, threads=2)
+    assert (r["probes"], r["cases"]) == (5, 5 * n)
 
 
 def test_cma_es_on_a_tiny_budget(dog, tmp_path):

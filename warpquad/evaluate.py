@@ -258,6 +258,8 @@ class TrialSet:
         # the step trials' (height [m], edge position index) pairs; their edges are the
         # hand-set's (seeded) or each candidate's own (exact: TrialSet.edges_for)
         self.step_rows = []
+        self.probes_run = 0  # edge probes run (edges_for), and their simulated time [s]
+        self.probe_sim_s = 0.0
         self.hand_edges = None
         if cfg.step_heights():
             edges, _ = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
@@ -315,7 +317,16 @@ class TrialSet:
         edges, _ = step_edges_of(
             self.dog, self.gait, cands, self.cfg.settle, self.cfg.step_offsets, threads=self.threads, device=self.device
         )
+        # the probes are rollouts too: counted apart from the cases (each `settle` s long,
+        # not `seconds`), and run here, not on the case runner (Ray)
+        self.probes_run += len(cands)
+        self.probe_sim_s += len(cands) * self.cfg.settle
         return edges
+
+    @property
+    def probes_per_candidate(self) -> int:
+        """Edge probes each candidate costs: 1 in exact mode with step trials, else 0."""
+        return int(bool(self.step_rows) and self.cfg.sweep_start == "exact")
 
     def describe(self) -> list[dict]:
         """The trials as JSON-ready rows."""
@@ -450,13 +461,19 @@ class Evaluator:
         """Cases each candidate costs."""
         return self.trials.n
 
+    @property
+    def probes_per_candidate(self) -> int:
+        """Edge probes (of `settle` s) each candidate costs besides its cases (TrialSet)."""
+        return self.trials.probes_per_candidate
+
     def __call__(self, cands: np.ndarray) -> Scores:
         cands = np.atleast_2d(np.asarray(cands, dtype=float))
         m, n, cfg = len(cands), self.trials.n, self.cfg
+        probe_s = self.trials.probe_sim_s
         batch = self.trials.batch(cands, features_from=self.features_from)
         res = self.runner.run(batch)
         self.cases_run += len(batch)
-        self.sim_seconds += float(res.simulated_s.sum())
+        self.sim_seconds += float(res.simulated_s.sum()) + (self.trials.probe_sim_s - probe_s)
         self.wall_s += res.wall_s
         terms = objective_terms(
             res.features,

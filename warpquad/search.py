@@ -180,7 +180,9 @@ def optimize(
     runner=None,
 ) -> dict:
     """Run (or resume) a search. Returns {"best": (P,), "best_terms": {...}, "history": [...],
-    "gait", "method", "wall_s", "cases", "simulated_s"}.
+    "gait", "method", "wall_s", "cases", "probes", "simulated_s"} (probes: the exact step
+    trials' edge probes, one of `settle` s per candidate evaluated, cases' start point
+    included; simulated_s includes them).
 
     Args:
         config: the SearchConfig.
@@ -305,6 +307,9 @@ def optimize(
         # over all of the search's runs, as wall_s (a resumed run's own evaluator saw only
         # its iterations): the start point's trials + population x trials per iteration
         "cases": ev.trials_per_candidate + history[-1]["cases"] if history else ev.cases_run,
+        # as cases: one per candidate evaluated (from the cases, so a resumed run counts all)
+        "probes": ev.probes_per_candidate
+        * ((ev.trials_per_candidate + history[-1]["cases"]) // ev.trials_per_candidate if history else 1),
         "simulated_s": ev.sim_seconds,  # this run's
         "wall_s": history[-1]["seconds"] if history else 0.0,
     }

@@ -192,8 +192,10 @@ def cmd_optimize(args) -> int:
         say=say,
         runner=runner,
     )
+    probes = f" + {res['probes']} edge probes" if res["probes"] else ""
     print(
-        f"best {row_text(res['best_row'])} -> {out / 'best.toml'} ({res['wall_s'] / 60:.1f} min, {res['cases']} cases)"
+        f"best {row_text(res['best_row'])} -> {out / 'best.toml'} "
+        f"({res['wall_s'] / 60:.1f} min, {res['cases']} cases{probes})"
     )
     report_distributed(runner)
     if args.usd:
