@@ -701,6 +701,33 @@ def test_course_delay_shifts_a_worlds_transitions(dog):
         plain.close()
 
 
+def test_lead_change_acts_on_turns_away_from_the_lead_only(dog):
+    """lead_change: the transverse gallop has a right lead (its right legs land second of
+    each pair), so it mirrors its gait graph turning left and not turning right. Straight
+    and turning right it runs bit for bit as without it; turning left it does not (its
+    search's best turned left from 161 of 192 starts without it, from 192 with it:
+    docs/controller.md)."""
+    from warpquad.cases import CaseBatch, run_batch
+
+    g = wq.load_gait("transverse_gallop")
+    off = g.params.default.copy()
+    touch = {k: (off[g.params.index(f"liftoff_{k}")] + off[g.params.index(f"swing_{k}")]) % 1.0 for k in ("LF", "RF")}
+    assert (touch["RF"] - touch["LF"]) % 1.0 < 0.5  # a right lead
+    assert off[g.params.index("lead_change")] == 0.0  # off in every gait file (docs/controller.md)
+    on = off.copy()
+    on[g.params.index("lead_change")] = 1.0
+    turn = np.radians(20.0)
+    P = np.stack([off, on] * 3)
+    b = CaseBatch.make(
+        P, seconds=3.0, start_seed=[3] * 6, turn_rate=[0.0, 0.0, -turn, -turn, turn, turn], turn_start=1.0
+    )
+    res = run_batch(dog, g, b)
+    assert not res.fallen.any()
+    for k in (0, 2):  # straight, and turning right (towards the lead): the same
+        assert res.path_speed[k] == res.path_speed[k + 1] and res.yaw_rate[k] == res.yaw_rate[k + 1]
+    assert res.yaw_rate[4] != res.yaw_rate[5]  # turning left: the graph mirrored
+
+
 def test_turn_frame_lateral_acts_in_turns_only(dog):
     """turn_frame_lateral measures each leg frame's sideways velocity in its own heading,
     which the spine's bend turns away from the middle one: on a straight path (no bend)

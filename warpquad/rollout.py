@@ -157,6 +157,7 @@ class Rollout:
             st.rough_share = wp.ones(worlds, dtype=float)
             st.segment = wp.zeros(worlds, dtype=int)
             st.stance_t = wp.zeros((worlds, 4), dtype=float)
+            st.lead = wp.zeros(worlds, dtype=float)
             st.tau = wp.zeros((worlds, dog.nv), dtype=float)
             self.state = st
             self._params = wp.zeros((worlds, self.gait.params.size), dtype=float)
@@ -229,6 +230,7 @@ class Rollout:
         st.rough_share.fill_(1.0)
         st.segment.zero_()
         st.stance_t.zero_()
+        st.lead.zero_()
         falls.reset(self.falls)
 
     def run(

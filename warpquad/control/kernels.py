@@ -78,6 +78,10 @@ SWING_MIN_REACH = wp.constant(0.5)
 # starts of each skill trial, seed 5; the 8-push sweep): 5 cm held 123 N but turned left
 # from 7 starts of 12 (10 unguarded), 12 cm holds 130 N and turns from 12 both ways
 CROSS_MARGIN = wp.constant(0.12)
+# a lead change blends the gait graph to its mirror over this many strides ("about one",
+# as the issue asks of a gait transition's graph; schedule.BLEND_STRIDES is 1.5). At 1 the
+# transverse gallop's search best turned left from 192 of 192 starts (docs/controller.md)
+LEAD_BLEND_STRIDES = wp.constant(1.0)
 # Stance virtual forces are kept inside this fraction of the friction cone (mu of the
 # ground): the stance-hip torques and the legs' own dynamics add ground force the virtual
 # force does not count, so asking for the whole cone would make the paw slip.
@@ -212,6 +216,7 @@ class ControlState:
     rough_share: wp.array(dtype=float)  # share of the commanded speed the rough ground ahead allows (rough_slow)
     segment: wp.array(dtype=int)  # the course segment v_int was integrated in
     stance_t: wp.array2d(dtype=float)  # [W, 4] time since the foot touched down [s] (load_ramp)
+    lead: wp.array(dtype=float)  # 0: the gait graph as written, 1: mirrored (left <-> right legs)
 
 
 @wp.func
@@ -404,10 +409,30 @@ def leg_ik(cm: ControlModel, leg: int, d: wp.vec3, alpha_m: float, alpha_t: floa
 
 
 @wp.func
-def swing_fraction(p: wp.array2d(dtype=float), w: int, leg: int, ramp_frac: float):
+def mirror_leg(leg: int):
+    """LF <-> RF, LH <-> RH (constants.LEGS order)."""
+    return leg + 1 - 2 * (leg % 2)
+
+
+@wp.func
+def leg_liftoff(p: wp.array2d(dtype=float), st: ControlState, w: int, leg: int):
+    """The leg's lift-off phase, blended towards its mirror leg's by st.lead."""
+    lo = p[w, L.P_LIFTOFF + leg]
+    b = st.lead[w]
+    if b == 0.0:
+        return lo
+    d = frac(p[w, L.P_LIFTOFF + mirror_leg(leg)] - lo + 0.5) - 0.5
+    return frac(lo + b * d)
+
+
+@wp.func
+def swing_fraction(p: wp.array2d(dtype=float), st: ControlState, w: int, leg: int, ramp_frac: float):
     """The leg's swing fraction now: 1 - start_duty at v = 0, the gait graph's at full
     speed (dogs shorten their stance as they speed up)."""
     sw = p[w, L.P_SWING + leg]
+    b = st.lead[w]
+    if b != 0.0:
+        sw = sw + b * (p[w, L.P_SWING + mirror_leg(leg)] - sw)
     sw0 = 1.0 - p[w, L.P_START_DUTY]
     return sw0 + (sw - sw0) * ramp_frac
 
@@ -424,7 +449,7 @@ def stance_overlap(a1: float, d1: float, a2: float, d2: float):
 
 
 @wp.func
-def frame_support(p: wp.array2d(dtype=float), cm: ControlModel, w: int, front: int, ramp_frac: float):
+def frame_support(p: wp.array2d(dtype=float), st: ControlState, cm: ControlModel, w: int, front: int, ramp_frac: float):
     """Fraction [0, 1] of the gait cycle in which the leg frame has a leg in stance, by the
     gait graph now (its duty factors shorten as v_d ramps up): the union of its two legs'
     stance windows. 1: never in flight (the walk, the pace); a gallop's frames: 0.37-0.4."""
@@ -435,12 +460,12 @@ def frame_support(p: wp.array2d(dtype=float), cm: ControlModel, w: int, front: i
     n = int(0)
     for leg in range(4):
         if cm.leg_front[leg] == front:
-            sw = swing_fraction(p, w, leg, ramp_frac)
+            sw = swing_fraction(p, st, w, leg, ramp_frac)
             if n == 0:
-                a0 = frac(p[w, L.P_LIFTOFF + leg] + sw)  # touch-down
+                a0 = frac(leg_liftoff(p, st, w, leg) + sw)  # touch-down
                 d0 = 1.0 - sw
             else:
-                a1 = frac(p[w, L.P_LIFTOFF + leg] + sw)
+                a1 = frac(leg_liftoff(p, st, w, leg) + sw)
                 d1 = 1.0 - sw
             n = n + 1
     u = d0 + d1 - stance_overlap(a0, d0, a1, d1)
@@ -527,10 +552,25 @@ def control(
         # a dog on rough ground goes slower rather than pushing harder
         f_int = f_int * p[w, L.P_ROUGH_KI]
 
+    # lead change (lead_change > 0): a galloping dog turns on its inside lead and changes
+    # lead to turn the other way; turning away from its lead, the gait graph blends to its
+    # mirror image (left and right legs swapped) over LEAD_BLEND_STRIDES, and keeps the new
+    # lead until a turn the other way (the transverse gallop lost left turns to its right
+    # lead; docs/controller.md). The lead is the side whose front leg lands second.
+    if p[w, L.P_LEAD_CHANGE] > 0.0 and turn != 0.0:
+        td_l = frac(p[w, L.P_LIFTOFF + 0] + p[w, L.P_SWING + 0])
+        td_r = frac(p[w, L.P_LIFTOFF + 1] + p[w, L.P_SWING + 1])
+        right_lead = frac(td_r - td_l) < 0.5
+        lead_to = float(0.0)
+        if (right_lead and turn > 0.0) or ((not right_lead) and turn < 0.0):
+            lead_to = 1.0
+        rate = dt / (T * LEAD_BLEND_STRIDES)
+        st.lead[w] = wp.clamp(lead_to, st.lead[w] - rate, st.lead[w] + rate)
+
     # -- 1. gait graph ------------------------------------------------------------------
     for leg in range(4):
-        lo = p[w, L.P_LIFTOFF + leg]
-        sw = swing_fraction(p, w, leg, ramp_frac)
+        lo = leg_liftoff(p, st, w, leg)
+        sw = swing_fraction(p, st, w, leg, ramp_frac)
         s = frac(phi - lo)
         in_window = s < sw
         phi_sw = s / sw
@@ -663,7 +703,7 @@ def control(
                 # walk ran at 0.40 m/s of 1.0 up 8 degrees; docs/skills.md)
                 rise = m.slope[w] * (slope_run(m, w, p_frame[0]) - slope_run(m, w, f_leg[0]))
                 gz_leg = ground_height(m, w, f_leg[0], f_leg[1]) + p[w, L.P_SLOPE_CARRY] * rise
-            wl = load_weight(p, w, leg, st.stance_t[w, leg], frac(p[w, L.P_LIFTOFF + leg] - phi) * T)
+            wl = load_weight(p, w, leg, st.stance_t[w, leg], frac(leg_liftoff(p, st, w, leg) - phi) * T)
             if cm.leg_front[leg] != 0:
                 wsum_front = wsum_front + wl
                 n_stance_front = n_stance_front + 1
@@ -693,8 +733,8 @@ def control(
     lift_rear = float(1.0)
     k_fl = p[w, L.P_FLIGHT_COMP]
     if k_fl != 0.0:
-        lift_front = 1.0 + k_fl * (1.0 / wp.max(frame_support(p, cm, w, 1, ramp_frac), MIN_FRAME_SUPPORT) - 1.0)
-        lift_rear = 1.0 + k_fl * (1.0 / wp.max(frame_support(p, cm, w, 0, ramp_frac), MIN_FRAME_SUPPORT) - 1.0)
+        lift_front = 1.0 + k_fl * (1.0 / wp.max(frame_support(p, st, cm, w, 1, ramp_frac), MIN_FRAME_SUPPORT) - 1.0)
+        lift_rear = 1.0 + k_fl * (1.0 / wp.max(frame_support(p, st, cm, w, 0, ramp_frac), MIN_FRAME_SUPPORT) - 1.0)
     for leg in range(4):
         front = cm.leg_front[leg]
         lf = cm.leg_frame[leg]
@@ -705,8 +745,8 @@ def control(
         v_lf = R_lf @ sc.vv[w, lf]
         p_hip = sc.p[w, up]
         foot = foot_position(m, sc, cm, w, leg)
-        lo = p[w, L.P_LIFTOFF + leg]
-        sw = swing_fraction(p, w, leg, ramp_frac)
+        lo = leg_liftoff(p, st, w, leg)
+        sw = swing_fraction(p, st, w, leg, ramp_frac)
         t_sw = sw * T
         t_st = (1.0 - sw) * T
         s = frac(phi - lo)
@@ -919,7 +959,7 @@ def control(
                 wsum = wsum_rear
             for leg in range(4):
                 if cm.leg_front[leg] == front and st.swing[w, leg] == 0:
-                    t_to_lo = frac(p[w, L.P_LIFTOFF + leg] - phi) * T
+                    t_to_lo = frac(leg_liftoff(p, st, w, leg) - phi) * T
                     share = (-tlf - other) / (wsum / load_weight(p, w, leg, st.stance_t[w, leg], t_to_lo))
                     up = cm.leg_links[leg, 0]
                     d0 = m.dstart[up]
