@@ -258,8 +258,7 @@ class TrialSet:
         # the step trials' (height [m], edge position index) pairs; their edges are the
         # hand-set's (seeded) or each candidate's own (exact: TrialSet.edges_for)
         self.step_rows = []
-        self.probes_run = 0  # edge probes run (edges_for), and their simulated time [s]
-        self.probe_sim_s = 0.0
+        self.probes_run = 0  # edge probes run (edges_for)
         self.hand_edges = None
         if cfg.step_heights():
             edges, _ = step_edges(dog, self.gait, None, cfg.settle, cfg.step_offsets)
@@ -320,8 +319,12 @@ class TrialSet:
         # the probes are rollouts too: counted apart from the cases (each `settle` s long,
         # not `seconds`), and run here, not on the case runner (Ray)
         self.probes_run += len(cands)
-        self.probe_sim_s += len(cands) * self.cfg.settle
         return edges
+
+    @property
+    def probe_sim_s(self) -> float:
+        """Simulated time of the edge probes run so far [s]."""
+        return self.probes_run * self.cfg.settle
 
     @property
     def probes_per_candidate(self) -> int:

@@ -297,6 +297,9 @@ def optimize(
     finally:
         ev.close()
     best_terms = {k: best_row[k] for k in TERMS}
+    # over all of the search's runs, as wall_s (a resumed run's own evaluator saw only its
+    # iterations): the start point's trials + population x trials per iteration
+    cases = ev.trials_per_candidate + history[-1]["cases"] if history else ev.cases_run
     return {
         "best": best,
         "best_row": best_row,
@@ -304,12 +307,8 @@ def optimize(
         "history": history,
         "gait": gait.name,
         "method": config.method,
-        # over all of the search's runs, as wall_s (a resumed run's own evaluator saw only
-        # its iterations): the start point's trials + population x trials per iteration
-        "cases": ev.trials_per_candidate + history[-1]["cases"] if history else ev.cases_run,
-        # as cases: one per candidate evaluated (from the cases, so a resumed run counts all)
-        "probes": ev.probes_per_candidate
-        * ((ev.trials_per_candidate + history[-1]["cases"]) // ev.trials_per_candidate if history else 1),
+        "cases": cases,
+        "probes": ev.probes_per_candidate * cases // ev.trials_per_candidate,  # one per candidate evaluated
         "simulated_s": ev.sim_seconds,  # this run's
         "wall_s": history[-1]["seconds"] if history else 0.0,
     }

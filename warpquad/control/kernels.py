@@ -29,6 +29,7 @@ from ..constants import JointType
 from ..sim.kernels import Model, Scratch, ground_height, ground_normal, slope_run, smooth_ground, terrain_uneven
 from ..sim.spatial import quat_rotvec, quat_wxyz
 from . import layout as L
+from .schedule import phase_lerp, smoothstep
 
 wp.set_module_options({"enable_backward": False})
 
@@ -283,12 +284,6 @@ def frac(x: float):
 
 
 @wp.func
-def smoothstep(x: float):
-    t = wp.clamp(x, 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
-
-
-@wp.func
 def quat_y(a: float):
     return wp.quat_from_axis_angle(wp.vec3(0.0, 1.0, 0.0), a)
 
@@ -421,8 +416,7 @@ def leg_liftoff(p: wp.array2d(dtype=float), st: ControlState, w: int, leg: int):
     b = st.lead[w]
     if b == 0.0:
         return lo
-    d = frac(p[w, L.P_LIFTOFF + mirror_leg(leg)] - lo + 0.5) - 0.5
-    return frac(lo + b * d)
+    return frac(phase_lerp(lo, p[w, L.P_LIFTOFF + mirror_leg(leg)], b))
 
 
 @wp.func

@@ -82,7 +82,17 @@ class Schedule:
 
 
 @wp.func
-def _smoothstep(x: float):
+def phase_lerp(x0: float, x1: float, a: float):
+    """x0 + a (x1 - x0) for phases [cycles], along the shorter way round the cycle (a
+    course's gait blends; a lead change's mirrored graph, control/kernels.py)."""
+    d = x1 - x0
+    d = d - wp.floor(d + 0.5)
+    return x0 + a * d
+
+
+@wp.func
+def smoothstep(x: float):
+    """0 below 0, 1 above 1, and between them 3x^2 - 2x^3 (zero slope at both ends)."""
     t = wp.clamp(x, 0.0, 1.0)
     return t * t * (3.0 - 2.0 * t)
 
@@ -112,8 +122,8 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
     lag = sch.timing[w, k, 1]  # ... which starts this long after the segment [s]
     t_speed = sch.timing[w, k, 2]  # the speed ramp [s]
     t_turn = sch.timing[w, k, 3]  # the turn's ramp [s]
-    a_speed = _smoothstep((t - sch.t0[w, k]) / wp.max(t_speed, 1.0e-3))
-    a_all = _smoothstep((t - sch.t0[w, k] - lag) / wp.max(t_gait, 1.0e-3))
+    a_speed = smoothstep((t - sch.t0[w, k]) / wp.max(t_speed, 1.0e-3))
+    a_all = smoothstep((t - sch.t0[w, k] - lag) / wp.max(t_gait, 1.0e-3))
     for i in range(p_now.shape[1]):
         x0 = sch.params[w, k - 1, i]
         x1 = sch.params[w, k, i]
@@ -123,12 +133,10 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
         if a >= 1.0:
             p_now[w, i] = x1  # the blend is over: the segment's own values, exactly
         elif sch.circular[i] != 0:
-            d = x1 - x0
-            d = d - wp.floor(d + 0.5)  # the shorter way round the cycle
-            p_now[w, i] = x0 + a * d
+            p_now[w, i] = phase_lerp(x0, x1, a)
         else:
             p_now[w, i] = x0 + a * (x1 - x0)
-    a_turn = _smoothstep((t - sch.t0[w, k]) / wp.max(t_turn, 1.0e-3))
+    a_turn = smoothstep((t - sch.t0[w, k]) / wp.max(t_turn, 1.0e-3))
     return sch.turn[w, k - 1] + a_turn * (sch.turn[w, k] - sch.turn[w, k - 1])
 
 
