@@ -15,7 +15,8 @@ fewer pushes survived, and a lower f_obj. Writes results/optimization.{md,json}.
 The gate: the search scores 4 pushes of 0.5-1x the gait's level; users judge a gait on
 many pushes at the full level. So the shipped file is the point furthest along the segment
 from the hand-set defaults to the search's best (alpha = 1, 0.875, ..., 0.125; every point
-is within the bounds) that beats the hand-set on every measure over *other* draws than
+is within the bounds) that beats the hand-set on every measure, and runs within 5% of its target speed
+(the issue's target, where a slow hand-set would allow more), over *other* draws than
 the report's (GATE_PUSHES random pushes with seed GATE_SEED, GATE_STARTS starts x 20 s with seed
 GATE_START_SEED), and on the bench's 8-push sweep (deterministic: the issue's own measure).
 Where none does, the point that misses the fewest measures, by the least, is shipped, and
@@ -70,7 +71,13 @@ SEARCH_OPTIONS = {
         *("--skills", "turn,slope,rough:4", "--population", "16"),
     ],
     "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
-    "transverse_gallop": ["--pushes", "16"],
+    # from the file shipped at 46a17c9, with the bench's sweeps, steps and turns in its
+    # trials; its best gated with the hand-set's lead change (the search predates it)
+    "transverse_gallop": [
+        *("--pushes", "12", "--push-floor", "1", "--sweep-phases", "4", "--sweep-force", "70"),
+        *("--skills", "turn:2", "--step-up", "0.04", "--step-down", "0.05", "--sweep-start", "exact"),
+        *("--population", "16", "--step", "0.05", "--params", "data/search_starts/transverse_gallop.toml"),
+    ],
     "rotary_gallop": [
         *("--step-up", "0.02", "--step-down", "0.06", "--population", "16"),
         *("--params", "data/search_starts/rotary_gallop.toml"),
@@ -277,9 +284,10 @@ def _gate_measures(dog, gait, params) -> dict:
 def gate(dog, gait, searched: np.ndarray):
     """(alpha, parameters, rows tried): the largest alpha in GATE_ALPHAS whose point
     hand-set + alpha (searched - hand-set) beats the hand-set on every measure over the
-    gate's own draws, then refined by GATE_REFINE bisections between it and the failing
-    alpha above it (the largest passing point wins); if none passes, fallback_alpha's
-    choice among those tried."""
+    gate's own draws and runs within SPEED_TOL of its target speed (gate_verdict), then
+    refined by GATE_REFINE bisections between it and the failing alpha above it (the
+    largest passing point wins); if none passes, fallback_alpha's choice among those
+    tried."""
     h = gait.params.default.copy()
     ref = _gate_measures(dog, gait, None)
     rows = [{"alpha": 0.0, **ref}]
@@ -291,7 +299,7 @@ def gate(dog, gait, searched: np.ndarray):
         # and the canter's point at alpha 0.25 held 89.5 N unrounded, 86.4 N as written
         p = as_written(h + alpha * (searched - h))
         m = _gate_measures(dog, gait, p)
-        v = compare_measures(ref, m)
+        v = gate_verdict(ref, m)
         ok = v["all"]
         rows.append({"alpha": alpha, **m, "beats": ok, "missed": [k for k, x in v.items() if k != "all" and not x]})
         print(f"  gate {gait.name} alpha {alpha:g}: {m} -> {'pass' if ok else 'no'}", flush=True)
@@ -315,19 +323,31 @@ def gate(dog, gait, searched: np.ndarray):
     return alpha, as_written(h + alpha * (searched - h)), rows
 
 
+def gate_verdict(h: dict, o: dict) -> dict:
+    """compare_measures(h, o) and, as "speed_target", the issue's speed target for a
+    shipped file: a speed error within SPEED_TOL. Beating the hand-set allows a slow
+    hand-set's error; the gate does not, since it would ship a file that misses the
+    target (the transverse gallop's hand-set runs 5.1% slow on the gate's starts, and
+    its search's best 5.05%: no larger, so passing, but slow)."""
+    v = compare_measures(h, o)
+    v["speed_target"] = o["speed_error"] <= SPEED_TOL
+    v["all"] = v["all"] and v["speed_target"]
+    return v
+
+
 def shortfall(h: dict, o: dict) -> float:
-    """How far o misses h on the measures compare_measures() fails, each relative to its
-    own scale, summed: falls per world of the trial, the speed error beyond the allowed
-    one in units of SPEED_TOL, the random pushes and the weakest push as fractions of the
+    """How far o misses h on the measures gate_verdict() fails, each relative to its
+    own scale, summed: falls per world of the trial, the speed error beyond SPEED_TOL in
+    units of SPEED_TOL, the random pushes and the weakest push as fractions of the
     hand-set's, f_obj as a fraction of the hand-set's, and per skill trial the starts
     short as a fraction of the hand-set's starts passed (a turn lost in every start costs
     1, one start of 12 costs 1/12). 0 where o misses nothing."""
-    v = compare_measures(h, o)
+    v = gate_verdict(h, o)
     out = 0.0
     if not v["falls"]:
         out += (o["fallen_worlds"] - h["fallen_worlds"]) / GATE_STARTS
-    if not v["speed"]:
-        out += (o["speed_error"] - max(h["speed_error"], SPEED_TOL)) / SPEED_TOL
+    if not v["speed_target"]:  # (a speed error above the hand-set's is above SPEED_TOL too)
+        out += (o["speed_error"] - SPEED_TOL) / SPEED_TOL
     if not v["pushes"]:
         out += (h["pushes"] - o["pushes"]) / max(h["pushes"], 1e-9)
     if not v["f_obj"]:
@@ -715,7 +735,7 @@ def report(res) -> str:
             "",
             "Gate alpha: the shipped file is hand-set + alpha x (search's best - hand-set), the largest alpha of "
             f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} (then {GATE_REFINE} bisections towards the failing one above) "
-            "that beat the hand-set on every measure over the gate's own "
+            "that beat the hand-set on every measure and ran within 5% of its target speed over the gate's own "
             f"draws ({GATE_PUSHES} random pushes, {GATE_STARTS} starts x 20 s, the skill trials from "
             f"{GATE_SKILL_STARTS} other starts; not the ones above) and on the 8-push sweep and the step sweep "
             "(no draw: the same sweeps as the bench's).",

@@ -710,12 +710,12 @@ def test_lead_change_acts_on_turns_away_from_the_lead_only(dog):
     from warpquad.cases import CaseBatch, run_batch
 
     g = wq.load_gait("transverse_gallop")
-    off = g.params.default.copy()
-    touch = {k: (off[g.params.index(f"liftoff_{k}")] + off[g.params.index(f"swing_{k}")]) % 1.0 for k in ("LF", "RF")}
+    on = g.params.default.copy()
+    touch = {k: (on[g.params.index(f"liftoff_{k}")] + on[g.params.index(f"swing_{k}")]) % 1.0 for k in ("LF", "RF")}
     assert (touch["RF"] - touch["LF"]) % 1.0 < 0.5  # a right lead
-    assert off[g.params.index("lead_change")] == 0.0  # off in every gait file (docs/controller.md)
-    on = off.copy()
-    on[g.params.index("lead_change")] = 1.0
+    assert on[g.params.index("lead_change")] == 1.0  # on in its hand-set (docs/controller.md)
+    off = on.copy()
+    off[g.params.index("lead_change")] = 0.0
     turn = np.radians(20.0)
     P = np.stack([off, on] * 3)
     b = CaseBatch.make(

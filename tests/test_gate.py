@@ -119,6 +119,19 @@ def test_skip_search_refuses_to_rebuild_another_search(tmp_path, opt, monkeypatc
     assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
+def test_the_gate_holds_the_speed_target_where_a_slow_hand_set_would_allow_more(opt):
+    """Beating the hand-set allows its speed error where it is above 5%; the gate also
+    asks for the issue's target (within SPEED_TOL), and the fallback counts the miss."""
+    slow = {**HAND, "speed_error": 0.0514}
+    point = {**HAND, "f_obj": 40.0, "speed_error": 0.0505}
+    assert opt.compare_measures(slow, point)["all"]  # no slower than the hand-set: beats it
+    v = opt.gate_verdict(slow, point)
+    assert not v["all"] and not v["speed_target"] and v["speed"]
+    assert opt.shortfall(slow, point) == pytest.approx(0.0005 / opt.SPEED_TOL)
+    assert opt.gate_verdict(slow, {**point, "speed_error": 0.049})["all"]
+    assert opt.shortfall(slow, {**point, "speed_error": 0.049}) == 0.0
+
+
 def test_gate_bisects_towards_the_failing_eighth_above(opt, monkeypatch):
     """The gate takes the first eighth that passes, then bisects GATE_REFINE times towards
     the failing one above it and ships the largest point that passed; a pass at alpha 1
@@ -139,7 +152,7 @@ def test_gate_bisects_towards_the_failing_eighth_above(opt, monkeypatch):
         (0.05, 0.0, list(opt.GATE_ALPHAS)),
     ):
         monkeypatch.setattr(
-            opt, "compare_measures", lambda h, m, t=threshold: {"x": m["alpha"] <= t, "all": m["alpha"] <= t}
+            opt, "gate_verdict", lambda h, m, t=threshold: {"x": m["alpha"] <= t, "all": m["alpha"] <= t}
         )
         alpha, p, rows = opt.gate(None, Gait(), np.ones(1))
         assert alpha == shipped and [r["alpha"] for r in rows[1:]] == tried

@@ -28,13 +28,19 @@ def usable_cores() -> int:
 
 
 def git_commit() -> str:
-    """The repository's HEAD commit (short), or 'unknown'."""
+    """The repository's HEAD commit (short), with "-dirty" where tracked files differ from
+    it (a result measured on uncommitted changes must not pass for HEAD's), or 'unknown'."""
     try:
         root = Path(__file__).resolve().parents[2]
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5
-        )
-        return out.stdout.strip() or "unknown"
+
+        def git(*args):
+            return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=5)
+
+        head = git("rev-parse", "--short", "HEAD").stdout.strip()
+        if not head:
+            return "unknown"
+        dirty = git("status", "--porcelain", "--untracked-files=no").stdout.strip()
+        return head + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
