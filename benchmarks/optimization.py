@@ -78,9 +78,13 @@ SEARCH_OPTIONS = {
         *("--skills", "turn:2", "--step-up", "0.04", "--step-down", "0.05", "--sweep-start", "exact"),
         *("--population", "16", "--step", "0.05", "--params", "data/search_starts/transverse_gallop.toml"),
     ],
+    # from the file shipped at 46a17c9, with the transverse gallop's trials at its own
+    # sweep force and steps (that file's search, from the one shipped at 9d22e5a with 8
+    # step trials, and why: results/search_log.md)
     "rotary_gallop": [
-        *("--step-up", "0.02", "--step-down", "0.06", "--population", "16"),
-        *("--params", "data/search_starts/rotary_gallop.toml"),
+        *("--pushes", "12", "--push-floor", "1", "--sweep-phases", "4", "--sweep-force", "65"),
+        *("--skills", "turn:2", "--step-up", "0.02", "--step-down", "0.06", "--sweep-start", "exact"),
+        *("--population", "16", "--step", "0.05", "--params", "data/search_starts/rotary_gallop_46a17c9.toml"),
     ],
 }
 # The gate's points along hand-set -> best, in eighths: with quarters the walk's point at
