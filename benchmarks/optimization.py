@@ -327,6 +327,12 @@ def gate(dog, gait, searched: np.ndarray):
     return alpha, as_written(h + alpha * (searched - h)), rows
 
 
+def meets_speed_target(o: dict) -> bool:
+    """The issue's speed target for a shipped file: a speed error within SPEED_TOL (the
+    gate's "speed_target", the report's "speed_5pct")."""
+    return o["speed_error"] <= SPEED_TOL
+
+
 def gate_verdict(h: dict, o: dict) -> dict:
     """compare_measures(h, o) and, as "speed_target", the issue's speed target for a
     shipped file: a speed error within SPEED_TOL. Beating the hand-set allows a slow
@@ -334,7 +340,7 @@ def gate_verdict(h: dict, o: dict) -> dict:
     target (the transverse gallop's hand-set runs 5.1% slow on the gate's starts, and
     its search's best 5.05%: no larger, so passing, but slow)."""
     v = compare_measures(h, o)
-    v["speed_target"] = o["speed_error"] <= SPEED_TOL
+    v["speed_target"] = meets_speed_target(o)
     v["all"] = v["all"] and v["speed_target"]
     return v
 
@@ -435,7 +441,7 @@ def targets(row) -> dict:
     out = {
         "beats": row["beats_hand_set"]["all"],
         "no_falls": o["fallen_worlds"] == 0,
-        "speed_5pct": o["speed_error"] <= SPEED_TOL,
+        "speed_5pct": meets_speed_target(o),
         "f_obj_ratio": o["f_obj"] <= F_OBJ_RATIO_TARGET * h["f_obj"],
     }
     if row["gait"] in HELD_OUT_TARGET and "held_out" in row:
