@@ -9,6 +9,7 @@ from warpquad.constants import LEG_PREFIXES
 from warpquad.control import kernels as CK
 from warpquad.control.gait import GAITS
 from warpquad.control.model import leg_geometry
+from warpquad.quat import quat_conj, quat_mul
 from warpquad.sim import kernels as K
 
 wp.set_module_options({"enable_backward": False})
@@ -287,3 +288,30 @@ def test_flight_comp_lifts_a_gallop_and_leaves_a_gait_without_flight(dog):
     q[:, i] = [0.0, 1.0]
     tr = wq.rollout(dog, pace, 1.5, params=q, worlds=2, seed=None)
     assert np.array_equal(tr.body_pos[:, 0], tr.body_pos[:, 1])
+
+
+def test_spine_yaw_gain_stiffens_the_backs_yaw_alone(dog):
+    """spine_yaw_gain (docs/controller.md): a sideways shove on the chest of a walking dog
+    twists its back; with the spine's yaw gain raised the chest's heading stays closer to
+    the pelvis's, while the back's roll (the chest's about the pelvis's forward axis, which
+    keeps spine_gain) is stiffened much less. At 0 it is the controller without it (the
+    bit-for-bit comparison is in the docs)."""
+    g = wq.load_gait("walk")
+    i = g.params.index("spine_yaw_gain")
+    g.params.upper[i] = 2.0  # the gait files fix it at 0 (docs/controller.md)
+    p = np.tile(g.params.default, (2, 1))
+    p[:, i] = [0.0, 2.0]
+    push = [{"link": "chest", "force": [0.0, 120.0, 0.0], "start": 2.0, "duration": 0.2, "worlds": [0, 1]}]
+    tr = wq.rollout(dog, g, 2.6, params=p, worlds=2, seed=3, pushes=push)
+    assert not tr.fallen.any(), tr.fall_time
+    win = (tr.time >= 2.0) & (tr.time <= 2.6)
+    qc, qp = tr.body("chest")[1][win], tr.body("pelvis")[1][win]
+    rel = quat_mul(quat_conj(qp), qc)  # the chest in the pelvis's frame
+    w, x, y, z = np.moveaxis(rel, -1, 0)
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    yaw_swing = yaw.max(axis=0) - yaw.min(axis=0)
+    roll_swing = roll.max(axis=0) - roll.min(axis=0)
+    assert yaw_swing[1] < 0.7 * yaw_swing[0], yaw_swing
+    # yaw is what changed most: its swing shrank by a larger share than the roll's
+    assert yaw_swing[1] / yaw_swing[0] < roll_swing[1] / roll_swing[0], (yaw_swing, roll_swing)

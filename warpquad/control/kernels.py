@@ -299,6 +299,27 @@ def quat_z(a: float):
 
 
 @wp.func
+def pd_ball_axes(
+    m: Model,
+    st: ControlState,
+    q: wp.array2d(dtype=float),
+    qd: wp.array2d(dtype=float),
+    w: int,
+    link: int,
+    target: wp.quat,
+    gain: wp.vec3,
+):
+    """PD torque on a ball joint toward target (parent-relative), gains = dog's x gain[k] about
+    axis k of the joint's rotation vector (x roll, y pitch, z yaw)."""
+    s = m.qstart[link]
+    d = m.dstart[link]
+    qj = wp.normalize(quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3]))
+    e = quat_rotvec(wp.quat_inverse(target) * qj)
+    for k in range(3):
+        st.tau[w, d + k] = st.tau[w, d + k] - gain[k] * (m.dof_kp[d + k] * e[k] + m.dof_kd[d + k] * qd[w, d + k])
+
+
+@wp.func
 def pd_ball(
     m: Model,
     st: ControlState,
@@ -310,12 +331,7 @@ def pd_ball(
     gain: float,
 ):
     """PD torque on a ball joint toward target (parent-relative), gains = dog's x gain."""
-    s = m.qstart[link]
-    d = m.dstart[link]
-    qj = wp.normalize(quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3]))
-    e = quat_rotvec(wp.quat_inverse(target) * qj)
-    for k in range(3):
-        st.tau[w, d + k] = st.tau[w, d + k] - gain * (m.dof_kp[d + k] * e[k] + m.dof_kd[d + k] * qd[w, d + k])
+    pd_ball_axes(m, st, q, qd, w, link, target, wp.vec3(gain, gain, gain))
 
 
 @wp.func
@@ -646,8 +662,13 @@ def control(
     q_step = wp.quat_identity()
     if ang > TINY_ANGLE:
         q_step = wp.quat_from_axis_angle(rv / ang, ang / float(nsp))
+    # the back can be stiffer in yaw than in pitch and roll (spine_yaw_gain): stiff in yaw
+    # it holds the leg frames' headings, but stiff in roll it will not lean into a turn
+    # (docs/controller.md)
+    g_sp = p[w, L.P_SPINE_GAIN]
+    g_axes = wp.vec3(g_sp, g_sp, g_sp + p[w, L.P_SPINE_YAW_GAIN])
     for k in range(nsp):
-        pd_ball(m, st, q, qd, w, cm.spine[k], q_step, p[w, L.P_SPINE_GAIN])
+        pd_ball_axes(m, st, q, qd, w, cm.spine[k], q_step, g_axes)
     npitch = p[w, L.P_NECK_PITCH] + p[w, L.P_NECK_AMP] * wp.sin(2.0 * PI * (phi + p[w, L.P_NECK_PHASE]))
     nneck = cm.neck.shape[0]
     for k in range(nneck - 1):

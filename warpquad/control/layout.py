@@ -79,8 +79,9 @@ P_ROUGH_KI = wp.constant(68)  # [-] share of speed_ki used on rough ground (a he
 P_ROUGH_SLOW = wp.constant(69)  # [1/m] rough ground: desired speed / (1 + rough_slow x the ground's relief ahead)
 P_TURN_FRAME_LATERAL = wp.constant(70)  # [-] share of its own turn heading in each frame's lateral-placement velocity
 P_LEAD_CHANGE = wp.constant(71)  # [-] > 0: turning away from its lead, the gait graph blends to its mirror image
+P_SPINE_YAW_GAIN = wp.constant(72)  # [-] added to spine_gain about the spine joints' yaw axis alone
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)
 P_SWING = wp.constant(8)
-P_COUNT = wp.constant(72)
+P_COUNT = wp.constant(73)

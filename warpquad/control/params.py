@@ -80,6 +80,7 @@ PARAMS: dict[str, tuple[str, str]] = {
         "share of its own turn heading in each frame's lateral-placement velocity",
     ),
     "lead_change": ("-", "> 0: turning away from its lead, the gait graph blends to its mirror image"),
+    "spine_yaw_gain": ("-", "added to spine_gain about the spine joints' yaw axis alone"),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)
