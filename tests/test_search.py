@@ -470,3 +470,29 @@ def test_sweep_start_reaches_the_trial_config():
     with pytest.raises(SystemExit) as e:
         p.parse_args([*base, "--sweep-start", "unperturbed"])
     assert e.value.code == 2
+
+
+def test_skill_trials_at_their_own_horizon(dog):
+    """TrialConfig.skill_seconds: the skill trials run in a batch of their own, that long,
+    and a turn is judged over its second half at that horizon (as warpquad.skills judges
+    the bench's); every other trial's case is the one of the config without it, bit for
+    bit, and so is f_obj (the style trials). Too short a horizon for a turn is refused."""
+    g = wq.load_gait("trot")
+    base = TrialConfig(
+        starts=1, pushes=1, seconds=5.5, speed_window=1.0, settle=1.0, push_force=40.0, skills="turn left"
+    )
+    longer = replace(base, skill_seconds=7.0)
+    cands = np.tile(g.params.default, (2, 1))
+    cands[1, g.params.index("vf_kv")] *= 0.9
+    a, b = Evaluator(dog, g, base)(cands), Evaluator(dog, g, longer)(cands)
+    skill = np.repeat(TrialSet(dog, g, longer).skill, len(cands))  # trial-major cases
+    assert skill.sum() == 2 and not a.results.fallen.any() and not b.results.fallen.any()
+    assert np.allclose(a.results.simulated_s, 5.5) and np.allclose(b.results.simulated_s[skill], 7.0)
+    assert np.allclose(b.results.simulated_s[~skill], 5.5)
+    for k in ("fall_time", "speed", "path_speed", "yaw_rate"):
+        assert np.array_equal(getattr(a.results, k)[~skill], getattr(b.results, k)[~skill]), k
+    assert np.array_equal(a.f_obj, b.f_obj)
+    # the turn's window moved (4.75-5.5 s -> 5.5-7 s): its measured heading rate with it
+    assert not np.array_equal(a.results.yaw_rate[skill], b.results.yaw_rate[skill])
+    with pytest.raises(wq.WarpquadError, match="skill_seconds"):
+        replace(base, skill_seconds=4.5).check()

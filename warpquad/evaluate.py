@@ -121,6 +121,12 @@ class TrialConfig:
     step_offsets: int = 4
     # how the sweep and step trials start: "seeded" or "exact" (the module's docstring)
     sweep_start: str = "seeded"
+    # the skill trials' horizon [s]; None: `seconds`, as every trial's, judged over the
+    # last `speed_window` (a turn: its second half). A number: they run this long in a
+    # batch of their own and are judged over the second half of the run or of the turn,
+    # as warpquad.skills (the bench's and the gate's trials, skills.SECONDS = 20 s) does:
+    # at 12 s the walk's rough ground is judged 6-12 s in, short of the bumps it slows on
+    skill_seconds: float | None = None
 
     def step_heights(self) -> tuple[float, ...]:
         """The signed heights of the step trials [m] (> 0 up, < 0 down)."""
@@ -201,6 +207,13 @@ class TrialConfig:
             )
         if self.speed_window >= self.seconds:
             raise WarpquadError(f"trials: speed_window {self.speed_window} must be shorter than seconds {self.seconds}")
+        if self.skill_seconds is not None:
+            v = self.skill_seconds
+            if not (math.isfinite(v) and v > TURN_START + 1.0):
+                raise WarpquadError(
+                    f"trials: skill_seconds must exceed {TURN_START + 1:g} s (a turn starts at "
+                    f"{TURN_START:g} s), got {v}"
+                )
 
 
 class TrialSet:
@@ -349,38 +362,66 @@ class TrialSet:
             for k in range(self.n)
         ]
 
-    def batch(self, cands: np.ndarray, *, features_from: float) -> CaseBatch:
-        """Every candidate on every trial. Case order is trial-major (case = trial x
-        n_cands + candidate), so a candidate's cases spread over the whole batch and the
-        CPU threads' contiguous slices share the work of candidates that fall early."""
+    def horizon(self) -> np.ndarray:
+        """(n,) [s] each trial's horizon: `seconds`, the skill trials' `skill_seconds` where set."""
+        T = np.full(self.n, float(self.cfg.seconds))
+        if self.cfg.skill_seconds is not None:
+            T[self.skill] = float(self.cfg.skill_seconds)
+        return T
+
+    def batches(self, cands: np.ndarray, *, features_from: float) -> list[CaseBatch]:
+        """Every candidate on every trial, as batches of one horizon each whose cases,
+        concatenated, are in batch()'s order: batch() alone, or with `skill_seconds` the
+        trials before the skill trials, the skill trials, and the trials after them."""
+        if self.cfg.skill_seconds is None or not self.skill.any():
+            return [self.batch(cands, features_from=features_from)]
+        at = np.flatnonzero(self.skill)
+        parts = (np.arange(0, at[0]), at, np.arange(at[-1] + 1, self.n))
+        return [self.batch(cands, features_from=features_from, trials=t) for t in parts if len(t)]
+
+    def batch(self, cands: np.ndarray, *, features_from: float, trials=None) -> CaseBatch:
+        """Every candidate on every trial (or on the trials indexed by `trials`, of one
+        horizon: batches()). Case order is trial-major (case = trial x n_cands +
+        candidate), so a candidate's cases spread over the whole batch and the CPU
+        threads' contiguous slices share the work of candidates that fall early."""
         cands = np.atleast_2d(cands)
-        m, n, cfg = len(cands), self.n, self.cfg
-        P = np.tile(cands, (n, 1))
-        trial = np.repeat(np.arange(n), m)
+        m, cfg = len(cands), self.cfg
+        trials = np.arange(self.n) if trials is None else np.asarray(trials, dtype=int)
+        T = self.horizon()[trials]
+        if np.any(T[0] != T):
+            raise WarpquadError("TrialSet.batch: trials of different horizons (use batches())")
+        seconds = float(T[0])
+        P = np.tile(cands, (len(trials), 1))
+        trial = np.repeat(trials, m)
         t_push = push_start(self.gait, P, self.push_phase[trial], cfg.settle)
-        # a turn is measured over its second half (as warpquad.skills does)
+        # a turn is measured over its second half (as warpquad.skills does); the other
+        # trials over the last speed_window, or, skill trials at their own horizon, over
+        # the run's second half (as warpquad.skills does)
         turning = self.turn_rate != 0.0
         ts = self.turn_start
-        speed_from = np.where(turning, ts + 0.5 * (cfg.seconds - ts), cfg.seconds - cfg.speed_window)
+        own = self.skill & (cfg.skill_seconds is not None)
+        rest = np.where(own, 0.5 * seconds, seconds - cfg.speed_window)
+        speed_from = np.where(turning, ts + 0.5 * (seconds - ts), rest)
         terrain = None
-        if any(t is not None for t in self.terrain):
+        if any(self.terrain[k] is not None for k in trials):
             terrain = [Terrain() if self.terrain[k] is None else self.terrain[k] for k in trial]
-        if self.step_rows:
+        if self.step_rows and self.stepped[trials].any():
             edges = self.edges_for(cands)
             first = int(np.flatnonzero(self.stepped)[0])
-            for r, (h, j) in enumerate(self.step_rows):
-                for i in range(m):
-                    terrain[(first + r) * m + i] = Terrain(kind="step", step_x=float(edges[i, j]), step_height=h)
+            for c, k in enumerate(trial):
+                if self.stepped[k]:
+                    h, j = self.step_rows[k - first]
+                    terrain[c] = Terrain(kind="step", step_x=float(edges[c % m, j]), step_height=h)
         return CaseBatch.make(
             P,
-            seconds=cfg.seconds,
+            seconds=seconds,
             start_seed=self.start_seed[trial],
             push_link=self.push_link[trial],
             push_force=self.push_force[trial],
             push_start=np.where(self.pushed[trial], t_push, 0.0),
             push_duration=np.where(self.pushed[trial], cfg.push_duration, 0.0),
             speed_from=speed_from[trial],
-            speed_to=cfg.seconds,
+            speed_to=seconds,
             features_from=features_from,
             turn_rate=self.turn_rate[trial],
             turn_start=self.turn_start[trial],
@@ -473,9 +514,9 @@ class Evaluator:
         cands = np.atleast_2d(np.asarray(cands, dtype=float))
         m, n, cfg = len(cands), self.trials.n, self.cfg
         probe_s = self.trials.probe_sim_s
-        batch = self.trials.batch(cands, features_from=self.features_from)
-        res = self.runner.run(batch)
-        self.cases_run += len(batch)
+        batches = self.trials.batches(cands, features_from=self.features_from)
+        res = CaseResults.concat([self.runner.run(b) for b in batches])
+        self.cases_run += sum(len(b) for b in batches)
         self.sim_seconds += float(res.simulated_s.sum()) + (self.trials.probe_sim_s - probe_s)
         self.wall_s += res.wall_s
         terms = objective_terms(
@@ -492,7 +533,8 @@ class Evaluator:
         stat = {"mean": np.mean, "median": np.median, "max": np.max}[cfg.statistic]
         out = {k: stat(terms[k].reshape(shape)[unpushed], axis=0) for k in TERMS}
         fallen = res.fallen.reshape(shape)
-        early = np.where(fallen, 1.0 - np.clip(res.fall_time.reshape(shape), 0.0, cfg.seconds) / cfg.seconds, 0.0)
+        T = tr.horizon()[:, None]  # each trial's horizon [s]
+        early = np.where(fallen, 1.0 - np.clip(res.fall_time.reshape(shape), 0.0, T) / T, 0.0)
         rel = np.abs(res.speed.reshape(shape) / self.gait.target_speed - 1.0)
         rel = np.where(np.isfinite(rel), rel, 1.0)
         straight = ~tr.skill[:, None]

@@ -161,7 +161,9 @@ class _CMA:
 def _describe_estimate(cfg: SearchConfig, per_case_s: float, trials: int) -> str:
     total = cfg.iterations * cfg.population * trials * per_case_s
     return (
-        f"{cfg.iterations} iterations x {cfg.population} candidates x {trials} trials of {cfg.trials.seconds:g} s; "
+        f"{cfg.iterations} iterations x {cfg.population} candidates x {trials} trials of {cfg.trials.seconds:g} s"
+        + ("" if cfg.trials.skill_seconds is None else f" (the skill trials {cfg.trials.skill_seconds:g} s)")
+        + "; "
         f"estimated {total / 60:.1f} min at {per_case_s * 1e3:.0f} ms per case (less where candidates fall)"
     )
 

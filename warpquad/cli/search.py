@@ -52,6 +52,13 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
             help=f"add a step {way} of this height [m] at each of --step-offsets edge positions (default 0: none)",
         )
     g.add_argument(
+        "--skill-seconds",
+        type=positive_float,
+        default=None,
+        help="run the --skills trials this long [s], judged over the second half of the run or of the turn as "
+        "`warpquad bench`'s skill trials (20 s) are (default: --seconds, judged over its last --speed-window)",
+    )
+    g.add_argument(
         "--step-offsets",
         type=positive_int,
         default=4,
@@ -129,6 +136,7 @@ def trial_config(args):
         step_down=args.step_down,
         step_offsets=args.step_offsets,
         sweep_start=args.sweep_start,
+        skill_seconds=args.skill_seconds,
     )
     cfg.check()
     return cfg
