@@ -348,8 +348,7 @@ def merge(parts: list, label: str) -> Cycles:
 
 
 def _circ_sd(x, mean, axis=0):
-    d = (np.asarray(x) - mean + 0.5) % 1.0 - 0.5
-    return np.sqrt(np.nanmean(d**2, axis=axis))
+    return np.sqrt(np.nanmean(phase_distance(x, mean) ** 2, axis=axis))
 
 
 def _stats(x) -> dict:

@@ -29,7 +29,7 @@ import numpy as np
 
 from .constants import MOCAP_CONTACT_GAP_FRAMES
 from .errors import WarpquadError
-from .trajectory import close_gaps
+from .trajectory import close_gaps, phase_mean
 
 FPS = 60.0
 JOINTS = (
@@ -297,8 +297,7 @@ def gait_features(clip: Clip, *, scale: float | None = None, bins: int = 20, loo
     for k in range(4):
         td = _touchdowns(contacts[:, k], looped)
         if len(td):
-            ang = 2 * np.pi * phase_of(td)
-            ff[k] = (np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)) % 1.0
+            ff[k] = phase_mean(phase_of(td))
     ff[2] = 0.0
     phase = phase_of(np.arange(clip.frames))
     idx = np.minimum((phase * bins).astype(int), bins - 1)

@@ -180,8 +180,7 @@ class Trajectory:
                     if len(inside):
                         ph.append((inside[0] - a) / (b - a))
                 if ph:
-                    ang = 2 * np.pi * np.array(ph)
-                    out[w, f] = (np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)) % 1.0
+                    out[w, f] = phase_mean(ph)
         return out
 
     def summary(self, after: float = 5.0) -> list[dict]:

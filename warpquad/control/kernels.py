@@ -299,7 +299,7 @@ def quat_z(a: float):
 
 
 @wp.func
-def pd_ball_axes(
+def pd_ball(
     m: Model,
     st: ControlState,
     q: wp.array2d(dtype=float),
@@ -310,28 +310,13 @@ def pd_ball_axes(
     gain: wp.vec3,
 ):
     """PD torque on a ball joint toward target (parent-relative), gains = dog's x gain[k] about
-    axis k of the joint's rotation vector (x roll, y pitch, z yaw)."""
+    axis k of the joint's rotation vector (x roll, y pitch, z yaw; wp.vec3(g): g on all three)."""
     s = m.qstart[link]
     d = m.dstart[link]
     qj = wp.normalize(quat_wxyz(q[w, s], q[w, s + 1], q[w, s + 2], q[w, s + 3]))
     e = quat_rotvec(wp.quat_inverse(target) * qj)
     for k in range(3):
         st.tau[w, d + k] = st.tau[w, d + k] - gain[k] * (m.dof_kp[d + k] * e[k] + m.dof_kd[d + k] * qd[w, d + k])
-
-
-@wp.func
-def pd_ball(
-    m: Model,
-    st: ControlState,
-    q: wp.array2d(dtype=float),
-    qd: wp.array2d(dtype=float),
-    w: int,
-    link: int,
-    target: wp.quat,
-    gain: float,
-):
-    """PD torque on a ball joint toward target (parent-relative), gains = dog's x gain."""
-    pd_ball_axes(m, st, q, qd, w, link, target, wp.vec3(gain, gain, gain))
 
 
 @wp.func
@@ -668,17 +653,17 @@ def control(
     g_sp = p[w, L.P_SPINE_GAIN]
     g_axes = wp.vec3(g_sp, g_sp, g_sp + p[w, L.P_SPINE_YAW_GAIN])
     for k in range(nsp):
-        pd_ball_axes(m, st, q, qd, w, cm.spine[k], q_step, g_axes)
+        pd_ball(m, st, q, qd, w, cm.spine[k], q_step, g_axes)
     npitch = p[w, L.P_NECK_PITCH] + p[w, L.P_NECK_AMP] * wp.sin(2.0 * PI * (phi + p[w, L.P_NECK_PHASE]))
     nneck = cm.neck.shape[0]
     for k in range(nneck - 1):
-        pd_ball(m, st, q, qd, w, cm.neck[k], quat_y(npitch / float(nneck - 1)), p[w, L.P_NECK_GAIN])
-    pd_ball(m, st, q, qd, w, cm.neck[nneck - 1], quat_y(p[w, L.P_HEAD_PITCH]), p[w, L.P_NECK_GAIN])
+        pd_ball(m, st, q, qd, w, cm.neck[k], quat_y(npitch / float(nneck - 1)), wp.vec3(p[w, L.P_NECK_GAIN]))
+    pd_ball(m, st, q, qd, w, cm.neck[nneck - 1], quat_y(p[w, L.P_HEAD_PITCH]), wp.vec3(p[w, L.P_NECK_GAIN]))
     for k in range(cm.tail.shape[0]):
         tp = float(0.0)
         if k == 0:
             tp = p[w, L.P_TAIL_PITCH]
-        pd_ball(m, st, q, qd, w, cm.tail[k], quat_y(tp), p[w, L.P_TAIL_GAIN])
+        pd_ball(m, st, q, qd, w, cm.tail[k], quat_y(tp), wp.vec3(p[w, L.P_TAIL_GAIN]))
 
     # -- 3./4. legs -----------------------------------------------------------------
     n_stance_front = int(0)
@@ -839,7 +824,7 @@ def control(
             d = wp.transpose(R_lf) @ (pos - p_hip)
             roll, th = leg_ik(cm, leg, d, beta_m - th_off, beta_t)
             gain = p[w, L.P_SWING_GAIN]
-            pd_ball(m, st, q, qd, w, up, quat_x(roll) * quat_y(th[0]), gain)
+            pd_ball(m, st, q, qd, w, up, quat_x(roll) * quat_y(th[0]), wp.vec3(gain))
             for k in range(3):
                 pd_hinge(m, st, q, qd, w, cm.leg_links[leg, k + 1], th[k + 1], gain)
             # gravity compensation of the swing leg's links, from the leg frame
