@@ -169,6 +169,32 @@ def test_sweep_trials_are_the_sweeps_pushes_appended(dog):
     assert not sc.feasible[0] and sc.falls[0] >= 1  # 3 kN for 0.2 s topples it
 
 
+def test_sweep_rungs_run_the_ladder_below(dog):
+    """sweep_rungs K: the sweep trials also at the K - 1 forces below the sweep force, on
+    the push sweep's ladder (SweepConfig.tol apart), appended after the first rung's, which
+    stay what they were (draws, forces, kinds), as do the drawn trials; rungs that would
+    reach 0 N, or K < 1, are refused."""
+    from warpquad.robustness import PUSHES, SweepConfig
+
+    g = wq.load_gait("trot")
+    one = TrialSet(dog, g, replace(TINY, sweep_phases=2, sweep_force=25.0))
+    three = TrialSet(dog, g, replace(TINY, sweep_phases=2, sweep_force=25.0, sweep_rungs=3))
+    assert three.n == one.n + 32
+    for k in ("start_seed", "push_force", "push_link", "push_phase"):
+        np.testing.assert_array_equal(getattr(three, k)[: one.n], getattr(one, k))
+    rows = three.describe()[one.n :]
+    tol = SweepConfig.tol
+    assert [r["force_n"] for r in rows] == [25.0 - tol] * 16 + [25.0 - 2 * tol] * 16
+    assert [r["kind"] for r in rows[:8]] == [f"sweep {lf}/{d} at {25.0 - tol:g} N" for lf, d in PUSHES]
+    assert [r["phase"] for r in rows[:16]] == [0.0] * 8 + [0.5] * 8
+    base = one.describe()[one.n - 16 :]
+    assert [(r["link"], r["direction_deg"]) for r in rows[:16]] == [(r["link"], r["direction_deg"]) for r in base]
+    with pytest.raises(wq.WarpquadError, match="sweep_rungs"):
+        replace(TINY, sweep_rungs=0).check()
+    with pytest.raises(wq.WarpquadError, match="below 0"):
+        TrialSet(dog, g, replace(TINY, sweep_phases=1, sweep_force=10.0, sweep_rungs=3))
+
+
 def test_skill_trials_constrain_but_do_not_score(dog):
     """skills appends the gait's skill trials (turns, slopes) after the drawn ones, which
     stay what they were; f_obj is still the straight trials'; a candidate is feasible only

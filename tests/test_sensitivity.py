@@ -73,3 +73,27 @@ def test_sensitivity_subset_holds_the_rest(dog, tmp_path):
     settings = json.loads((tmp_path / "settings.json").read_text())
     assert settings["sampled"] == ["lf_kp", "sfp"]
     assert "2 parameters" in (tmp_path / "sensitivity.md").read_text()
+
+
+def test_sensitivity_de_moves_resume_and_refuse_a_change(dog, tmp_path):
+    """moves="de": emcee's differential-evolution mixture samples the same target; a chain
+    resumes to the one run straight, its report names the moves, and resuming it with the
+    stretch move is refused (one line naming the setting); an unknown move is refused."""
+    pytest.importorskip("emcee")
+    pytest.importorskip("h5py")
+    g = wq.load_gait("trot")
+    trials = TrialConfig(starts=1, pushes=0, seconds=0.4, speed_window=0.2, speed_tol=0.9)
+    kw = dict(trials=trials, seed=2, threads=1, free=["lf_kp", "sfp"], moves="de")
+    a = run_sensitivity(dog, g, g.params.default, steps=8, out_dir=tmp_path / "a", **kw)
+    run_sensitivity(dog, g, g.params.default, steps=4, out_dir=tmp_path / "b", **kw)
+    b = run_sensitivity(dog, g, g.params.default, steps=8, out_dir=tmp_path / "b", resume=True, **kw)
+    assert [p["mean"] for p in a["parameters"]] == [p["mean"] for p in b["parameters"]]
+    assert a["moves"] == "de" and "differential-evolution" in (tmp_path / "a" / "sensitivity.md").read_text()
+    stretch = run_sensitivity(dog, g, g.params.default, steps=8, out_dir=tmp_path / "c", **dict(kw, moves="stretch"))
+    assert [p["mean"] for p in stretch["parameters"]] != [p["mean"] for p in a["parameters"]]
+    with pytest.raises(wq.WarpquadError, match="moves was 'de', now 'stretch'"):
+        run_sensitivity(
+            dog, g, g.params.default, steps=12, out_dir=tmp_path / "b", resume=True, **dict(kw, moves="stretch")
+        )
+    with pytest.raises(wq.WarpquadError, match="--moves"):
+        run_sensitivity(dog, g, g.params.default, steps=2, **dict(kw, moves="walk"))

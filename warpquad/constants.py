@@ -48,6 +48,10 @@ CMA_SIGMA0 = 0.1  # cma: the initial step
 # `--sweep-start`): each from a seeded perturbation, or exactly as the sweeps run.
 SWEEP_STARTS = ("seeded", "exact")
 
+# emcee's proposal moves in the sensitivity probe (warpquad.sensitivity, `--moves`): its
+# stretch move, or a differential-evolution mixture.
+EMCEE_MOVES = ("stretch", "de")
+
 # The step sweep's heights [m], each up and down (warpquad.robustness.step_sweep, the
 # bench, `warpquad steps`, the search's exact step trials): 2-cm rungs, and issue 12's
 # 5-cm target. A gait's step height is the highest rung with every rung up to it held.

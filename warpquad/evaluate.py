@@ -12,7 +12,11 @@ A trial set (TrialConfig -> TrialSet) is fixed once per search from its seed:
   the chest or the pelvis, from ahead, behind, left or right) at the full push level (or
   at `sweep_force`), at phases k / sweep_phases. Random draws can miss the one push a
   candidate cannot take, and the bench scores the weakest of these 8; a search that must
-  keep them says so here;
+  keep them says so here. With `sweep_rungs` K > 1 they also run at the K - 1 forces
+  below that on the sweep's ladder (SweepConfig.tol apart): the sweep credits a force
+  only when every force below it holds too, and survival is not monotone in force (the
+  walk's eighth search kept all 32 of its 75-N sweep trials and its best, at its gate,
+  fell at 70 N: 65 N on the sweep);
 - `skills`: the gait's skill trials of the named kinds (warpquad.skills: "turn" left and
   right at the gait's rate from TURN_START, "slope" up and down, "rough" ground), one
   each from its own seeded start, or K each for an item written "name:K" ("rough:4":
@@ -61,7 +65,7 @@ from .control.gait import load_gait
 from .errors import WarpquadError
 from .objective import objective_terms
 from .reference import Reference, load_reference
-from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, push_start, step_edges, step_edges_of
+from .robustness import DIRECTIONS, LEG_FRAMES, PUSHES, SweepConfig, push_start, step_edges, step_edges_of
 from .skills import PATH_SPEED_TOL, TURN_START, TURN_TOL, UNEVEN_MIN_SPEED, turn_errors
 from .skills import trials as skill_trials
 from .terrain import Terrain
@@ -109,6 +113,9 @@ class TrialConfig:
     # random pushes' level differ by 2 x for the walk (75 against 150 N): one level cannot
     # ask both of a search
     sweep_force: float | None = None
+    # the sweep trials at this many rungs of the sweep's ladder, down from their force (1:
+    # that force alone)
+    sweep_rungs: int = 1
     # + the gait's skill trials named here, comma-separated: kinds (turn, slope, rough) or
     # single trials (turn left, turn right, slope up, slope down), each optionally
     # ":K", run from K starts (default 1): "turn,rough:4"
@@ -173,6 +180,8 @@ class TrialConfig:
             raise WarpquadError(f"trials: pushes must be >= 0, got {self.pushes}")
         if self.sweep_phases < 0:
             raise WarpquadError(f"trials: sweep_phases must be >= 0, got {self.sweep_phases}")
+        if self.sweep_rungs < 1:
+            raise WarpquadError(f"trials: sweep_rungs must be >= 1, got {self.sweep_rungs}")
         for k in ("seconds", "push_duration", "settle", "speed_window", "speed_tol"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
@@ -240,19 +249,30 @@ class TrialSet:
         kind = ["start" if not p else "push" for p in pushed]
         # the sweep trials (appended, from a stream of their own: the drawn trials stay
         # what they were without them)
-        ns = len(PUSHES) * cfg.sweep_phases
+        ns1 = len(PUSHES) * cfg.sweep_phases  # at the sweep force ...
+        ns = ns1 * cfg.sweep_rungs  # ... and at the rungs below it, after those
         if ns:
             srng = np.random.default_rng([cfg.seed, 7412])
-            seeds = np.full(ns, -1) if exact else srng.integers(0, 2**31 - 1, ns)
+            seeds = np.full(ns1, -1) if exact else srng.integers(0, 2**31 - 1, ns1)
+            if cfg.sweep_rungs > 1:  # drawn after the first rung's: those stay as they were
+                more = ns - ns1
+                seeds = np.concatenate([seeds, np.full(more, -1) if exact else srng.integers(0, 2**31 - 1, more)])
             start_seed = np.concatenate([start_seed, seeds])
             pushed = np.concatenate([pushed, np.ones(ns, dtype=bool)])
             sweep = [(lf, d, k / cfg.sweep_phases) for k in range(cfg.sweep_phases) for lf, d in PUSHES]
-            link_names += [LEG_FRAMES[lf] for lf, _, _ in sweep]
-            phase = np.concatenate([phase, [ph for _, _, ph in sweep]])
-            sweep_level = level if cfg.sweep_force is None else cfg.sweep_force
-            force = np.concatenate([force, np.full(ns, float(sweep_level))])
-            push_dir = np.concatenate([push_dir, [DIRECTIONS[d] for _, d, _ in sweep]])
-            kind += [f"sweep {lf}/{d}" for lf, d, _ in sweep]
+            sweep_level = float(level if cfg.sweep_force is None else cfg.sweep_force)
+            rung_force = [sweep_level - r * SweepConfig.tol for r in range(cfg.sweep_rungs)]
+            if rung_force[-1] <= 0.0:
+                raise WarpquadError(
+                    f"trials: sweep_rungs {cfg.sweep_rungs} x {SweepConfig.tol:g} N reach below 0 from "
+                    f"the sweep force {sweep_level:g} N"
+                )
+            for r, f_r in enumerate(rung_force):
+                link_names += [LEG_FRAMES[lf] for lf, _, _ in sweep]
+                phase = np.concatenate([phase, [ph for _, _, ph in sweep]])
+                force = np.concatenate([force, np.full(ns1, f_r)])
+                push_dir = np.concatenate([push_dir, [DIRECTIONS[d] for _, d, _ in sweep]])
+                kind += [f"sweep {lf}/{d}" + ("" if r == 0 else f" at {f_r:g} N") for lf, d, _ in sweep]
         # unpushed trials appended after those, in groups, each from a stream of its own
         # (so a group leaves the other trials' draws as they were): (group, stream,
         # [(kind, turn rate [rad/s], turn start [s], terrain)])

@@ -22,6 +22,12 @@ parameters: acceptance 0.02 and an autocorrelation time near 50 steps, so about 
 steps of 140 walkers to mix, hours on two cores); a handful of parameters mixes in a
 budget, and answers how tightly the score holds those around the file's point.
 
+Moves: emcee's default stretch move, or `moves="de"`, a mixture of differential-evolution
+moves (emcee.moves.DEMove 0.8, DESnookerMove 0.2, the mixture emcee's documentation
+suggests for correlated targets): a proposal along the difference of two other walkers
+follows the correlations of the target (the trot's eight-parameter subset has pairs at
+r = +0.84), where the stretch move's tau_int grows with them.
+
 The sampler's state lives in emcee's HDF backend (DIR/chain.h5), so a run resumes, also
 to more steps; DIR/settings.json keeps what the chain was made with (parameters sampled,
 start point, temperature, walkers, trials), and a resume with other settings is refused.
@@ -34,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import EMCEE_MOVES
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .evaluate import Evaluator, TrialConfig
@@ -43,6 +50,17 @@ MIX_FACTOR = 50  # steps per autocorrelation time for a chain to count as mixed
 PINNED_EDGE = 0.02  # within 2% of the range of a bound ...
 PINNED_FRACTION = 0.3  # ... for 30% of the samples: pinned
 TAU_EVERY = 50  # steps between autocorrelation estimates in the progress report
+
+
+def emcee_moves(moves: str):
+    """emcee's `moves` argument for an EMCEE_MOVES name (None: emcee's default stretch move)."""
+    import emcee
+
+    if moves == "stretch":
+        return None
+    if moves == "de":
+        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+    raise WarpquadError(f"sensitivity: --moves: {moves!r} is not one of {', '.join(EMCEE_MOVES)}")
 
 
 def autocorrelation(chain: np.ndarray) -> np.ndarray | None:
@@ -98,6 +116,7 @@ def _check_settings(path: Path, settings: dict):
     if not path.exists():
         return
     old = read_json(path, "sensitivity settings file")
+    old.setdefault("moves", "stretch")  # chains from before the option used emcee's default
     for k, v in settings.items():
         if old.get(k) != v:
             raise WarpquadError(f"{path}: cannot resume: {k} was {old.get(k)!r}, now {v!r}")
@@ -124,6 +143,7 @@ def run_sensitivity(
     device: str = "cpu",
     progress=None,
     runner=None,
+    moves: str = "stretch",
 ) -> dict:
     """Sample around `params` (P,) and report per-parameter spread, correlations, mixing.
 
@@ -139,8 +159,11 @@ def run_sensitivity(
         resume: continue the chain in out_dir/chain.h5 (a larger steps extends it).
         progress: callback(step, steps, best f_obj, tau_int estimate or None).
         runner: a CaseBatch runner (default in-process; warpquad.distributed for Ray).
+        moves: emcee's proposal, one of EMCEE_MOVES (module docstring).
     """
     import emcee
+
+    move_list = emcee_moves(moves)
 
     gait = load_gait(gait)
     space = gait.params
@@ -179,6 +202,7 @@ def run_sensitivity(
                 "tau": tau,
                 "walkers": int(walkers),
                 "seed": int(seed),
+                "moves": moves,
                 "trials": json.loads(json.dumps(ev.describe())),  # as settings.json will read back (lists)
             }
             if resume:
@@ -201,7 +225,7 @@ def run_sensitivity(
                 del done_before
         elif resume:
             raise WarpquadError("sensitivity: --resume needs --out")
-        sampler = emcee.EnsembleSampler(walkers, ndim, log_prob, vectorize=True, backend=backend)
+        sampler = emcee.EnsembleSampler(walkers, ndim, log_prob, vectorize=True, backend=backend, moves=move_list)
         done = backend.iteration if (backend is not None and resume) else 0
         if done == 0:
             rng = np.random.default_rng(seed)
@@ -269,6 +293,7 @@ def run_sensitivity(
         "gait": gait.name,
         "walkers": walkers,
         "steps": n_steps,
+        "moves": moves,
         "sampled": names,
         "held": int(space.free.sum()) - ndim,
         "trials": ev.describe(),
@@ -308,12 +333,16 @@ def run_sensitivity(
     return res
 
 
+_MOVE_WORDS = {"stretch": "stretch move", "de": "differential-evolution moves: DE 0.8, snooker 0.2"}
+
+
 def format_report(res: dict) -> str:
     """Markdown: the parameters from most to least sensitive, and the strongest correlations."""
     lines = [
         f"# Sensitivity of the {res['gait']} controller",
         "",
-        f"emcee, {res['walkers']} walkers x {res['steps']} steps, each walker on "
+        f"emcee ({_MOVE_WORDS[res.get('moves', 'stretch')]}), {res['walkers']} walkers x {res['steps']} steps, "
+        "each walker on "
         f"{len(res['trials']['trials'])} trial(s) of {res['trials']['config']['seconds']:g} s; "
         f"log p = -score / {res['tau']:.4g}; acceptance {res['acceptance']:.2f}; f_obj at the start "
         f"{res['f_obj_start']:.4f}. "

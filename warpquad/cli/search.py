@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..constants import (
     CMA_SIGMA0,
+    EMCEE_MOVES,
     GREEDY_P_PERTURB,
     GREEDY_STEP,
     PUSH_FORCE_LOW,
@@ -36,6 +37,13 @@ def trial_options(p, *, starts=4, pushes=4, seconds=12.0):
         type=float,
         default=None,
         help="force of the sweep trials [N] (default: the push level)",
+    )
+    g.add_argument(
+        "--sweep-rungs",
+        type=int,
+        default=1,
+        help="run the sweep trials also at the K - 1 forces below --sweep-force on the push sweep's ladder, "
+        "which the sweep credits only when every force below holds too (default 1: that force alone)",
     )
     g.add_argument(
         "--skills",
@@ -131,6 +139,7 @@ def trial_config(args):
         seed=args.trial_seed,
         sweep_phases=args.sweep_phases,
         sweep_force=args.sweep_force,
+        sweep_rungs=args.sweep_rungs,
         skills=args.skills,
         step_up=args.step_up,
         step_down=args.step_down,
@@ -260,6 +269,7 @@ def cmd_sensitivity(args) -> int:
         device=args.device,
         progress=progress,
         runner=runner,
+        moves=args.moves,
     )
     print(res["mixing"]["verdict"])
     print(f"matters most: {', '.join(res['matters_most'])}")
@@ -343,6 +353,12 @@ def add_parsers(sub):
         type=positive_float,
         default=None,
         help="log p = -score / this (default 5%% of f_obj at the start)",
+    )
+    se.add_argument(
+        "--moves",
+        choices=EMCEE_MOVES,
+        default=EMCEE_MOVES[0],
+        help="emcee's proposal: its stretch move (default) or differential evolution (DE 0.8, snooker 0.2)",
     )
     trial_options(se, starts=1, pushes=0, seconds=6.0)
     ray_options(se)
