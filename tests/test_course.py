@@ -275,6 +275,38 @@ def test_turn_starts_when_asked_and_skills_report(dog):
     assert left["fell"] + (left["turn_rate_deg"] is not None) == 1
 
 
+def test_speed_int0_starts_a_segments_speed_loop(dog):
+    """speed_int0: a course segment that does not slow down starts its speed integral from
+    its own gait's value (here inside the canter's start ramp, where the integral does not
+    move); one that slows down starts from 0, as every segment did before; a case that
+    switches at t = 0 (a straight case beside turning ones, in the case runner) runs as
+    it does alone, whatever its batch holds."""
+    from warpquad.cases import CaseBatch, LocalRunner
+    from warpquad.rollout import Rollout
+
+    c = make_course([(1.0, "canter", 2.5, 0.0), (1.0, "canter", 3.0, 0.0), (1.0, "canter", 2.5, 0.0)])
+    k = c.segments[0].gait.params.index("speed_int0")
+    for seg in c.segments:
+        seg.params[k] = 0.6
+    r = Rollout(dog, c, worlds=1, threads=1)
+    try:
+        for t, want in ((1.05, 0.6), (2.05, 0.0)):  # the canter's speed ramp lasts 3.1 s
+            r.reset(None, seed=0)
+            r.run(t, record_hz=0)
+            assert float(r.state.v_int.numpy()[0]) == pytest.approx(want, abs=1e-6)
+    finally:
+        r.close()
+    g = wq.load_gait("canter")
+    p = g.params.default.copy()
+    p[k] = 0.6
+    kw = dict(seconds=2.0, start_seed=5, speed_from=1.0, speed_to=2.0)
+    lone = LocalRunner(dog, g, threads=1).run(CaseBatch.make(p[None], **kw))
+    both = LocalRunner(dog, g, threads=1).run(
+        CaseBatch.make(np.tile(p, (2, 1)), turn_rate=[0.0, 0.3], turn_start=[0.0, 1.0], **kw)
+    )
+    assert both.speed[0] == lone.speed[0] and both.path_speed[0] == lone.path_speed[0]
+
+
 @wp.kernel
 def _grade(m: K.Model, mid: wp.vec3, heading: wp.vec3, base: float, out: wp.array(dtype=float)):
     out[0] = CK.terrain_grade(m, 0, mid, heading, base)

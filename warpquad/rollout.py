@@ -81,12 +81,15 @@ def rollout_kernel(
         # the commands now (segments of a course blend into each other), into params[w]
         seg = schedule.schedule_segment(sch, w, t)
         turn = schedule.schedule_step(sch, params, w, t, seg)
-        # a new segment's speed loop starts from zero: the speed error integrated in the
-        # last one (a walk below its target) would otherwise push the next gait past its
-        # own (the tour's pace overshot to 1.63 m/s of 1.4 and fell at the trot)
+        # a new segment's speed loop starts from its own gait's speed_int0, not from the
+        # last one's integral: the speed error integrated in the last segment (a walk below
+        # its target) would otherwise push the next gait past its own (the tour's pace
+        # overshot to 1.63 m/s of 1.4 and fell at the trot); from 0, a gait that runs on
+        # its integral (the gallops hold it at its cap) winds it up for seconds after a
+        # transition, below its speed (docs/skills.md)
         if seg != st.segment[w]:
             st.segment[w] = seg
-            st.v_int[w] = 0.0
+            st.v_int[w] = schedule.segment_speed_int0(sch, w, seg)
         CK.control(m, sc, cm, st, ct.active, q, qd, params, w, t, dt, turn)
         falls.judge_fall(m, sc, fm, fs, ct.active, w, t)
         FE.accumulate(m, sc, cm, st, fe, ct.active, params, w, t, step_count[w], dt)

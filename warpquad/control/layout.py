@@ -80,8 +80,9 @@ P_ROUGH_SLOW = wp.constant(69)  # [1/m] rough ground: desired speed / (1 + rough
 P_TURN_FRAME_LATERAL = wp.constant(70)  # [-] share of its own turn heading in each frame's lateral-placement velocity
 P_LEAD_CHANGE = wp.constant(71)  # [-] > 0: turning away from its lead, the gait graph blends to its mirror image
 P_SPINE_YAW_GAIN = wp.constant(72)  # [-] added to spine_gain about the spine joints' yaw axis alone
+P_SPEED_INT0 = wp.constant(73)  # [m] the integrated speed error a course segment of this gait starts from (speed_ki)
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)
 P_SWING = wp.constant(8)
-P_COUNT = wp.constant(73)
+P_COUNT = wp.constant(74)

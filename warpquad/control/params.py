@@ -81,6 +81,7 @@ PARAMS: dict[str, tuple[str, str]] = {
     ),
     "lead_change": ("-", "> 0: turning away from its lead, the gait graph blends to its mirror image"),
     "spine_yaw_gain": ("-", "added to spine_gain about the spine joints' yaw axis alone"),
+    "speed_int0": ("m", "the integrated speed error a course segment of this gait starts from (speed_ki)"),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)

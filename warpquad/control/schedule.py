@@ -108,6 +108,21 @@ def schedule_segment(sch: Schedule, w: int, t: float):
 
 
 @wp.func
+def segment_speed_int0(sch: Schedule, w: int, k: int):
+    """The integrated speed error [m] world w's segment k (> 0) starts its speed loop
+    from: its own parameters' speed_int0 (not the blend's, which at the segment's start
+    are still the last segment's) where it is no slower than the last segment, 0 where it
+    slows down (its speed ramp runs below the dog's speed and the integral winds down from
+    there; from the canter's 1 m, a transverse gallop slowing to a canter fell in 4 of 16
+    tour starts). A segment that starts at t = 0 starts from 0 as the run does: the case
+    runner gives a batch's straight cases a second segment from t = 0 when other cases
+    turn, and a case must run the same whatever its batch holds."""
+    if sch.t0[w, k] <= 0.0 or sch.params[w, k, L.P_SPEED] < sch.params[w, k - 1, L.P_SPEED]:
+        return float(0.0)
+    return sch.params[w, k, L.P_SPEED_INT0]
+
+
+@wp.func
 def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: float, k: int):
     """Write world w's parameters at time t [s], in its segment k (schedule_segment), into
     p_now[w, :]; return its turn rate [rad/s]. One segment: p_now already holds it
