@@ -653,7 +653,9 @@ def search_cell(r) -> str:
         level += f", pushes at {floor:g}-1 x the level"
     sw = t.get("sweep_phases", 0)
     sf = t.get("sweep_force")
-    sweep = (f" + {8 * sw} sweep" + (f" at {sf:g} N" if sf is not None else "")) if sw else ""
+    rungs = t.get("sweep_rungs", 1)
+    at = "" if sf is None else f" at {sf:g} N" if rungs == 1 else f" at {sf:g} N and {rungs - 1} rungs below"
+    sweep = f" + {8 * sw * rungs} sweep{at}" if sw else ""
     sk = t.get("skills", "")
     skills = f" + skills ({sk.replace(',', ', ')})" if sk else ""
     hs = [f"{w} {100 * t[f'step_{w}']:g} cm" for w in ("up", "down") if t.get(f"step_{w}", 0.0)]
