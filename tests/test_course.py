@@ -278,9 +278,9 @@ def test_turn_starts_when_asked_and_skills_report(dog):
 def test_speed_int0_starts_a_segments_speed_loop(dog):
     """speed_int0: a course segment that does not slow down starts its speed integral from
     its own gait's value (here inside the canter's start ramp, where the integral does not
-    move); one that slows down starts from 0, as every segment did before; a case that
-    switches at t = 0 (a straight case beside turning ones, in the case runner) runs as
-    it does alone, whatever its batch holds."""
+    move); one that slows down starts from 0, as every segment did before; a straight case
+    beside a turning one (whose turn is a second segment, in the case runner) runs as it
+    does alone, whatever its batch holds."""
     from warpquad.cases import CaseBatch, LocalRunner
     from warpquad.rollout import Rollout
 

@@ -262,13 +262,15 @@ class LocalRunner:
         else:
             r.reset(batch.params, start_seeds=batch.start_seed)
             ts = batch.turn_start
-            if np.any((batch.turn_rate != 0) & (ts > 0)):
+            late = (batch.turn_rate != 0) & (ts > 0)
+            if np.any(late):
                 # straight until turn_start, then the turn: a second segment of the same
-                # parameters (only the turn rate blends)
+                # parameters (only the turn rate blends), for those cases alone (a case
+                # runs the same whatever else its batch holds)
                 P2 = np.repeat(batch.params[:, None, :], 2, axis=1)
-                seg_t0 = np.stack([np.zeros(n), np.maximum(ts, 0.0)], axis=1)
-                turn = np.stack([np.where(ts > 0, 0.0, batch.turn_rate), batch.turn_rate], axis=1)
-                r.schedule = schedule.build(seg_t0, P2, turn, r.sim.device)
+                seg_t0 = np.stack([np.zeros(n), np.where(late, ts, 0.0)], axis=1)
+                turn = np.stack([np.where(late, 0.0, batch.turn_rate), batch.turn_rate], axis=1)
+                r.schedule = schedule.build(seg_t0, P2, turn, r.sim.device, nseg=np.where(late, 2, 1))
             elif np.any(batch.turn_rate != 0):
                 r.schedule.turn.assign(batch.turn_rate.reshape(n, 1).astype(np.float32))
             r.sim.set_ground(list(batch.terrain) if batch.terrain is not None else Terrain())

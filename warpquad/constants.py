@@ -51,6 +51,9 @@ SWEEP_STARTS = ("seeded", "exact")
 # emcee's proposal moves in the sensitivity probe (warpquad.sensitivity, `--moves`): its
 # stretch move, or a differential-evolution mixture.
 EMCEE_MOVES = ("stretch", "de")
+# ... "de": emcee.moves' (class, name in reports, weight), the mixture emcee's documentation
+# suggests for correlated targets
+EMCEE_DE_MIX = (("DEMove", "DE", 0.8), ("DESnookerMove", "snooker", 0.2))
 
 # The step sweep's heights [m], each up and down (warpquad.robustness.step_sweep, the
 # bench, `warpquad steps`, the search's exact step trials): 2-cm rungs, and issue 12's

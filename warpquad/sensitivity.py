@@ -23,10 +23,10 @@ steps of 140 walkers to mix, hours on two cores); a handful of parameters mixes 
 budget, and answers how tightly the score holds those around the file's point.
 
 Moves: emcee's default stretch move, or `moves="de"`, a mixture of differential-evolution
-moves (emcee.moves.DEMove 0.8, DESnookerMove 0.2, the mixture emcee's documentation
-suggests for correlated targets): a proposal along the difference of two other walkers
-follows the correlations of the target (the trot's eight-parameter subset has pairs at
-r = +0.84), where the stretch move's tau_int grows with them.
+moves (constants.EMCEE_DE_MIX: emcee.moves.DEMove 0.8, DESnookerMove 0.2): a proposal
+along the difference of two other walkers follows the correlations of the target (the
+trot's eight-parameter subset has pairs at r = +0.84), where the stretch move's tau_int
+grows with them.
 
 The sampler's state lives in emcee's HDF backend (DIR/chain.h5), so a run resumes, also
 to more steps; DIR/settings.json keeps what the chain was made with (parameters sampled,
@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .constants import EMCEE_MOVES
+from .constants import EMCEE_DE_MIX, EMCEE_MOVES
 from .control.gait import load_gait
 from .errors import WarpquadError
 from .evaluate import Evaluator, TrialConfig
@@ -59,7 +59,7 @@ def emcee_moves(moves: str):
     if moves == "stretch":
         return None
     if moves == "de":
-        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+        return [(getattr(emcee.moves, cls)(), weight) for cls, _, weight in EMCEE_DE_MIX]
     raise WarpquadError(f"sensitivity: --moves: {moves!r} is not one of {', '.join(EMCEE_MOVES)}")
 
 
@@ -333,7 +333,10 @@ def run_sensitivity(
     return res
 
 
-_MOVE_WORDS = {"stretch": "stretch move", "de": "differential-evolution moves: DE 0.8, snooker 0.2"}
+_MOVE_WORDS = {
+    "stretch": "stretch move",
+    "de": "differential-evolution moves: " + ", ".join(f"{name} {w:g}" for _, name, w in EMCEE_DE_MIX),
+}
 
 
 def format_report(res: dict) -> str:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..constants import (
     CMA_SIGMA0,
+    EMCEE_DE_MIX,
     EMCEE_MOVES,
     GREEDY_P_PERTURB,
     GREEDY_STEP,
@@ -358,7 +359,9 @@ def add_parsers(sub):
         "--moves",
         choices=EMCEE_MOVES,
         default=EMCEE_MOVES[0],
-        help="emcee's proposal: its stretch move (default) or differential evolution (DE 0.8, snooker 0.2)",
+        help="emcee's proposal: its stretch move (default) or differential evolution ("
+        + ", ".join(f"{name} {w:g}" for _, name, w in EMCEE_DE_MIX)
+        + ")",
     )
     trial_options(se, starts=1, pushes=0, seconds=6.0)
     ray_options(se)

@@ -114,10 +114,8 @@ def segment_speed_int0(sch: Schedule, w: int, k: int):
     are still the last segment's) where it is no slower than the last segment, 0 where it
     slows down (its speed ramp runs below the dog's speed and the integral winds down from
     there; from the canter's 1 m, a transverse gallop slowing to a canter fell in 4 of 16
-    tour starts). A segment that starts at t = 0 starts from 0 as the run does: the case
-    runner gives a batch's straight cases a second segment from t = 0 when other cases
-    turn, and a case must run the same whatever its batch holds."""
-    if sch.t0[w, k] <= 0.0 or sch.params[w, k, L.P_SPEED] < sch.params[w, k - 1, L.P_SPEED]:
+    tour starts)."""
+    if sch.params[w, k, L.P_SPEED] < sch.params[w, k - 1, L.P_SPEED]:
         return float(0.0)
     return sch.params[w, k, L.P_SPEED_INT0]
 
@@ -208,10 +206,18 @@ def allocate(worlds: int, params: np.ndarray, device) -> Schedule:
     return sch
 
 
-def build(t0: np.ndarray, params: np.ndarray, turn: np.ndarray, device, timing: np.ndarray | None = None) -> Schedule:
+def build(
+    t0: np.ndarray,
+    params: np.ndarray,
+    turn: np.ndarray,
+    device,
+    timing: np.ndarray | None = None,
+    nseg: np.ndarray | None = None,
+) -> Schedule:
     """A schedule from per-world segments: t0 (W, K) [s] (t0[:, 0] = 0), params
     (W, K, P), turn (W, K) [rad/s]; timing (W, K, 4): how each segment blends in
-    (segment_timing's; None: segment_timing's with BLEND_STRIDES for every segment)."""
+    (segment_timing's; None: segment_timing's with BLEND_STRIDES for every segment);
+    nseg (W,): the segments world w uses, its first nseg[w] (None: all K)."""
     W, K, _P = params.shape
     if K > MAX_SEGMENTS:
         raise ValueError(f"schedule: at most {MAX_SEGMENTS} segments, got {K}")
@@ -219,7 +225,10 @@ def build(t0: np.ndarray, params: np.ndarray, turn: np.ndarray, device, timing: 
         timing = np.stack([segment_timing(params[w], turn[w]) for w in range(W)])
     sch = Schedule()
     with wp.ScopedDevice(device):
-        sch.nseg = wp.array(np.full(W, K, dtype=np.int32), dtype=int)
+        n = np.full(W, K) if nseg is None else np.asarray(nseg)
+        if n.shape != (W,) or np.any((n < 1) | (n > K)):
+            raise ValueError(f"schedule: nseg must be (W,) = ({W},) values in [1, {K}]")
+        sch.nseg = wp.array(n.astype(np.int32), dtype=int)
         sch.t0 = wp.array(np.asarray(t0, dtype=np.float32), dtype=float)
         sch.params = wp.array(np.asarray(params, dtype=np.float32), dtype=float)
         sch.turn = wp.array(np.asarray(turn, dtype=np.float32), dtype=float)
