@@ -307,6 +307,41 @@ def test_speed_int0_starts_a_segments_speed_loop(dog):
     assert both.speed[0] == lone.speed[0] and both.path_speed[0] == lone.path_speed[0]
 
 
+def test_speed_int0_slowing_phases_the_preload_in_along_the_ramp(dog):
+    """speed_int0_slowing: a segment that slows down starts its speed integral from 0 and
+    phases its gait's share x speed_int0 in along its speed ramp's smoothstep (here inside
+    the canter's start ramp, where the loop's own integration does not move the integral):
+    partly in early in the ramp, all of it after; at share 0 it stays at 0, as before."""
+    from warpquad.control import schedule
+    from warpquad.rollout import Rollout
+
+    c = make_course([(1.0, "canter", 2.5, 0.0), (1.0, "canter", 3.0, 0.0), (1.0, "canter", 2.5, 0.0)])
+    spec = c.segments[0].gait.params
+    k, ks = spec.index("speed_int0"), spec.index("speed_int0_slowing")
+    t_speed = float(schedule.blend_timing(c.segments[2].params[spec.index("stride_period")], -0.5)[2])
+    assert 0.3 < t_speed < 0.95  # the slowing ramp ends inside the course (and the canter's 3.1-s start ramp)
+    for share, checks in (
+        (0.5, ((0.1, 0.3 * schedule_smoothstep(0.1 / t_speed)), (t_speed + 0.05, 0.3))),
+        (0.0, ((0.1, 0.0), (t_speed + 0.05, 0.0))),
+    ):
+        for seg in c.segments:
+            seg.params[k], seg.params[ks] = 0.6, share
+        r = Rollout(dog, c, worlds=1, threads=1)
+        try:
+            for dt_in, want in checks:
+                r.reset(None, seed=0)
+                r.run(2.0 + dt_in, record_hz=0)
+                assert float(r.state.v_int.numpy()[0]) == pytest.approx(want, abs=1e-3), (share, dt_in)
+        finally:
+            r.close()
+
+
+def schedule_smoothstep(x: float) -> float:
+    """The schedule's blend factor (control/schedule.smoothstep) on the host."""
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
 @wp.kernel
 def _grade(m: K.Model, mid: wp.vec3, heading: wp.vec3, base: float, out: wp.array(dtype=float)):
     out[0] = CK.terrain_grade(m, 0, mid, heading, base)

@@ -90,6 +90,7 @@ def rollout_kernel(
         if seg != st.segment[w]:
             st.segment[w] = seg
             st.v_int[w] = schedule.segment_speed_int0(sch, w, seg)
+        st.v_int[w] = st.v_int[w] + schedule.segment_speed_int0_step(sch, w, t, seg, dt)
         CK.control(m, sc, cm, st, ct.active, q, qd, params, w, t, dt, turn)
         falls.judge_fall(m, sc, fm, fs, ct.active, w, t)
         FE.accumulate(m, sc, cm, st, fe, ct.active, params, w, t, step_count[w], dt)

@@ -81,8 +81,9 @@ P_TURN_FRAME_LATERAL = wp.constant(70)  # [-] share of its own turn heading in e
 P_LEAD_CHANGE = wp.constant(71)  # [-] > 0: turning away from its lead, the gait graph blends to its mirror image
 P_SPINE_YAW_GAIN = wp.constant(72)  # [-] added to spine_gain about the spine joints' yaw axis alone
 P_SPEED_INT0 = wp.constant(73)  # [m] the integrated speed error a course segment of this gait starts from (speed_ki)
+P_SPEED_INT0_SLOWING = wp.constant(74)  # [-] share of speed_int0 a slowing course segment phases in over its speed ramp
 
 # the first of each per-leg block
 P_LIFTOFF = wp.constant(4)
 P_SWING = wp.constant(8)
-P_COUNT = wp.constant(74)
+P_COUNT = wp.constant(75)

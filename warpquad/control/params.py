@@ -82,6 +82,7 @@ PARAMS: dict[str, tuple[str, str]] = {
     "lead_change": ("-", "> 0: turning away from its lead, the gait graph blends to its mirror image"),
     "spine_yaw_gain": ("-", "added to spine_gain about the spine joints' yaw axis alone"),
     "speed_int0": ("m", "the integrated speed error a course segment of this gait starts from (speed_ki)"),
+    "speed_int0_slowing": ("-", "share of speed_int0 a slowing course segment phases in over its speed ramp"),
 }
 PARAM_NAMES = tuple(PARAMS)
 P = len(PARAM_NAMES)

@@ -114,10 +114,32 @@ def segment_speed_int0(sch: Schedule, w: int, k: int):
     are still the last segment's) where it is no slower than the last segment, 0 where it
     slows down (its speed ramp runs below the dog's speed and the integral winds down from
     there; from the canter's 1 m, a transverse gallop slowing to a canter fell in 4 of 16
-    tour starts)."""
+    tour starts): there its gait may phase the preload in instead
+    (segment_speed_int0_step)."""
     if sch.params[w, k, L.P_SPEED] < sch.params[w, k - 1, L.P_SPEED]:
         return float(0.0)
     return sch.params[w, k, L.P_SPEED_INT0]
+
+
+@wp.func
+def segment_speed_int0_step(sch: Schedule, w: int, t: float, k: int, dt: float):
+    """What world w's speed integral [m] gains over the step from t to t + dt [s] in its
+    segment k where that segment slows down: speed_int0_slowing x its speed_int0, phased in
+    along the speed's ramp (the ramp's smoothstep), so the loop reaches the new gait's
+    steady integral as the dog reaches its speed (from 0, the walk after a trot ran 17%
+    slow and took 5 s to come back to within 10%; docs/skills.md, Transitions). The share
+    is the gait's: the gallops' and the canter's preload, phased in so, held the rotary
+    gallop's passages down fast and 12 of their 32 starts fell. 0 in a segment that does
+    not slow down (it starts from speed_int0 outright: segment_speed_int0) and in a
+    one-segment schedule."""
+    if k == 0 or sch.nseg[w] <= 1:
+        return float(0.0)
+    if sch.params[w, k, L.P_SPEED] >= sch.params[w, k - 1, L.P_SPEED]:
+        return float(0.0)
+    t_speed = wp.max(sch.timing[w, k, 2], 1.0e-3)
+    a0 = smoothstep((t - sch.t0[w, k]) / t_speed)
+    a1 = smoothstep((t + dt - sch.t0[w, k]) / t_speed)
+    return sch.params[w, k, L.P_SPEED_INT0_SLOWING] * sch.params[w, k, L.P_SPEED_INT0] * (a1 - a0)
 
 
 @wp.func
