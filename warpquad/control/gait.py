@@ -33,7 +33,8 @@ class Gait:
     reference: str
     # how a course's transitions into this gait, and its speed changes within it, depart
     # from control/schedule.py's defaults ([transition] in the gait file): blend_strides,
-    # the gait's blend [strides]; speed_up_rate, the desired speed's rise [m/s^2]
+    # the gait's blend [strides]; speed_up_rate, the desired speed's rise [m/s^2];
+    # slowing_lag, where in a slowing ramp its blend starts (SLOWING_GAIT_LAG's share)
     transition: dict = field(default_factory=dict)
 
     def footfall_phase(self, vec=None) -> np.ndarray:
@@ -48,8 +49,12 @@ class Gait:
         return np.array([1.0 - d[f"swing_{leg}"] for leg in LEGS])
 
 
-# [transition] keys of a gait file: (lower (excluded), upper, unit)
-TRANSITION_KEYS = {"blend_strides": (0.0, 10.0, "strides"), "speed_up_rate": (0.0, 10.0, "m/s^2")}
+# [transition] keys of a gait file: (lower, upper, unit, whether the lower bound is allowed)
+TRANSITION_KEYS = {
+    "blend_strides": (0.0, 10.0, "strides", False),
+    "speed_up_rate": (0.0, 10.0, "m/s^2", False),
+    "slowing_lag": (0.0, 1.0, "-", True),
+}
 
 
 def load_gait(gait) -> Gait:
@@ -80,9 +85,11 @@ def load_gait(gait) -> Gait:
     for k, v in raw_tr.items():
         if k not in TRANSITION_KEYS:
             raise SceneError(file, f"transition.{k}", f"unknown key (allowed: {', '.join(TRANSITION_KEYS)})")
-        lo, hi, unit = TRANSITION_KEYS[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo < v <= hi:
-            raise SceneError(file, f"transition.{k}", f"must be a number in ({lo:g}, {hi:g}] {unit}, got {v!r}")
+        lo, hi, unit, lo_ok = TRANSITION_KEYS[k]
+        number = not isinstance(v, bool) and isinstance(v, (int, float))
+        if not number or not (lo <= v if lo_ok else lo < v) or not v <= hi:
+            span = f"{'[' if lo_ok else '('}{lo:g}, {hi:g}]"
+            raise SceneError(file, f"transition.{k}", f"must be a number in {span} {unit}, got {v!r}")
         transition[k] = float(v)
     raw = data.get("params")
     if not isinstance(raw, dict):

@@ -63,6 +63,7 @@ TURN_CHANGE_RATE = 0.4
 # Blending the gait over the whole ramp instead (the pattern halfway between the gaits
 # for longer) fell in all 16. Speeding up needs no lag: the faster gait's pattern at the
 # slower speed holds (the transition matrix's chains up: none of their starts fell).
+# A gait file's [transition] slowing_lag sets its own (the pace and the transverse gallop: 0).
 SLOWING_GAIT_LAG = 0.5
 MAX_SEGMENTS = 32  # per world
 
@@ -175,11 +176,12 @@ def schedule_step(sch: Schedule, p_now: wp.array2d(dtype=float), w: int, t: floa
     return sch.turn[w, k - 1] + a_turn * (sch.turn[w, k] - sch.turn[w, k - 1])
 
 
-def blend_timing(stride_period, dv, dturn=0.0, blend_strides=None, speed_up_rate=None) -> np.ndarray:
+def blend_timing(stride_period, dv, dturn=0.0, blend_strides=None, speed_up_rate=None, slowing_lag=None) -> np.ndarray:
     """(4,) float32: how schedule_step blends into a segment of this stride period [s] from
     the last, for a desired-speed change dv [m/s] and a turn-rate change dturn [rad/s]:
     - the gait's blend [s]: blend_strides (None: BLEND_STRIDES) of its strides;
-    - the lag before it starts [s]: slowing, SLOWING_GAIT_LAG x (ramp - blend), else 0;
+    - the lag before it starts [s]: slowing, slowing_lag (None: SLOWING_GAIT_LAG) x
+      (ramp - blend), else 0;
     - the speed ramp [s]: the blend, or as long as speed_up_rate (None: SPEED_UP_RATE)
       [m/s^2] or SLOW_DOWN_RATE needs;
     - the turn's ramp [s]: the blend, or as long as TURN_CHANGE_RATE needs.
@@ -190,7 +192,8 @@ def blend_timing(stride_period, dv, dturn=0.0, blend_strides=None, speed_up_rate
     dv = f(dv)
     rate = f(SPEED_UP_RATE if speed_up_rate is None else speed_up_rate) if dv > 0 else f(SLOW_DOWN_RATE)
     t_speed = max(t_gait, abs(dv) / rate)
-    lag = f(SLOWING_GAIT_LAG) * (t_speed - t_gait) if dv < 0 else f(0.0)
+    share = f(SLOWING_GAIT_LAG if slowing_lag is None else slowing_lag)
+    lag = share * (t_speed - t_gait) if dv < 0 else f(0.0)
     t_turn = max(t_gait, abs(f(dturn)) / f(TURN_CHANGE_RATE))
     return np.array([t_gait, lag, t_speed, t_turn], dtype=np.float32)
 
@@ -198,7 +201,8 @@ def blend_timing(stride_period, dv, dturn=0.0, blend_strides=None, speed_up_rate
 def segment_timing(params: np.ndarray, turn: np.ndarray, transitions=None) -> np.ndarray:
     """(K, 4) blend_timing of each of K segments from the one before (row 0: zeros), from
     their parameters (K, P), turn rates (K,) [rad/s] and transitions (K,: per segment None
-    or a dict of blend_timing's blend_strides and speed_up_rate; None: the defaults)."""
+    or a dict of blend_timing's blend_strides, speed_up_rate and slowing_lag; None: the
+    defaults)."""
     P = np.asarray(params, dtype=np.float32)
     r = np.asarray(turn, dtype=np.float32)
     K = P.shape[0]
