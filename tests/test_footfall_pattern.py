@@ -86,11 +86,11 @@ def test_reference_refuses_a_window_of_another_gait(capsys, tmp_path):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "dog_run00_joint_pos.txt 430:459" in err, err
-    assert "rotary gallop's" in err and "not a canter's" in err and "--any-pattern" in err, err
+    assert "those of a rotary gallop (leading" in err and "not of a canter" in err and "--any-pattern" in err, err
     assert not out.exists()
     assert main([*argv, "--any-pattern"]) == 0
     text = out.read_text()
-    assert "--any-pattern" in text and "rotary gallop's" in text
+    assert "--any-pattern" in text and "those of a rotary gallop (leading" in text
     # the numbers are the bundled reference's (its file was made so)
     new, shipped = load_reference("canter", out), load_reference("canter")
     assert np.array_equal(new.footfall_phase, shipped.footfall_phase)

@@ -81,11 +81,6 @@ class FootfallPattern:
         """name (detail): "rotary gallop (leading hind left, fore right)"."""
         return f"{self.name} ({self.detail})" if self.detail else self.name
 
-    @property
-    def possessive(self) -> str:
-        """The label as a possessive: "rotary gallop's (leading hind left, fore right)"."""
-        return f"{self.name}'s ({self.detail})" if self.detail else f"{self.name}'s"
-
     def describe(self) -> str:
         """The timing it was named from, in one phrase."""
         ph = ", ".join(f"{leg} {x:.2f}" for leg, x in zip(LEGS, self.footfall_phase) if leg != "LH")

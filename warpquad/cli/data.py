@@ -40,8 +40,8 @@ def cmd_reference(args) -> int:
     mismatch = None
     if pattern.gait != gait:
         mismatch = (
-            f"its footfalls ({pattern.describe()}) are a {pattern.possessive}, "
-            f"not a {gait.replace('_', ' ')}'s (warpquad.footfall_pattern)"
+            f"its footfalls ({pattern.describe()}) are those of a {pattern.label}, "
+            f"not of a {gait.replace('_', ' ')} (warpquad.footfall_pattern)"
         )
     name, window = Path(clip.path).name, args.window or "all"
     if mismatch and not args.any_pattern:
