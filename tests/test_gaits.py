@@ -144,3 +144,23 @@ def test_results_name_bundled_files_by_their_repository_place(tmp_path):
     d = load_course(scenes_dir() / "courses" / "tour.toml").describe()
     assert d["path"] == "scenes/courses/tour.toml"
     assert d["segments"][0]["params"] == "scenes/gaits/walk.toml"
+
+
+def test_every_shipped_parameter_file_lists_every_parameter_within_its_gaits_bounds():
+    """A parameter added to the controller needs a line in every shipped parameter file,
+    at a value its gait file allows (a fixed parameter's one value): the optimized files
+    load as they are; the search starts list every parameter (a start may hold a value
+    its gait file fixes, to be searched with that bound freed: its header says which)."""
+    import tomllib
+    from pathlib import Path
+
+    from warpquad.control.gait import gaits_dir, load_gait, load_params_file
+    from warpquad.control.params import PARAM_NAMES
+
+    for g in GAITS:
+        load_params_file(gaits_dir() / "optimized" / f"{g}.toml", load_gait(g))
+    starts = sorted((Path(__file__).resolve().parents[1] / "data" / "search_starts").glob("*.toml"))
+    assert starts
+    for p in starts:
+        with open(p, "rb") as f:
+            assert set(tomllib.load(f)["params"]) == set(PARAM_NAMES), p
