@@ -666,14 +666,14 @@ def test_a_bundled_course_is_found_by_name_or_its_repository_path(tmp_path, monk
 
 def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
     """[transition] in a gait file: the rotary gallop's own blend (3 strides) and speed-up
-    rate (0.75 m/s^2) against the defaults, the transverse gallop's slowing lag (0: slowing
+    rate (1.25 m/s^2) against the defaults, the transverse gallop's slowing lag (0: slowing
     into it, its blend starts with the speed's ramp); the plan is the kernel's float32
     reading; bad keys and values name the key."""
     from warpquad.control.gait import load_gait
     from warpquad.errors import SceneError
 
     rot, trans = wq.load_gait("rotary_gallop"), wq.load_gait("transverse_gallop")
-    assert rot.transition == {"blend_strides": 3.0, "speed_up_rate": 0.75}
+    assert rot.transition == {"blend_strides": 3.0, "speed_up_rate": 1.25}
     assert trans.transition == {"slowing_lag": 0.0} and wq.load_gait("canter").transition == {}
     c = make_course([(3.0, "canter", 3.0, 0.0), (3.0, "transverse_gallop", 4.5, 0.0), (3.0, "rotary_gallop", 5.5, 0.0)])
     _, P, _, timing = c.schedule()
@@ -682,7 +682,7 @@ def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
     assert timing.dtype == np.float32 and not timing[0].any()
     assert timing[1, 0] == f(schedule.BLEND_STRIDES) * f(P[1, iT])  # the default blend
     assert timing[1, 2] == f(1.5) / f(schedule.SPEED_UP_RATE)  # 1.5 m/s more at the default rate
-    assert timing[2, 0] == f(3.0) * f(P[2, iT]) and timing[2, 2] == f(1.0) / f(0.75)  # the rotary's own
+    assert timing[2, 0] == f(3.0) * f(P[2, iT]) and timing[2, 2] == f(1.0) / f(1.25)  # the rotary's own
     assert timing[2, 1] == 0.0  # speeding up: no lag
     down = make_course([(3.0, "rotary_gallop", 5.5, 0.0), (3.0, "transverse_gallop", 4.5, 0.0)])
     t = down.schedule()[3][1]
@@ -694,7 +694,7 @@ def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
     text = wq.load_gait("canter").path.read_text()  # a gait file without a [transition] table
     # within one gait too: the rotary gallop sped up from 4.5 to 5.5 m/s at its own rate
     same = make_course([(3.0, "rotary_gallop", 4.5, 0.0), (3.0, "rotary_gallop", 5.5, 0.0)]).schedule()[3][1]
-    assert same[0] == f(3.0) * f(P[2, iT]) and same[2] == f(1.0) / f(0.75)
+    assert same[0] == f(3.0) * f(P[2, iT]) and same[2] == f(1.0) / f(1.25)
     for bad, key in (
         ("blend_strides = 0.0", "transition.blend_strides"),
         ("blend_strides = 11.0", "transition.blend_strides"),

@@ -43,8 +43,8 @@ BLEND_STRIDES = 1.5
 # transverse gallop settles in 6.3 strides (7.9 at 0.75); at 1.5 in 5.1, but the slope
 # course's walk -> trot 8 degrees up fell in 2 of 16 starts (at 1.25 a walk -> trot ->
 # canter -> trot course on 1-cm rough ground in 1 of 16), and at 2.5 the tour's
-# transverse gallop fell. The rotary gallop keeps 0.75 (its gait file): sped up at 1.5,
-# 3 of 20 starts into it fell.
+# transverse gallop fell. The rotary gallop has its own, 1.25 (its gait file: at 0.75 and
+# 1.0 a transverse -> rotary gallop fell from 5 of 128 and of 64 spread starts).
 SPEED_UP_RATE = 1.0
 # ... and falls no faster than this [m/s^2] (a dog takes a few strides to go from a gallop
 # to a canter): at 1.0, 6 of the transition matrix's 120 starts fell, in the passages
