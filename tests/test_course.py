@@ -666,15 +666,15 @@ def test_a_bundled_course_is_found_by_name_or_its_repository_path(tmp_path, monk
 
 def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
     """[transition] in a gait file: the rotary gallop's own blend (3 strides) and speed-up
-    rate (1.25 m/s^2) against the defaults, the transverse gallop's slowing lag (0: slowing
-    into it, its blend starts with the speed's ramp); the plan is the kernel's float32
-    reading; bad keys and values name the key."""
+    rate (1.25 m/s^2) against the defaults, the pace's slowing lag (0: slowing into it, its
+    blend starts with the speed's ramp); the plan is the kernel's float32 reading; bad keys
+    and values name the key."""
     from warpquad.control.gait import load_gait
     from warpquad.errors import SceneError
 
     rot, trans = wq.load_gait("rotary_gallop"), wq.load_gait("transverse_gallop")
     assert rot.transition == {"blend_strides": 3.0, "speed_up_rate": 1.25}
-    assert trans.transition == {"slowing_lag": 0.0} and wq.load_gait("canter").transition == {}
+    assert trans.transition == {} and wq.load_gait("pace").transition == {"slowing_lag": 0.0}
     c = make_course([(3.0, "canter", 3.0, 0.0), (3.0, "transverse_gallop", 4.5, 0.0), (3.0, "rotary_gallop", 5.5, 0.0)])
     _, P, _, timing = c.schedule()
     iT = trans.params.index("stride_period")
@@ -686,12 +686,12 @@ def test_a_gait_files_transition_table_sets_how_courses_blend_into_it(tmp_path):
     assert timing[2, 1] == 0.0  # speeding up: no lag
     down = make_course([(3.0, "rotary_gallop", 5.5, 0.0), (3.0, "transverse_gallop", 4.5, 0.0)])
     t = down.schedule()[3][1]
-    assert t[2] == f(1.0) / f(schedule.SLOW_DOWN_RATE) and t[1] == 0.0  # its own lag: none
-    down = make_course([(3.0, "transverse_gallop", 4.5, 0.0), (3.0, "canter", 3.0, 0.0)])
-    t = down.schedule()[3][1]
-    assert t[2] == f(1.5) / f(schedule.SLOW_DOWN_RATE) and t[1] == f(schedule.SLOWING_GAIT_LAG) * (t[2] - t[0])
+    assert t[2] == f(1.0) / f(schedule.SLOW_DOWN_RATE) and t[1] == f(schedule.SLOWING_GAIT_LAG) * (t[2] - t[0])
     assert t[1] > 0.0
-    text = wq.load_gait("canter").path.read_text()  # a gait file without a [transition] table
+    down = make_course([(3.0, "trot", 2.0, 0.0), (3.0, "pace", 1.4, 0.0)])
+    t = down.schedule()[3][1]
+    assert t[2] > t[0] and t[1] == 0.0  # the pace's own lag: none
+    text = trans.path.read_text()  # a gait file without a [transition] table
     # within one gait too: the rotary gallop sped up from 4.5 to 5.5 m/s at its own rate
     same = make_course([(3.0, "rotary_gallop", 4.5, 0.0), (3.0, "rotary_gallop", 5.5, 0.0)]).schedule()[3][1]
     assert same[0] == f(3.0) * f(P[2, iT]) and same[2] == f(1.0) / f(1.25)

@@ -63,7 +63,7 @@ TURN_CHANGE_RATE = 0.4
 # Blending the gait over the whole ramp instead (the pattern halfway between the gaits
 # for longer) fell in all 16. Speeding up needs no lag: the faster gait's pattern at the
 # slower speed holds (the transition matrix's chains up: none of their starts fell).
-# A gait file's [transition] slowing_lag sets its own (the pace and the transverse gallop: 0).
+# A gait file's [transition] slowing_lag sets its own (the pace: 0).
 SLOWING_GAIT_LAG = 0.5
 MAX_SEGMENTS = 32  # per world
 
