@@ -311,7 +311,7 @@ def test_speed_int0_slowing_phases_the_preload_in_along_the_ramp(dog):
     """speed_int0_slowing: a segment that slows down starts its speed integral from 0 and
     phases its gait's share x speed_int0 in along its speed ramp's smoothstep (here inside
     the canter's start ramp, where the loop's own integration does not move the integral):
-    partly in early in the ramp, all of it after; at share 0 it stays at 0, as before."""
+    half of it halfway through the ramp, all of it after; at share 0 it stays at 0, as before."""
     from warpquad.control import schedule
     from warpquad.rollout import Rollout
 
@@ -321,8 +321,8 @@ def test_speed_int0_slowing_phases_the_preload_in_along_the_ramp(dog):
     t_speed = float(schedule.blend_timing(c.segments[2].params[spec.index("stride_period")], -0.5)[2])
     assert 0.3 < t_speed < 0.95  # the slowing ramp ends inside the course (and the canter's 3.1-s start ramp)
     for share, checks in (
-        (0.5, ((0.1, 0.3 * schedule_smoothstep(0.1 / t_speed)), (t_speed + 0.05, 0.3))),
-        (0.0, ((0.1, 0.0), (t_speed + 0.05, 0.0))),
+        (0.5, ((0.5 * t_speed, 0.3 * 0.5), (t_speed + 0.05, 0.3))),  # the smoothstep is 1/2 halfway
+        (0.0, ((0.5 * t_speed, 0.0), (t_speed + 0.05, 0.0))),
     ):
         for seg in c.segments:
             seg.params[k], seg.params[ks] = 0.6, share
@@ -334,12 +334,6 @@ def test_speed_int0_slowing_phases_the_preload_in_along_the_ramp(dog):
                 assert float(r.state.v_int.numpy()[0]) == pytest.approx(want, abs=1e-3), (share, dt_in)
         finally:
             r.close()
-
-
-def schedule_smoothstep(x: float) -> float:
-    """The schedule's blend factor (control/schedule.smoothstep) on the host."""
-    x = min(max(x, 0.0), 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 @wp.kernel

@@ -194,13 +194,13 @@ PASSAGE_SPEED_UP_RATE = 0.75
 def passage_transition(own: dict) -> dict:
     """A blend's transition settings inside a passage: the gait's own (its [transition]
     table, else control/schedule.py's defaults), but at least PASSAGE_BLEND_STRIDES and
-    at most PASSAGE_SPEED_UP_RATE; its slowing lag its own."""
+    at most PASSAGE_SPEED_UP_RATE; its slowing lag its own (None: blend_timing's default)."""
     from .control import schedule
 
     return {
         "blend_strides": max(own.get("blend_strides", schedule.BLEND_STRIDES), PASSAGE_BLEND_STRIDES),
         "speed_up_rate": min(own.get("speed_up_rate", schedule.SPEED_UP_RATE), PASSAGE_SPEED_UP_RATE),
-        "slowing_lag": own.get("slowing_lag", schedule.SLOWING_GAIT_LAG),
+        "slowing_lag": own.get("slowing_lag"),
     }
 
 
