@@ -121,6 +121,14 @@ GATE_SKILL_SEED = 9
 # gait's 3-5 trials 192 x 20 s: 2-3 min on 2 cores. Why 192, and the pace's point that
 # fails about 1 start in 100: docs/objective.md.
 GATE_SKILL_STARTS = 192
+# The point the gate would ship runs its skill trials once more, from twice as many other
+# starts, beside the hand-set on the same draw; it ships only if it passes each from no
+# fewer (else the next passing point below is confirmed). The pace's point at alpha
+# 0.96875 passed all 192 of its gate's rough starts, and then fell in 2 of 256 and 2 of 396
+# others (the hand-set in none of 1036): 192 starts pass a point that fails 1 in 100 with
+# probability 15%; 192 + 384 with 0.3%.
+GATE_CONFIRM_STARTS = 2 * GATE_SKILL_STARTS
+GATE_CONFIRM_SEED = 10
 REPORT_SKILL_SEED = 5
 # clip windows the references (scenes/reference, and so the searches) did not use: the
 # comparison's (warpquad.compare.WINDOWS, where each is justified)
@@ -292,9 +300,10 @@ def gate(dog, gait, searched: np.ndarray):
     """(alpha, parameters, rows tried): the largest alpha in GATE_ALPHAS whose point
     hand-set + alpha (searched - hand-set) beats the hand-set on every measure over the
     gate's own draws and runs within SPEED_TOL of its target speed (gate_verdict), then
-    refined by GATE_REFINE bisections between it and the failing alpha above it (the
-    largest passing point wins); if none passes, fallback_alpha's choice among those
-    tried."""
+    refined by GATE_REFINE bisections between it and the failing alpha above it; of the
+    passing points, the largest whose skill trials also pass again from
+    GATE_CONFIRM_STARTS other starts (confirmed(); none: on down GATE_ALPHAS); if none
+    passes, fallback_alpha's choice among those tried."""
     h = gait.params.default.copy()
     ref = _gate_measures(dog, gait, None)
     rows = [{"alpha": 0.0, **ref}]
@@ -312,20 +321,43 @@ def gate(dog, gait, searched: np.ndarray):
         print(f"  gate {gait.name} alpha {alpha:g}: {m} -> {'pass' if ok else 'no'}", flush=True)
         return ok, p
 
+    confirm_ref = {}
+
+    def confirmed(alpha, p):
+        # the skill trials again from GATE_CONFIRM_STARTS other starts, beside the hand-set's
+        if not confirm_ref:
+            confirm_ref.update(skill_passes(dog, gait, None, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS))
+            rows[0]["confirm_skills"] = dict(confirm_ref)
+            print(f"  gate {gait.name} hand-set confirm: {confirm_ref}", flush=True)
+        s = skill_passes(dog, gait, p, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS)
+        ok = all(s.get(k, 0) >= n for k, n in confirm_ref.items())
+        row = next(r for r in rows if r["alpha"] == alpha)
+        row["confirm_skills"] = s
+        if not ok:
+            row["beats"] = False
+            row["missed"].append("confirm_skills")
+        print(f"  gate {gait.name} alpha {alpha:g} confirm: {s} -> {'pass' if ok else 'no'}", flush=True)
+        return ok
+
     for i, alpha in enumerate(GATE_ALPHAS):
         ok, p = tried(alpha)
         if not ok:
             continue
         # bisect towards the failing alpha above (none above alpha 1): f_obj falls as alpha grows
+        passing = [(alpha, p)]
         lo, hi = alpha, (GATE_ALPHAS[i - 1] if i > 0 else None)
         for _ in range(GATE_REFINE if hi is not None else 0):
             mid = 0.5 * (lo + hi)
             ok_mid, p_mid = tried(mid)
             if ok_mid:
-                lo, p = mid, p_mid
+                lo = mid
+                passing.append((mid, p_mid))
             else:
                 hi = mid
-        return lo, p, rows
+        # the largest passing point that also passes the confirmation; none: on down the eighths
+        for a_, p_ in sorted(passing, key=lambda t: -t[0]):
+            if confirmed(a_, p_):
+                return a_, p_, rows
     alpha = fallback_alpha(rows)
     return alpha, as_written(h + alpha * (searched - h)), rows
 
@@ -753,7 +785,9 @@ def report(res) -> str:
             "that beat the hand-set on every measure and ran within 5% of its target speed over the gate's own "
             f"draws ({GATE_PUSHES} random pushes, {GATE_STARTS} starts x 20 s, the skill trials from "
             f"{GATE_SKILL_STARTS} other starts; not the ones above) and on the 8-push sweep and the step sweep "
-            "(no draw: the same sweeps as the bench's).",
+            "(no draw: the same sweeps as the bench's), and whose skill trials then passed again from "
+            f"{GATE_CONFIRM_STARTS} further starts, beside the hand-set's on the same draw (the confirmation: "
+            "gates from this wave's pace row on).",
         ]
         out += [
             "",
