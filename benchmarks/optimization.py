@@ -124,8 +124,8 @@ GATE_SKILL_STARTS = 192
 # The point the gate would ship runs its skill trials once more, from twice as many other
 # starts, beside the hand-set on the same draw; it ships only if it passes each from no
 # fewer (else the next passing point below is confirmed). The pace's point at alpha
-# 0.96875 passed all 192 of its gate's rough starts, and then fell in 2 of 256 and 2 of 396
-# others (the hand-set in none of 1036): 192 starts pass a point that fails 1 in 100 with
+# 0.96875 passed all 192 of its gate's rough starts, and then failed 6 of 460 other starts
+# (the hand-set none of 1036): 192 starts pass a point that fails 1 in 100 with
 # probability 15%; 192 + 384 with 0.3%.
 GATE_CONFIRM_STARTS = 2 * GATE_SKILL_STARTS
 GATE_CONFIRM_SEED = 10
@@ -321,16 +321,14 @@ def gate(dog, gait, searched: np.ndarray):
         print(f"  gate {gait.name} alpha {alpha:g}: {m} -> {'pass' if ok else 'no'}", flush=True)
         return ok, p
 
-    confirm_ref = {}
-
     def confirmed(alpha, p):
         # the skill trials again from GATE_CONFIRM_STARTS other starts, beside the hand-set's
-        if not confirm_ref:
-            confirm_ref.update(skill_passes(dog, gait, None, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS))
-            rows[0]["confirm_skills"] = dict(confirm_ref)
-            print(f"  gate {gait.name} hand-set confirm: {confirm_ref}", flush=True)
+        # (measured once a gate, kept in its row)
+        if "confirm_skills" not in rows[0]:
+            rows[0]["confirm_skills"] = skill_passes(dog, gait, None, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS)
+            print(f"  gate {gait.name} hand-set confirm: {rows[0]['confirm_skills']}", flush=True)
         s = skill_passes(dog, gait, p, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS)
-        ok = all(s.get(k, 0) >= n for k, n in confirm_ref.items())
+        ok = skills_hold(rows[0]["confirm_skills"], s)
         row = next(r for r in rows if r["alpha"] == alpha)
         row["confirm_skills"] = s
         if not ok:
@@ -439,6 +437,12 @@ def reconstructed_best(gait, results_dir):
     return best, {"row": row, "how": how}
 
 
+def skills_hold(h: dict, o: dict) -> bool:
+    """Every skill trial of h ({trial name: starts passed}) passed by o from no fewer
+    starts (a trial o lacks: none)."""
+    return all(o.get(k, 0) >= n for k, n in h.items())
+
+
 def compare_measures(h: dict, o: dict) -> dict:
     """Each measure of issue 11, o against h (dicts of fallen_worlds, speed_error, pushes
     survived, weakest_push_n, f_obj): no more falls, speed error no larger (or within 5%),
@@ -455,7 +459,7 @@ def compare_measures(h: dict, o: dict) -> dict:
     if h.get("weakest_push_n") is not None and o.get("weakest_push_n") is not None:
         out["push_sweep"] = o["weakest_push_n"] >= h["weakest_push_n"]
     if h.get("skills") is not None and o.get("skills") is not None:
-        out["skills"] = all(o["skills"].get(k, 0) >= n for k, n in h["skills"].items())
+        out["skills"] = skills_hold(h["skills"], o["skills"])
     if h.get("steps") is not None and o.get("steps") is not None:
         out["steps"] = all(o["steps"][d] >= h["steps"][d] for d in ("up", "down"))
     out["all"] = all(out.values())

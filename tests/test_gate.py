@@ -192,7 +192,7 @@ def test_search_cell_names_the_exact_sweeps(opt):
 def test_the_gate_ships_the_largest_point_whose_skills_pass_again(opt, monkeypatch):
     """The gate's choice among its passing points: the largest whose skill trials pass again
     from GATE_CONFIRM_STARTS other starts, beside the hand-set's on that draw (the pace's
-    point at 0.96875 passed the gate's 192 rough starts and fell in 4 of 652 others). The
+    point at 0.96875 passed the gate's 192 rough starts and failed 6 of 460 others). The
     measures are stand-ins: a point is passing on the gate's draws up to alpha 0.97 and on
     the confirmation's up to 0.9."""
     g = wq.load_gait("pace")
@@ -204,15 +204,18 @@ def test_the_gate_ships_the_largest_point_whose_skills_pass_again(opt, monkeypat
     def alpha_of(p):
         return 0.0 if p is None else float(p[0] - h[0])
 
-    def skill_passes(dog, gait, p, seed, starts=12):
-        top = 0.9 if seed == opt.GATE_CONFIRM_SEED else 0.97
-        return {"rough": starts - (alpha_of(p) > top)}
+    def passes_up_to(confirm_top):
+        def skill_passes(dog, gait, p, seed, starts=12):
+            top = confirm_top if seed == opt.GATE_CONFIRM_SEED else 0.97
+            return {"rough": starts - (alpha_of(p) > top)}
+
+        return skill_passes
 
     def measures(dog, gait, p):
         a = alpha_of(p)
-        return {**HAND, "f_obj": 50.0 - 10.0 * a, "skills": skill_passes(dog, gait, p, opt.GATE_SKILL_SEED)}
+        return {**HAND, "f_obj": 50.0 - 10.0 * a, "skills": opt.skill_passes(dog, gait, p, opt.GATE_SKILL_SEED)}
 
-    monkeypatch.setattr(opt, "skill_passes", skill_passes)
+    monkeypatch.setattr(opt, "skill_passes", passes_up_to(0.9))
     monkeypatch.setattr(opt, "_gate_measures", measures)
     alpha, p, rows = opt.gate(None, g, searched)
     # 1 fails; 0.875 passes and the bisections pass 0.9375 and 0.96875; the confirmation
@@ -225,12 +228,6 @@ def test_the_gate_ships_the_largest_point_whose_skills_pass_again(opt, monkeypat
         assert not tried[a]["beats"] and "confirm_skills" in tried[a]["missed"]
     assert tried[0.875]["beats"] and tried[0.875]["confirm_skills"]["rough"] == opt.GATE_CONFIRM_STARTS
     # when no passing point of an eighth confirms, the gate goes on down the eighths
-    monkeypatch.setattr(
-        opt,
-        "skill_passes",
-        lambda d, gt, p, seed, starts=12: {
-            "rough": starts - (alpha_of(p) > (0.7 if seed == opt.GATE_CONFIRM_SEED else 0.97))
-        },
-    )
+    monkeypatch.setattr(opt, "skill_passes", passes_up_to(0.7))
     alpha, p, rows = opt.gate(None, g, searched)
     assert alpha == 0.6875  # 0.75 and its bisections toward 0.875 fail it; 0.625, then 0.6875
