@@ -192,6 +192,7 @@ REDO_FLAGS = {
     "skills": "--skills-only",
     "weakest_push_n": "--sweep-only",
     "steps": "--steps-only",
+    "confirmation": "--confirm-only",
 }
 
 
@@ -209,11 +210,14 @@ def redo_rows(dog, a, key: str, measure):
     save_rows(a.out, [row for row, _, _ in rows], {f"machine_{key}": machine})
 
 
-def measure_both(dog, gait, best, settings: dict, pushes: int, weakest=None, steps=None) -> tuple[dict, int]:
+def measure_both(
+    dog, gait, best, settings: dict, pushes: int, weakest=None, steps=None, confirmation=None
+) -> tuple[dict, int]:
     """The report's measures of the hand-set and of `best`: the search's trials (settings:
     the search's recorded config), 16 starts x 20 s, `pushes` random pushes, the 8-push
     sweep (weakest: {"hand_set", "optimized"} [N] already measured, e.g. by the gate), the
-    step sweep (steps: likewise), the skill trials and, where the gait has
+    step sweep (steps: likewise), the skill trials, the gate's confirmation of them
+    (confirmation: likewise; confirm_measure) and, where the gait has
     one, the held-out f_d. Returns (those row entries, the search's trials per
     candidate)."""
     ev = Evaluator(dog, gait, SearchConfig.from_dict(settings).trials)
@@ -229,6 +233,7 @@ def measure_both(dog, gait, best, settings: dict, pushes: int, weakest=None, ste
         "weakest_push_n": weakest,
         "steps": steps,
         "skills": skills_measure(dog, gait, best),
+        "confirmation": confirmation or confirm_measure(dog, gait, best),
     }
     if gait.name in HELD_OUT:
         hs, win = held_out_f_d(dog, gait, None)
@@ -280,6 +285,35 @@ def skills_measure(dog, gait, best) -> dict:
         "starts": SKILL_STARTS,
         "seed": REPORT_SKILL_SEED,
         **{k: skill_passes(dog, gait, p, REPORT_SKILL_SEED) for k, p in (("hand_set", None), ("optimized", best))},
+    }
+
+
+def confirm_measure(dog, gait, best) -> dict:
+    """The gate's confirmation as a report measure: the skill trials of the hand-set and of
+    `best` from GATE_CONFIRM_STARTS starts of GATE_CONFIRM_SEED, the same draw for both (a
+    gate that ran it measured exactly these, bit for bit: its row takes them from there)."""
+    return {
+        "starts": GATE_CONFIRM_STARTS,
+        "seed": GATE_CONFIRM_SEED,
+        **{
+            k: skill_passes(dog, gait, p, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS)
+            for k, p in (("hand_set", None), ("optimized", best))
+        },
+    }
+
+
+def gate_confirmation(gate_rows, alpha) -> dict | None:
+    """The confirmation a gate measured for the point it shipped (confirm_measure's form),
+    or None where it measured none for it (a fallback point, a gate before the
+    confirmation)."""
+    chosen = next(t for t in gate_rows if t["alpha"] == alpha)
+    if "confirm_skills" not in chosen or "confirm_skills" not in gate_rows[0]:
+        return None
+    return {
+        "starts": GATE_CONFIRM_STARTS,
+        "seed": GATE_CONFIRM_SEED,
+        "hand_set": gate_rows[0]["confirm_skills"],
+        "optimized": chosen["confirm_skills"],
     }
 
 
@@ -449,7 +483,9 @@ def compare_measures(h: dict, o: dict) -> dict:
     no fewer random pushes survived, a weakest of the 8 pushes no weaker (the issue's
     ">= the hand-set's", as the sweep reports it: the last force survived), lower f_obj,
     every skill trial passed from no fewer starts, steps up and down no lower (the step
-    sweep's highest passed); and "all". A measure a row lacks is left out."""
+    sweep's highest passed), every trial of the gate's confirmation (its skill trials from
+    GATE_CONFIRM_STARTS other starts) passed from no fewer; and "all". A measure a row
+    lacks is left out."""
     out = {
         "falls": o["fallen_worlds"] <= h["fallen_worlds"],
         "speed": o["speed_error"] <= max(h["speed_error"], SPEED_TOL),
@@ -462,6 +498,8 @@ def compare_measures(h: dict, o: dict) -> dict:
         out["skills"] = skills_hold(h["skills"], o["skills"])
     if h.get("steps") is not None and o.get("steps") is not None:
         out["steps"] = all(o["steps"][d] >= h["steps"][d] for d in ("up", "down"))
+    if h.get("confirmation") is not None and o.get("confirmation") is not None:
+        out["confirmation"] = skills_hold(h["confirmation"], o["confirmation"])
     out["all"] = all(out.values())
     return out
 
@@ -495,9 +533,17 @@ def beats(row) -> dict:
     w = row.get("weakest_push_n", {})
     sk = row.get("skills", {})
     st = row.get("steps", {})
+    cf = row.get("confirmation", {})
 
     def side(k):
-        return {**row[k], "pushes": p[k], "weakest_push_n": w.get(k), "skills": sk.get(k), "steps": st.get(k)}
+        return {
+            **row[k],
+            "pushes": p[k],
+            "weakest_push_n": w.get(k),
+            "skills": sk.get(k),
+            "steps": st.get(k),
+            "confirmation": cf.get(k),
+        }
 
     return compare_measures(side("hand_set"), side("optimized"))
 
@@ -540,6 +586,12 @@ def main():
         action="store_true",
         help="only redo the step sweep of both controllers (and the verdict) of the rows in OUT/optimization.json",
     )
+    ap.add_argument(
+        "--confirm-only",
+        action="store_true",
+        help="only redo the gate's confirmation (the skill trials of both controllers from "
+        f"{GATE_CONFIRM_STARTS} starts, seed {GATE_CONFIRM_SEED}) and the verdict of the rows in OUT/optimization.json",
+    )
     ap.add_argument("--why", default=None, help="with --pushes-only / --skills-only / ...: what changed (recorded)")
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
     ap.add_argument(
@@ -561,6 +613,8 @@ def main():
         return redo_rows(dog, a, "weakest_push_n", both(weakest_push))
     if a.steps_only:
         return redo_rows(dog, a, "steps", both(highest_steps))
+    if a.confirm_only:
+        return redo_rows(dog, a, "confirmation", confirm_measure)
     rows = []
     for name in a.gaits:
         gait = wq.load_gait(name)
@@ -614,13 +668,14 @@ def main():
         else:
             # (its cases already count the start point's)
             search = {k: source["row"][k] for k in ("command", "settings", "search_wall_s", "cases")}
-        weakest = steps = None
+        weakest = steps = confirmation = None
         if gate_rows is not None:  # the gate measured both (the sweeps have no draw: the same again)
             chosen = next(t for t in gate_rows if t["alpha"] == alpha)
             weakest, steps = (
                 {"hand_set": gate_rows[0][k], "optimized": chosen[k]} for k in ("weakest_push_n", "steps")
             )
-        m, per_candidate = measure_both(dog, gait, best, search["settings"], a.pushes, weakest, steps)
+            confirmation = gate_confirmation(gate_rows, alpha)
+        m, per_candidate = measure_both(dog, gait, best, search["settings"], a.pushes, weakest, steps, confirmation)
         row = {
             "gait": name,
             **search,
@@ -712,9 +767,10 @@ def search_cell(r) -> str:
     )
 
 
-def skills_cell(r) -> str:
-    """Skill-trial starts passed, hand-set / optimized, of trials x starts."""
-    sk = r.get("skills")
+def skills_cell(r, key: str = "skills") -> str:
+    """Skill-trial starts passed, hand-set / optimized, of trials x starts (key: the
+    report's skill trials, or the gate's "confirmation" of them)."""
+    sk = r.get(key)
     if sk is None:
         return "-"
     h, o = sk["hand_set"], sk["optimized"]
@@ -747,8 +803,9 @@ def report(res) -> str:
         "| 20 s: fell hand-set / optimized | speed [m/s] hand-set / optimized (target) | f_obj hand-set / optimized "
         "| ratio | random pushes survived hand-set / optimized | weakest of 8 pushes [N] hand-set / optimized "
         "| steps passed [cm] hand-set / optimized | skill trials passed hand-set / optimized "
+        f"| confirmation ({GATE_CONFIRM_STARTS} starts a trial, seed {GATE_CONFIRM_SEED}) hand-set / optimized "
         "| beats hand-set on every measure | targets | gate alpha |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         h, o = r["hand_set"], r["optimized"]
@@ -759,7 +816,8 @@ def report(res) -> str:
             f"({'yes' if th['feasible'] else 'no'}) / {to['f_obj']:.1f} ({'yes' if to['feasible'] else 'no'}) | "
             f"{h['fallen_worlds']}/16 / {o['fallen_worlds']}/16 | {h['mean_speed']:.2f} / {o['mean_speed']:.2f} "
             f"({h['target_speed']:g}) | {h['f_obj']:.1f} / {o['f_obj']:.1f} | {o['f_obj'] / h['f_obj']:.2f} | "
-            f"{push_cell(r)} | {sweep_cell(r)} | {steps_cell(r)} | {skills_cell(r)} | {verdict(r)} | "
+            f"{push_cell(r)} | {sweep_cell(r)} | {steps_cell(r)} | {skills_cell(r)} | "
+            f"{skills_cell(r, 'confirmation')} | {verdict(r)} | "
             f"{targets_cell(r)} | {gate_cell(r)} |"
         )
     for r in res["gaits"]:

@@ -231,3 +231,42 @@ def test_the_gate_ships_the_largest_point_whose_skills_pass_again(opt, monkeypat
     monkeypatch.setattr(opt, "skill_passes", passes_up_to(0.7))
     alpha, p, rows = opt.gate(None, g, searched)
     assert alpha == 0.6875  # 0.75 and its bisections toward 0.875 fail it; 0.625, then 0.6875
+
+
+def test_the_confirmation_is_a_measure_of_the_report(opt, tmp_path, monkeypatch):
+    """--confirm-only measures the gate's confirmation (the skill trials from
+    GATE_CONFIRM_STARTS starts of GATE_CONFIRM_SEED) of both controllers for a committed
+    row, and a trial the optimized file passes from fewer starts than the hand-set costs
+    the row its verdict; a gate's own confirmation is read from its rows as the same
+    measure. Stand-in skill trials: the hand-set loses one rough start."""
+    better = {**HAND, "f_obj": 40.0}
+    hand_c, opt_c = {"turn left": 384, "rough": 383}, {"turn left": 384, "rough": 384}
+    assert opt.compare_measures({**HAND, "confirmation": hand_c}, {**better, "confirmation": opt_c})["all"]
+    v = opt.compare_measures({**HAND, "confirmation": opt_c}, {**better, "confirmation": hand_c})
+    assert not v["confirmation"] and not v["all"] and v["skills"]
+    rows = [{"alpha": 0.0, "confirm_skills": hand_c}, {"alpha": 1.0}, {"alpha": 0.5, "confirm_skills": opt_c}]
+    assert opt.gate_confirmation(rows, 1.0) is None  # a point the gate did not confirm
+    got = opt.gate_confirmation(rows, 0.5)
+    assert got["hand_set"] == hand_c and got["optimized"] == opt_c and got["starts"] == opt.GATE_CONFIRM_STARTS
+
+    res = json.loads((opt.ROOT / "results" / "optimization.json").read_text())
+    row = res["gaits"][0]
+    row.pop("confirmation", None)
+    (tmp_path / "optimization.json").write_text(json.dumps({"machine": res["machine"], "gaits": [row]}))
+    seen = []
+
+    def stand_in(dog, gait, params, seed, starts=opt.SKILL_STARTS):
+        seen.append((params is None, seed, starts))
+        return hand_c if params is None else opt_c
+
+    monkeypatch.setattr(opt, "skill_passes", stand_in)
+    monkeypatch.setattr(
+        "sys.argv", ["optimization.py", "--gaits", row["gait"], "--confirm-only", "--out", str(tmp_path), "--why", "t"]
+    )
+    opt.main()
+    assert seen == [(True, opt.GATE_CONFIRM_SEED, opt.GATE_CONFIRM_STARTS), (False, opt.GATE_CONFIRM_SEED, 384)]
+    new = json.loads((tmp_path / "optimization.json").read_text())["gaits"][0]
+    assert new["confirmation"]["optimized"] == opt_c and new["beats_hand_set"]["confirmation"]
+    assert new["redone"]["confirmation"]["why"] == "t"
+    md = (tmp_path / "optimization.md").read_text()
+    assert "| 767 / 768 of 768 |" in md and "`--confirm-only`" in md
