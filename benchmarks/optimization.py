@@ -6,11 +6,15 @@ into out/optimize-<gait>; then the acceptance gate (gate()), which writes
 scenes/gaits/optimized/<gait>.toml; then both parameter sets scored on
 - the search's own trials (score, feasible, f_obj);
 - 16 starts x 20 s (falls, mean speed, f_obj and its terms), as `warpquad bench` does;
-- 64 random pushes at the gait's push level (warpquad push --random: direction, trunk
-  link and phase drawn, 0.2 s), the fraction survived;
+- random pushes at the gait's push level (warpquad push --random: direction, trunk
+  link and phase drawn, 0.2 s), the fraction survived; the 8-push sweep; the step sweep;
+- the skill trials (warpquad.skills), and the gate's confirmation of the shipped point
+  (its skill trials from GATE_CONFIRM_STARTS other starts, beside the hand-set's);
 - for trot, pace and canter, f_d against a clip window the search did not use (HELD_OUT).
-"Beats hand-set" = no more falls, a speed error no larger (or within the 5% target), no
-fewer pushes survived, and a lower f_obj. Writes results/optimization.{md,json}.
+"Beats hand-set" (compare_measures) = no more falls, a speed error no larger (or within
+the 5% target), no fewer random pushes survived, a weakest of the 8 pushes no weaker,
+steps no lower, every skill trial and every trial of the confirmation passed from no
+fewer starts, and a lower f_obj. Writes results/optimization.{md,json}.
 
 The gate: the search scores 4 pushes of 0.5-1x the gait's level; users judge a gait on
 many pushes at the full level. So the shipped file is the point furthest along the segment
@@ -197,7 +201,7 @@ REDO_FLAGS = {
 
 
 def redo_rows(dog, a, key: str, measure):
-    """--pushes-only / --skills-only / --sweep-only / --steps-only: row[key] = measure(dog,
+    """--pushes-only / --skills-only / --sweep-only / --steps-only / --confirm-only: row[key] = measure(dog,
     gait, shipped file) again for the listed gaits' rows of OUT/optimization.json, and their
     verdicts (the gate rows stay as they were)."""
     rows = shipped_rows(a)
@@ -216,8 +220,9 @@ def measure_both(
     """The report's measures of the hand-set and of `best`: the search's trials (settings:
     the search's recorded config), 16 starts x 20 s, `pushes` random pushes, the 8-push
     sweep (weakest: {"hand_set", "optimized"} [N] already measured, e.g. by the gate), the
-    step sweep (steps: likewise), the skill trials, the gate's confirmation of them
-    (confirmation: likewise; confirm_measure) and, where the gait has
+    step sweep (steps: likewise), the skill trials, the gate's confirmation (the gate's
+    skill trials again from GATE_CONFIRM_STARTS starts of GATE_CONFIRM_SEED; confirmation:
+    likewise already measured; confirm_measure) and, where the gait has
     one, the held-out f_d. Returns (those row entries, the search's trials per
     candidate)."""
     ev = Evaluator(dog, gait, SearchConfig.from_dict(settings).trials)
@@ -302,13 +307,17 @@ def confirm_measure(dog, gait, best) -> dict:
     }
 
 
-def gate_confirmation(gate_rows, alpha) -> dict | None:
-    """The confirmation a gate measured for the point it shipped (confirm_measure's form),
-    or None where it measured none for it (a fallback point, a gate before the
-    confirmation)."""
+def gate_confirmation(gate_rows, alpha, measure_point=None) -> dict | None:
+    """The confirmation a gate measured for the point it shipped (confirm_measure's form).
+    Where it confirmed no point at all: None. Where it did (so it holds the hand-set's) but
+    not the shipped one (a fallback point): the point's is measure_point() (None: None)."""
     chosen = next(t for t in gate_rows if t["alpha"] == alpha)
-    if "confirm_skills" not in chosen or "confirm_skills" not in gate_rows[0]:
+    if "confirm_skills" not in gate_rows[0]:
         return None
+    if "confirm_skills" not in chosen:
+        if measure_point is None:
+            return None
+        chosen = {**chosen, "confirm_skills": measure_point()}
     return {
         "starts": GATE_CONFIRM_STARTS,
         "seed": GATE_CONFIRM_SEED,
@@ -418,7 +427,8 @@ def shortfall(h: dict, o: dict) -> float:
     units of SPEED_TOL, the random pushes and the weakest push as fractions of the
     hand-set's, f_obj as a fraction of the hand-set's, and per skill trial the starts
     short as a fraction of the hand-set's starts passed (a turn lost in every start costs
-    1, one start of 12 costs 1/12). 0 where o misses nothing."""
+    1, one start of 12 costs 1/12), on the gate's draw and on its confirmation's where
+    both rows hold one (confirm_skills). 0 where o misses nothing."""
     v = gate_verdict(h, o)
     out = 0.0
     if not v["falls"]:
@@ -436,6 +446,12 @@ def shortfall(h: dict, o: dict) -> float:
     if not v.get("steps", True):  # (a hand-set passing no step counts as passing the lowest)
         lowest = FULL.step_heights[0]
         out += sum(max(h["steps"][d] - o["steps"][d], 0) / max(h["steps"][d], lowest) for d in ("up", "down"))
+    # the gate's confirmation (its rows' confirm_skills; not in gate_verdict, which the gate
+    # runs before confirming), as the skill trials: a point refused by it alone misses by
+    # the starts it lost there, not by nothing
+    hc, oc = h.get("confirm_skills"), o.get("confirm_skills")
+    if hc is not None and oc is not None:
+        out += sum(max(n - oc.get(k, 0), 0) / max(n, 1) for k, n in hc.items())
     return out
 
 
@@ -669,12 +685,16 @@ def main():
             # (its cases already count the start point's)
             search = {k: source["row"][k] for k in ("command", "settings", "search_wall_s", "cases")}
         weakest = steps = confirmation = None
-        if gate_rows is not None:  # the gate measured both (the sweeps have no draw: the same again)
+        # the gate measured both (the sweeps have no draw, the confirmation the same draw:
+        # the same again)
+        if gate_rows is not None:
             chosen = next(t for t in gate_rows if t["alpha"] == alpha)
             weakest, steps = (
                 {"hand_set": gate_rows[0][k], "optimized": chosen[k]} for k in ("weakest_push_n", "steps")
             )
-            confirmation = gate_confirmation(gate_rows, alpha)
+            confirmation = gate_confirmation(
+                gate_rows, alpha, lambda g=gait, b=best: skill_passes(dog, g, b, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS)
+            )
         m, per_candidate = measure_both(dog, gait, best, search["settings"], a.pushes, weakest, steps, confirmation)
         row = {
             "gait": name,

@@ -87,6 +87,15 @@ def test_fallback_ships_the_point_that_misses_fewest_by_least(opt):
     # one miss beats two; of the one-miss points the smaller shortfall; then the larger alpha
     assert opt.fallback_alpha(rows) == 0.5
     assert opt.fallback_alpha(rows[:3]) == 0.75
+    # a point refused by the confirmation alone misses by the starts it lost there: 15 of
+    # 384 rough starts is more than one start of 12 on the gate's draw
+    n = opt.GATE_CONFIRM_STARTS
+    ref = {"alpha": 0.0, **HAND, "confirm_skills": {"rough": n}}
+    refused = {**row(0.75), "confirm_skills": {"rough": n - 15}, "missed": ["confirm_skills"]}
+    assert opt.shortfall(ref, refused) == pytest.approx(15 / n)
+    assert opt.fallback_alpha([ref, refused, row(0.5, skills=one_start)]) == 0.75
+    refused["confirm_skills"] = {"rough": n - 40}
+    assert opt.fallback_alpha([ref, refused, row(0.5, skills=one_start)]) == 0.5
 
 
 def test_rebuilt_best_undoes_the_gate_alpha(tmp_path, opt):
@@ -245,9 +254,13 @@ def test_the_confirmation_is_a_measure_of_the_report(opt, tmp_path, monkeypatch)
     v = opt.compare_measures({**HAND, "confirmation": opt_c}, {**better, "confirmation": hand_c})
     assert not v["confirmation"] and not v["all"] and v["skills"]
     rows = [{"alpha": 0.0, "confirm_skills": hand_c}, {"alpha": 1.0}, {"alpha": 0.5, "confirm_skills": opt_c}]
-    assert opt.gate_confirmation(rows, 1.0) is None  # a point the gate did not confirm
     got = opt.gate_confirmation(rows, 0.5)
     assert got["hand_set"] == hand_c and got["optimized"] == opt_c and got["starts"] == opt.GATE_CONFIRM_STARTS
+    # a point the gate did not confirm (a fallback): only the point is measured again
+    assert opt.gate_confirmation(rows, 1.0) is None
+    assert opt.gate_confirmation(rows, 1.0, lambda: hand_c)["optimized"] == hand_c
+    # a gate that confirmed nothing (no hand-set's either): measured as a whole elsewhere
+    assert opt.gate_confirmation([{"alpha": 0.0}, {"alpha": 1.0, "confirm_skills": opt_c}], 1.0, lambda: 1) is None
 
     res = json.loads((opt.ROOT / "results" / "optimization.json").read_text())
     row = res["gaits"][0]
@@ -264,9 +277,14 @@ def test_the_confirmation_is_a_measure_of_the_report(opt, tmp_path, monkeypatch)
         "sys.argv", ["optimization.py", "--gaits", row["gait"], "--confirm-only", "--out", str(tmp_path), "--why", "t"]
     )
     opt.main()
-    assert seen == [(True, opt.GATE_CONFIRM_SEED, opt.GATE_CONFIRM_STARTS), (False, opt.GATE_CONFIRM_SEED, 384)]
+    n = opt.GATE_CONFIRM_STARTS
+    assert seen == [(True, opt.GATE_CONFIRM_SEED, n), (False, opt.GATE_CONFIRM_SEED, n)]
     new = json.loads((tmp_path / "optimization.json").read_text())["gaits"][0]
     assert new["confirmation"]["optimized"] == opt_c and new["beats_hand_set"]["confirmation"]
     assert new["redone"]["confirmation"]["why"] == "t"
     md = (tmp_path / "optimization.md").read_text()
-    assert "| 767 / 768 of 768 |" in md and "`--confirm-only`" in md
+    assert f"| {2 * n - 1} / {2 * n} of {2 * n} |" in md and "`--confirm-only`" in md
+    # the other way round the row no longer beats its hand-set, and says why
+    new["confirmation"]["hand_set"], new["confirmation"]["optimized"] = opt_c, hand_c
+    new["beats_hand_set"] = opt.beats(new)
+    assert opt.verdict(new) == "no: confirmation"

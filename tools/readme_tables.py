@@ -72,9 +72,10 @@ def throughput_text(b: dict) -> list[str]:
 def optimization_table(res: dict) -> list[str]:
     rows = [
         "| gait | search | fell (20 s) hand-set / optimized | speed [m/s] (target) | random pushes survived "
-        "| weakest of 8 [N] | steps passed [cm] | skill trials passed | f_obj (ratio) "
+        "| weakest of 8 [N] | steps passed [cm] | skill trials passed "
+        f"| confirmation: skill trials from {opt.GATE_CONFIRM_STARTS} other starts | f_obj (ratio) "
         "| beats on every measure | targets |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["gaits"]:
         h, p, rp = r["hand_set"], r["optimized"], r["random_pushes"]
@@ -84,6 +85,7 @@ def optimization_table(res: dict) -> list[str]:
             f"| {h['mean_speed']:.2f} / {p['mean_speed']:.2f} ({h['target_speed']:g}) "
             f"| {100 * rp['hand_set']:.1f}% / {100 * rp['optimized']:.1f}% ({rp['n']} x {rp['force_n']:g} N) "
             f"| {opt.sweep_cell(r)} | {opt.steps_cell(r)} | {opt.skills_cell(r)} "
+            f"| {opt.skills_cell(r, 'confirmation')} "
             f"| {h['f_obj']:.1f} / {p['f_obj']:.1f} ({p['f_obj'] / h['f_obj']:.2f}) "
             f"| {opt.verdict(r)} | {opt.targets_cell(r)} |"
         )
