@@ -77,24 +77,9 @@ SEARCH_OPTIONS = {
         *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "155"),
         *("--skills", "turn,slope,rough:4", "--population", "16"),
     ],
-    # from the file shipped at d2f2ea8 (data/search_starts/canter.toml), with the gallops'
-    # trials at the canter's levels and rough ground: the search before had none, and most
-    # of its gain in f_obj came with a canter that crossed rough ground less often (its
-    # point at 0.9375 from 277 of 384 confirmation starts, the hand-set from 337)
-    "canter": [
-        *("--pushes", "12", "--push-floor", "1", "--sweep-phases", "4", "--sweep-force", "100"),
-        *("--skills", "turn:2,rough:4", "--skill-seconds", "20", "--step-up", "0.08", "--step-down", "0.02"),
-        *(
-            "--sweep-start",
-            "exact",
-            "--population",
-            "16",
-            "--step",
-            "0.05",
-            "--params",
-            "data/search_starts/canter.toml",
-        ),
-    ],
+    # the committed row's search; one from the shipped file with rough ground from 4 starts
+    # in its trials overfitted them (results/search_log.md, Canter)
+    "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
     # from the file shipped at 46a17c9, with the bench's sweeps, steps and turns in its
     # trials; its best gated with the hand-set's lead change (the search predates it)
     "transverse_gallop": [
@@ -599,27 +584,29 @@ def main():
     ap.add_argument("--iterations", type=int, default=40, help="search iterations (warpquad optimize's default)")
     ap.add_argument("--resume", action="store_true", help="continue (or extend) out/optimize-<gait>")
     ap.add_argument("--pushes", type=int, default=256, help="random pushes per controller at the gait's level")
-    ap.add_argument(
+    # one measure redone (or every one, --rescore) per run: given two, only the first checked would run
+    redo = ap.add_mutually_exclusive_group()
+    redo.add_argument(
         "--pushes-only",
         action="store_true",
         help="only redo the random pushes (and the verdict) of the rows in OUT/optimization.json",
     )
-    ap.add_argument(
+    redo.add_argument(
         "--skills-only",
         action="store_true",
         help="only redo the skill trials (and the verdict) of the rows in OUT/optimization.json",
     )
-    ap.add_argument(
+    redo.add_argument(
         "--sweep-only",
         action="store_true",
         help="only redo the 8-push sweep of both controllers (and the verdict) of the rows in OUT/optimization.json",
     )
-    ap.add_argument(
+    redo.add_argument(
         "--steps-only",
         action="store_true",
         help="only redo the step sweep of both controllers (and the verdict) of the rows in OUT/optimization.json",
     )
-    ap.add_argument(
+    redo.add_argument(
         "--confirm-only",
         action="store_true",
         help="only redo the gate's confirmation (the skill trials of both controllers from "
@@ -627,7 +614,7 @@ def main():
     )
     ap.add_argument("--why", default=None, help="with --pushes-only / --skills-only / ...: what changed (recorded)")
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
-    ap.add_argument(
+    redo.add_argument(
         "--rescore",
         metavar="WHY",
         default=None,
