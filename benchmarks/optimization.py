@@ -77,9 +77,17 @@ SEARCH_OPTIONS = {
         *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "155"),
         *("--skills", "turn,slope,rough:4", "--population", "16"),
     ],
-    # the committed row's search; one from the shipped file with rough ground from 4 starts
-    # in its trials overfitted them (results/search_log.md, Canter)
-    "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
+    # from the file shipped at d2f2ea8 (data/search_starts/canter.toml), with the gallops'
+    # trials at the canter's levels and rough ground: the search before had none, and most
+    # of its gain in f_obj came with a canter that crossed rough ground less often (its
+    # point at 0.9375 from 277 of 384 confirmation starts, the hand-set from 337); gated
+    # along the line from that start (--gate-from start; results/search_log.md)
+    "canter": [
+        *("--pushes", "12", "--push-floor", "1", "--sweep-phases", "4", "--sweep-force", "100"),
+        *("--skills", "turn:2,rough:4", "--skill-seconds", "20", "--step-up", "0.08", "--step-down", "0.02"),
+        *("--sweep-start", "exact", "--population", "16", "--step", "0.05"),
+        *("--params", "data/search_starts/canter.toml"),
+    ],
     # from the file shipped at 46a17c9, with the bench's sweeps, steps and turns in its
     # trials; its best gated with the hand-set's lead change (the search predates it)
     "transverse_gallop": [
@@ -341,15 +349,17 @@ def _gate_measures(dog, gait, params) -> dict:
     }
 
 
-def gate(dog, gait, searched: np.ndarray):
+def gate(dog, gait, searched: np.ndarray, origin: np.ndarray | None = None):
     """(alpha, parameters, rows tried): the largest alpha in GATE_ALPHAS whose point
-    hand-set + alpha (searched - hand-set) beats the hand-set on every measure over the
+    origin + alpha (searched - origin) (origin: the hand-set unless given, e.g. the
+    search's start, --gate-from start) beats the hand-set on every measure over the
     gate's own draws and runs within SPEED_TOL of its target speed (gate_verdict), then
     refined by GATE_REFINE bisections between it and the failing alpha above it; of the
     passing points, the largest whose skill trials also pass again from
     GATE_CONFIRM_STARTS other starts (confirmed(); none: on down GATE_ALPHAS); if none
     passes, fallback_alpha's choice among those tried."""
     h = gait.params.default.copy()
+    o = h if origin is None else np.asarray(origin, dtype=float)
     ref = _gate_measures(dog, gait, None)
     rows = [{"alpha": 0.0, **ref}]
     # printed as it comes, like each alpha's below: a gate stopped early has written nothing
@@ -358,7 +368,7 @@ def gate(dog, gait, searched: np.ndarray):
     def tried(alpha):
         # measured as the file will hold it: the push sweep's weakest push is a threshold,
         # and the canter's point at alpha 0.25 held 89.5 N unrounded, 86.4 N as written
-        p = as_written(h + alpha * (searched - h))
+        p = as_written(o + alpha * (searched - o))
         m = _gate_measures(dog, gait, p)
         v = gate_verdict(ref, m)
         ok = v["all"]
@@ -402,7 +412,7 @@ def gate(dog, gait, searched: np.ndarray):
             if confirmed(a_, p_):
                 return a_, p_, rows
     alpha = fallback_alpha(rows)
-    return alpha, as_written(h + alpha * (searched - h)), rows
+    return alpha, as_written(o + alpha * (searched - o)), rows
 
 
 def meets_speed_target(o: dict) -> bool:
@@ -469,6 +479,28 @@ def fallback_alpha(rows) -> float:
     return min(tried, key=lambda r: (len(r["missed"]), shortfall(ref, r), -r["alpha"]))["alpha"]
 
 
+# Where the gate's line starts: the hand-set (the default), or the search's start, its
+# --params file (--gate-from start). A search from a shipped file starts at a point that
+# beat the hand-set; the line from the hand-set to its best need not pass through it. The
+# canter's search from its shipped file (results/search_log.md): on the gate's 192 rough
+# starts the line from that start crossed from 178, 54, 166, 179 and 112 at 0, 0.25, 0.5,
+# 0.75 and 1, the one from the hand-set from 112 and 109 at 1 and 0.875.
+GATE_FROM_HAND_SET = "hand-set"
+
+
+def gate_origin(gait, where: str) -> np.ndarray:
+    """The gate line's origin: the hand-set's parameters (GATE_FROM_HAND_SET) or those of
+    the parameter file at `where` (a path from the repository root)."""
+    if where == GATE_FROM_HAND_SET:
+        return gait.params.default.copy()
+    return load_params_file(ROOT / where, gait)
+
+
+def search_start(extra: list[str]) -> str | None:
+    """The --params file of a search's options (None: the hand-set)."""
+    return extra[extra.index("--params") + 1] if "--params" in extra else None
+
+
 def reconstructed_best(gait, results_dir):
     """(the search's best, source) where its out/ directory is gone: from the committed
     optimized file and the gate alpha its row in results_dir/optimization.json records,
@@ -482,7 +514,7 @@ def reconstructed_best(gait, results_dir):
         raise SystemExit(f"{gait.name}: no search output and no row in {path} to rebuild it from")
     row = rows[gait.name]
     alpha = row["gate"]["alpha"] if row.get("gate") else 1.0
-    h = gait.params.default
+    h = gate_origin(gait, (row.get("gate") or {}).get("from", GATE_FROM_HAND_SET))
     shipped = load_params_file(gaits_dir() / "optimized" / f"{gait.name}.toml", gait)
     best = np.clip(h + (shipped - h) / alpha, gait.params.lower, gait.params.upper)
     how = f"rebuilt from the committed file at its gate alpha {alpha:g}: the search's out/ was not kept"
@@ -614,6 +646,12 @@ def main():
     )
     ap.add_argument("--why", default=None, help="with --pushes-only / --skills-only / ...: what changed (recorded)")
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
+    ap.add_argument(
+        "--gate-from",
+        choices=("hand-set", "start"),
+        default="hand-set",
+        help="the gate's line: from the hand-set (default) or from the search's start (its --params file) to its best",
+    )
     redo.add_argument(
         "--rescore",
         metavar="WHY",
@@ -662,7 +700,18 @@ def main():
                 return 2
         else:
             searched, source = load_params_file(out / "best.toml", gait), None
-        alpha, best, gate_rows = (1.0, searched, None) if a.no_gate else gate(dog, gait, searched)
+        origin_path = GATE_FROM_HAND_SET
+        if a.gate_from == "start":
+            origin_path = search_start(extra)
+            if origin_path is None:
+                print(
+                    f"benchmarks/optimization.py: {name}: --gate-from start: its search starts from the hand-set "
+                    "(no --params in SEARCH_OPTIONS)",
+                    file=sys.stderr,
+                )
+                return 2
+        origin = gate_origin(gait, origin_path)
+        alpha, best, gate_rows = (1.0, searched, None) if a.no_gate else gate(dog, gait, searched, origin)
         opt_dir = gaits_dir() / "optimized"
         opt_dir.mkdir(parents=True, exist_ok=True)
         passed = gate_rows is not None and any(t.get("beats") for t in gate_rows)
@@ -671,7 +720,7 @@ def main():
             verdict = "not gated"
         where = f"{out.relative_to(ROOT)}/best.toml" if source is None else source["how"]
         header = (
-            f"benchmarks/optimization.py: {name}, alpha = {alpha:g} along hand-set -> the search's best "
+            f"benchmarks/optimization.py: {name}, alpha = {alpha:g} along {origin_path} -> the search's best "
             f"({where}); {verdict}"
         )
         atomic_write_text(opt_dir / f"{name}.toml", params_toml(gait, best, header=header))
@@ -705,7 +754,7 @@ def main():
             **search,
             "cases": search["cases"] + (per_candidate if source is None else 0),  # + the start point's
             **m,
-            "gate": None if gate_rows is None else {"alpha": alpha, "tried": gate_rows},
+            "gate": None if gate_rows is None else {"alpha": alpha, "from": origin_path, "tried": gate_rows},
         }
         row["beats_hand_set"] = beats(row)
         rows.append(row)
@@ -725,7 +774,12 @@ def gate_cell(r) -> str:
     if g is None:
         return "not gated"
     passed = any(t.get("beats") for t in g["tried"])
-    return f"{g['alpha']:g}" + ("" if passed else " (none passed)")
+    where = g.get("from", GATE_FROM_HAND_SET)
+    return (
+        f"{g['alpha']:g}"
+        + ("" if where == GATE_FROM_HAND_SET else f" from {where}")
+        + ("" if passed else " (none passed)")
+    )
 
 
 def verdict(r) -> str:
@@ -866,7 +920,8 @@ def report(res) -> str:
     if held:
         out += [
             "",
-            "Gate alpha: the shipped file is hand-set + alpha x (search's best - hand-set), the largest alpha of "
+            "Gate alpha: the shipped file is origin + alpha x (search's best - origin), the origin the hand-set "
+            "unless the column names the search's start (`--gate-from start`), the largest alpha of "
             f"{', '.join(f'{x:g}' for x in GATE_ALPHAS)} (then {GATE_REFINE} bisections towards the failing one above) "
             "that beat the hand-set on every measure and ran within 5% of its target speed over the gate's own "
             f"draws ({GATE_PUSHES} random pushes, {GATE_STARTS} starts x 20 s, the skill trials from "

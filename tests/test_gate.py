@@ -288,3 +288,32 @@ def test_the_confirmation_is_a_measure_of_the_report(opt, tmp_path, monkeypatch)
     new["confirmation"]["hand_set"], new["confirmation"]["optimized"] = opt_c, hand_c
     new["beats_hand_set"] = opt.beats(new)
     assert opt.verdict(new) == "no: confirmation"
+
+
+def test_the_gate_line_may_start_at_the_search_start(opt, monkeypatch, tmp_path):
+    """--gate-from start: the points run from the search's start (a shipped file) to its
+    best, and are still judged against the hand-set; the rebuilt best undoes that line."""
+    g = wq.load_gait("pace")
+    h = g.params.default.copy()
+    start, searched = h.copy(), h.copy()
+    start[0] += 1.0
+    searched[0] += 3.0  # a point's p[0] - h[0] = 1 + 2 alpha
+    monkeypatch.setattr(opt, "as_written", lambda p: np.asarray(p, dtype=float))
+    seen = []
+
+    def measures(dog, gait, p):
+        seen.append(None if p is None else float(p[0] - h[0]))
+        ok = p is None or p[0] - h[0] <= 2.55  # passes up to alpha 0.775
+        return {**HAND, "f_obj": 40.0 if p is not None else 50.0, "fallen_worlds": 0 if ok else 1}
+
+    monkeypatch.setattr(opt, "_gate_measures", measures)
+    monkeypatch.setattr(opt, "skill_passes", lambda *a, **k: {"x": 1})
+    alpha, p, _rows = opt.gate(None, g, searched, origin=start)
+    assert seen[0] is None  # the hand-set is the reference
+    assert seen[1:4] == pytest.approx([3.0, 2.75, 2.5]) and alpha == 0.75 and p[0] - h[0] == pytest.approx(2.5)
+    assert opt.search_start(["--step", "0.05", "--params", "data/x.toml"]) == "data/x.toml"
+    assert opt.search_start(["--step", "0.05"]) is None
+    assert opt.gate_cell({"gate": {"alpha": 0.75, "from": "data/x.toml", "tried": [{"beats": True}]}}) == (
+        "0.75 from data/x.toml"
+    )
+    assert opt.gate_cell({"gate": {"alpha": 0.75, "tried": [{"beats": True}]}}) == "0.75"
