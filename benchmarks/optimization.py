@@ -77,17 +77,10 @@ SEARCH_OPTIONS = {
         *("--pushes", "8", "--push-floor", "1", "--sweep-phases", "4", "--push-force", "155"),
         *("--skills", "turn,slope,rough:4", "--population", "16"),
     ],
-    # from the file shipped at d2f2ea8 (data/search_starts/canter.toml), with the gallops'
-    # trials at the canter's levels and rough ground: the search before had none, and most
-    # of its gain in f_obj came with a canter that crossed rough ground less often (its
-    # point at 0.9375 from 277 of 384 confirmation starts, the hand-set from 337); gated
-    # along the line from that start (--gate-from start; results/search_log.md)
-    "canter": [
-        *("--pushes", "12", "--push-floor", "1", "--sweep-phases", "4", "--sweep-force", "100"),
-        *("--skills", "turn:2,rough:4", "--skill-seconds", "20", "--step-up", "0.08", "--step-down", "0.02"),
-        *("--sweep-start", "exact", "--population", "16", "--step", "0.05"),
-        *("--params", "data/search_starts/canter.toml"),
-    ],
+    # the committed row's search; one from the shipped file with rough ground from 4 starts
+    # in its trials overfitted them, and its gate from its start passed a point that lost a
+    # random push on the report (results/search_log.md, Canter)
+    "canter": ["--pushes", "8", "--sweep-phases", "4", "--skills", "turn"],
     # from the file shipped at 46a17c9, with the bench's sweeps, steps and turns in its
     # trials; its best gated with the hand-set's lead change (the search predates it)
     "transverse_gallop": [
