@@ -286,28 +286,22 @@ def skill_passes(dog, gait, params, seed: int, starts: int = SKILL_STARTS) -> di
     return {t["name"]: t["passed"] for t in r["trials"]}
 
 
-def skills_measure(dog, gait, best) -> dict:
-    """The report's skill trials, hand-set and optimized (seed REPORT_SKILL_SEED: other
-    starts than the gate's)."""
+def skills_measure(dog, gait, best, seed: int = REPORT_SKILL_SEED, starts: int = SKILL_STARTS) -> dict:
+    """Skill trials of the hand-set and of `best` from `starts` starts of `seed`, the same
+    draw for both, as a row holds them (the report's: seed REPORT_SKILL_SEED, other starts
+    than the gate's)."""
     return {
-        "starts": SKILL_STARTS,
-        "seed": REPORT_SKILL_SEED,
-        **{k: skill_passes(dog, gait, p, REPORT_SKILL_SEED) for k, p in (("hand_set", None), ("optimized", best))},
+        "starts": starts,
+        "seed": seed,
+        **{k: skill_passes(dog, gait, p, seed, starts) for k, p in (("hand_set", None), ("optimized", best))},
     }
 
 
 def confirm_measure(dog, gait, best) -> dict:
-    """The gate's confirmation as a report measure: the skill trials of the hand-set and of
-    `best` from GATE_CONFIRM_STARTS starts of GATE_CONFIRM_SEED, the same draw for both (a
-    gate that ran it measured exactly these, bit for bit: its row takes them from there)."""
-    return {
-        "starts": GATE_CONFIRM_STARTS,
-        "seed": GATE_CONFIRM_SEED,
-        **{
-            k: skill_passes(dog, gait, p, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS)
-            for k, p in (("hand_set", None), ("optimized", best))
-        },
-    }
+    """The gate's confirmation as a report measure: skills_measure from GATE_CONFIRM_STARTS
+    starts of GATE_CONFIRM_SEED (a gate that ran it measured exactly these, bit for bit: its
+    row takes them from there, gate_confirmation)."""
+    return skills_measure(dog, gait, best, GATE_CONFIRM_SEED, GATE_CONFIRM_STARTS)
 
 
 def gate_confirmation(gate_rows, alpha, measure_point=None) -> dict | None:
@@ -329,8 +323,14 @@ def gate_confirmation(gate_rows, alpha, measure_point=None) -> dict | None:
     }
 
 
+def gate_starts(dog, gait, params) -> dict:
+    """evaluate_controller over the gate's unpushed starts (GATE_STARTS x 20 s, seed
+    GATE_START_SEED): falls, speed error, f_obj and the rest."""
+    return evaluate_controller(dog, gait, params, seconds=20.0, worlds=GATE_STARTS, after=5.0, seed=GATE_START_SEED)
+
+
 def _gate_measures(dog, gait, params) -> dict:
-    m = evaluate_controller(dog, gait, params, seconds=20.0, worlds=GATE_STARTS, after=5.0, seed=GATE_START_SEED)
+    m = gate_starts(dog, gait, params)
     push = random_pushes(dog, gait, GATE_PUSHES, params=params, seed=GATE_SEED)["survived_fraction"]
     keys = ("fallen_worlds", "speed_error", "f_obj")
     return {
@@ -447,17 +447,22 @@ def shortfall(h: dict, o: dict) -> float:
     if not v.get("push_sweep", True):
         out += (h["weakest_push_n"] - o["weakest_push_n"]) / max(h["weakest_push_n"], 1e-9)
     if not v.get("skills", True):
-        out += sum(max(n - o["skills"].get(k, 0), 0) / max(n, 1) for k, n in h["skills"].items())
+        out += skills_shortfall(h["skills"], o["skills"])
     if not v.get("steps", True):  # (a hand-set passing no step counts as passing the lowest)
         lowest = FULL.step_heights[0]
         out += sum(max(h["steps"][d] - o["steps"][d], 0) / max(h["steps"][d], lowest) for d in ("up", "down"))
     # the gate's confirmation (its rows' confirm_skills; not in gate_verdict, which the gate
     # runs before confirming), as the skill trials: a point refused by it alone misses by
     # the starts it lost there, not by nothing
-    hc, oc = h.get("confirm_skills"), o.get("confirm_skills")
-    if hc is not None and oc is not None:
-        out += sum(max(n - oc.get(k, 0), 0) / max(n, 1) for k, n in hc.items())
+    if h.get("confirm_skills") is not None and o.get("confirm_skills") is not None:
+        out += skills_shortfall(h["confirm_skills"], o["confirm_skills"])
     return out
+
+
+def skills_shortfall(h: dict, o: dict) -> float:
+    """Per skill trial of h ({trial name: starts passed}), the starts o passed fewer, as a
+    fraction of h's (0 where skills_hold)."""
+    return sum(max(n - o.get(k, 0), 0) / max(n, 1) for k, n in h.items())
 
 
 def fallback_alpha(rows) -> float:
@@ -641,8 +646,8 @@ def main():
     ap.add_argument("--no-gate", action="store_true", help="ship the search's best as it is (alpha = 1, not gated)")
     ap.add_argument(
         "--gate-from",
-        choices=("hand-set", "start"),
-        default="hand-set",
+        choices=(GATE_FROM_HAND_SET, "start"),
+        default=GATE_FROM_HAND_SET,
         help="the gate's line: from the hand-set (default) or from the search's start (its --params file) to its best",
     )
     redo.add_argument(
@@ -675,6 +680,15 @@ def main():
             out = ROOT / "out" / f"optimize-{name}-{out_tag(extra)}"
         rel_out = str(out.relative_to(ROOT))  # recorded as the user would type it, from the repository root
         cmd = ["warpquad", "optimize", "--gait", name, "--iterations", str(a.iterations), *extra, "--out", rel_out]
+        # (checked before the search runs: refused after it, its minutes would be lost)
+        origin_path = GATE_FROM_HAND_SET if a.gate_from == GATE_FROM_HAND_SET else search_start(extra)
+        if origin_path is None:
+            print(
+                f"benchmarks/optimization.py: {name}: --gate-from start: its search starts from the hand-set "
+                "(no --params in SEARCH_OPTIONS)",
+                file=sys.stderr,
+            )
+            return 2
         if not a.skip_search:
             print(" ".join(cmd), flush=True)
             resume = ["--resume"] if a.resume and (out / "checkpoint.json").exists() else []
@@ -693,16 +707,6 @@ def main():
                 return 2
         else:
             searched, source = load_params_file(out / "best.toml", gait), None
-        origin_path = GATE_FROM_HAND_SET
-        if a.gate_from == "start":
-            origin_path = search_start(extra)
-            if origin_path is None:
-                print(
-                    f"benchmarks/optimization.py: {name}: --gate-from start: its search starts from the hand-set "
-                    "(no --params in SEARCH_OPTIONS)",
-                    file=sys.stderr,
-                )
-                return 2
         origin = gate_origin(gait, origin_path)
         alpha, best, gate_rows = (1.0, searched, None) if a.no_gate else gate(dog, gait, searched, origin)
         opt_dir = gaits_dir() / "optimized"

@@ -317,3 +317,22 @@ def test_the_gate_line_may_start_at_the_search_start(opt, monkeypatch, tmp_path)
         "0.75 from data/x.toml"
     )
     assert opt.gate_cell({"gate": {"alpha": 0.75, "tried": [{"beats": True}]}}) == "0.75"
+
+
+def test_gate_from_start_is_refused_before_the_search_runs(opt, monkeypatch, tmp_path, capsys):
+    """--gate-from start for a gait whose search starts from the hand-set (no --params in
+    SEARCH_OPTIONS): one line naming the gait, exit 2, before any search runs."""
+    assert opt.search_start(opt.SEARCH_OPTIONS["walk"]) is None
+    monkeypatch.setattr(opt, "ROOT", tmp_path)
+
+    def no_search(*a, **k):
+        raise AssertionError("the search ran")
+
+    monkeypatch.setattr(opt.subprocess, "run", no_search)
+    monkeypatch.setattr(
+        "sys.argv", ["optimization.py", "--gaits", "walk", "--gate-from", "start", "--out", str(tmp_path)]
+    )
+    assert opt.main() == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "walk" in err[0] and "--gate-from start" in err[0]
+    assert list(tmp_path.iterdir()) == []

@@ -14,7 +14,7 @@ def test_the_line_reads_the_gates_own_measures(tool, capsys):
     """At t = 0 from the hand-set the point is the hand-set, and its f_obj over the gate's
     starts is the one the canter's committed gate row records (the same draw, bit for bit
     to the printed rounding); a missing file is one line, exit 2."""
-    opt = tool._optimization()
+    opt = tool.opt
     rows = json.loads((opt.ROOT / "results" / "optimization.json").read_text())["gaits"]
     hand = next(r for r in rows if r["gait"] == "canter")["gate"]["tried"][0]
     assert (

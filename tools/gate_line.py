@@ -18,52 +18,41 @@ its defaults).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+import optimization as opt  # noqa: E402  (the gate's home: its draws, measures and file rounding)
 
-def _optimization():
-    """benchmarks/optimization.py, the gate's home (its draws, measures and file rounding)."""
-    spec = importlib.util.spec_from_file_location("optimization", ROOT / "benchmarks" / "optimization.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+import warpquad as wq  # noqa: E402
 
 
 def main(argv=None) -> int:
-    import warpquad as wq
-    from warpquad.control.gait import load_params_file
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--gait", required=True)
-    ap.add_argument("--from", dest="origin", default="hand-set", help='parameter file, or "hand-set"')
+    ap.add_argument("--from", dest="origin", default=opt.GATE_FROM_HAND_SET, help='parameter file, or "hand-set"')
     ap.add_argument("--to", required=True, help='parameter file, or "hand-set"')
     ap.add_argument("--t", type=float, nargs="+", required=True, help="points along the line (0: FROM, 1: TO)")
     ap.add_argument("--skill-starts", type=int, default=None, help="starts a skill trial (default: the gate's)")
     a = ap.parse_args(argv)
-    opt = _optimization()
     gait = wq.load_gait(a.gait)
 
     def params(where):
-        if where == "hand-set":
-            return gait.params.default.copy()
-        if not Path(where).is_file():
+        if where != opt.GATE_FROM_HAND_SET and not Path(where).is_file():
             print(f"tools/gate_line.py: {where}: no such parameter file", file=sys.stderr)
             raise SystemExit(2)
-        return load_params_file(where, gait)
+        # (a path as the user typed it, from the working directory)
+        return opt.gate_origin(gait, where if where == opt.GATE_FROM_HAND_SET else str(Path(where).resolve()))
 
     p0, p1 = params(a.origin), params(a.to)
     starts = a.skill_starts or opt.GATE_SKILL_STARTS
     dog = wq.load_dog()
     for t in a.t:
         p = opt.as_written(p0 + t * (p1 - p0))
-        m = opt.evaluate_controller(
-            dog, gait, p, seconds=20.0, worlds=opt.GATE_STARTS, after=5.0, seed=opt.GATE_START_SEED
-        )
+        m = opt.gate_starts(dog, gait, p)
         skills = opt.skill_passes(dog, gait, p, opt.GATE_SKILL_SEED, starts)
         row = {"t": t, "fell": m["fallen_worlds"], "speed_error": round(m["speed_error"], 4)}
         row |= {"f_obj": round(m["f_obj"], 2), "skills": skills, "skill_starts": starts}
