@@ -336,3 +336,13 @@ def test_gate_from_start_is_refused_before_the_search_runs(opt, monkeypatch, tmp
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "walk" in err[0] and "--gate-from start" in err[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_committed_report_is_the_report_of_its_json(opt):
+    """results/optimization.md is report() of results/optimization.json as the code writes
+    it now (a change to the report's wording regenerates it), and each row's recorded
+    verdict is beats() of its measures."""
+    res = json.loads((opt.ROOT / "results" / "optimization.json").read_text())
+    assert (opt.ROOT / "results" / "optimization.md").read_text() == opt.report(res)
+    for row in res["gaits"]:
+        assert row["beats_hand_set"] == opt.beats(row), row["gait"]
